@@ -1,0 +1,46 @@
+cmake_minimum_required(VERSION 3.25)
+project(triax VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(TRIAX_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
+option(TRIAX_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+option(TRIAX_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(SQLite3 REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C CXX)
+find_package(TBB REQUIRED)
+find_package(fmt REQUIRED)
+find_package(tomlplusplus QUIET)
+if(NOT tomlplusplus_FOUND)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
+  add_library(tomlplusplus::tomlplusplus ALIAS PkgConfig::TOMLPLUSPLUS)
+endif()
+
+# Flags shared by every target of the project, kept on an interface target (no global flag editing).
+add_library(triax_flags INTERFACE)
+target_compile_options(triax_flags INTERFACE -Wall -Wextra -Wpedantic)
+if(TRIAX_NATIVE)
+  target_compile_options(triax_flags INTERFACE -march=native)
+endif()
+if(TRIAX_SANITIZE)
+  target_compile_options(triax_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(triax_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+add_subdirectory(engine)
+add_subdirectory(orchestrator)
+
+include(CTest)
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,148 @@
+#include "engine/neighbour/verlet_list.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace triax {
+namespace {
+
+struct BinGrid {
+  std::array<int, 3> count{};
+  std::vector<std::uint32_t> bin_begin;  // CSR over bins
+  std::vector<std::uint32_t> members;    // particle indices, increasing within a bin
+
+  [[nodiscard]] int bin_of(const Vec3& s, int k) const {
+    int b = static_cast<int>(s[k] * count[k]);
+    return std::clamp(b, 0, count[k] - 1);
+  }
+  [[nodiscard]] int linear(int bx, int by, int bz) const { return (bz * count[1] + by) * count[0] + bx; }
+};
+
+BinGrid bin_particles(const std::vector<Vec3>& scaled, const Vec3& edges, double bin_size) {
+  BinGrid grid;
+  for (int k = 0; k < 3; ++k) grid.count[k] = std::max(1, static_cast<int>(edges[k] / bin_size));
+  const std::size_t bins = static_cast<std::size_t>(grid.count[0]) * grid.count[1] * grid.count[2];
+  std::vector<std::uint32_t> bin_index(scaled.size());
+  grid.bin_begin.assign(bins + 1, 0);
+  for (std::size_t i = 0; i < scaled.size(); ++i) {
+    const Vec3& s = scaled[i];
+    bin_index[i] = static_cast<std::uint32_t>(grid.linear(grid.bin_of(s, 0), grid.bin_of(s, 1), grid.bin_of(s, 2)));
+    ++grid.bin_begin[bin_index[i] + 1];
+  }
+  std::partial_sum(grid.bin_begin.begin(), grid.bin_begin.end(), grid.bin_begin.begin());
+  grid.members.resize(scaled.size());
+  std::vector<std::uint32_t> fill(grid.bin_begin.begin(), grid.bin_begin.end() - 1);
+  for (std::size_t i = 0; i < scaled.size(); ++i) grid.members[fill[bin_index[i]]++] = static_cast<std::uint32_t>(i);
+  return grid;
+}
+
+/// The distinct bins at offsets −1, 0, +1 along one axis (fewer when the axis has < 3 bins).
+std::vector<int> neighbour_bins(int bin, int count) {
+  std::vector<int> out;
+  for (int d = -1; d <= 1; ++d) {
+    const int b = ((bin + d) % count + count) % count;
+    if (std::find(out.begin(), out.end(), b) == out.end()) out.push_back(b);
+  }
+  return out;
+}
+
+}  // namespace
+
+void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double>& radii,
+                       const Vec3& edges, double range_padding) {
+  const std::size_t n = scaled.size();
+  const double max_radius = n ? *std::max_element(radii.begin(), radii.end()) : 0.0;
+  const double bin_size = 2.0 * max_radius + range_padding;
+  const BinGrid grid = bin_particles(scaled, edges, bin_size);
+
+  struct Candidate {
+    std::uint32_t j;
+    ImageShift shift;
+  };
+  std::vector<std::vector<Candidate>> rows(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const Vec3& si = scaled[i];
+      auto& row = rows[i];
+      row.clear();
+      const auto xs = neighbour_bins(grid.bin_of(si, 0), grid.count[0]);
+      const auto ys = neighbour_bins(grid.bin_of(si, 1), grid.count[1]);
+      const auto zs = neighbour_bins(grid.bin_of(si, 2), grid.count[2]);
+      for (int bz : zs)
+        for (int by : ys)
+          for (int bx : xs) {
+            const int bin = grid.linear(bx, by, bz);
+            for (std::uint32_t m = grid.bin_begin[bin]; m < grid.bin_begin[bin + 1]; ++m) {
+              const std::uint32_t j = grid.members[m];
+              if (j <= i) continue;
+              Vec3 d = scaled[j] - si;
+              ImageShift shift;
+              const double sx = -std::nearbyint(d.x), sy = -std::nearbyint(d.y), sz = -std::nearbyint(d.z);
+              d += Vec3{sx, sy, sz};
+              const Vec3 l = hadamard(d, edges);
+              const double range = radii[i] + radii[j] + range_padding;
+              if (norm2(l) < range * range) {
+                shift.x = static_cast<std::int8_t>(sx);
+                shift.y = static_cast<std::int8_t>(sy);
+                shift.z = static_cast<std::int8_t>(sz);
+                row.push_back({j, shift});
+              }
+            }
+          }
+      std::sort(row.begin(), row.end(), [](const Candidate& a, const Candidate& b) { return a.j < b.j; });
+    }
+  });
+
+  row_begin_.assign(n + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) row_begin_[i + 1] = row_begin_[i] + static_cast<std::uint32_t>(rows[i].size());
+  second_.resize(row_begin_[n]);
+  shift_.resize(row_begin_[n]);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      std::uint32_t p = row_begin_[i];
+      for (const Candidate& c : rows[i]) {
+        second_[p] = c.j;
+        shift_[p] = c.shift;
+        ++p;
+      }
+    }
+  });
+
+  // Transpose: for each j, the pairs in which it is second, in increasing pair order.
+  column_begin_.assign(n + 1, 0);
+  for (std::uint32_t j : second_) ++column_begin_[j + 1];
+  std::partial_sum(column_begin_.begin(), column_begin_.end(), column_begin_.begin());
+  column_pair_.resize(second_.size());
+  std::vector<std::uint32_t> fill(column_begin_.begin(), column_begin_.end() - 1);
+  for (std::uint32_t p = 0; p < second_.size(); ++p) column_pair_[fill[second_[p]]++] = p;
+}
+
+std::vector<std::int64_t> VerletList::match(const VerletList& previous) const {
+  std::vector<std::int64_t> from(second_.size(), -1);
+  if (previous.particle_count() != particle_count()) return from;
+  const std::size_t n = particle_count();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      std::uint32_t q = previous.row_begin_[i];
+      const std::uint32_t q_end = previous.row_begin_[i + 1];
+      for (std::uint32_t p = row_begin_[i]; p < row_begin_[i + 1]; ++p) {
+        while (q < q_end && previous.second_[q] < second_[p]) ++q;
+        if (q < q_end && previous.second_[q] == second_[p]) from[p] = q;
+      }
+    }
+  });
+  return from;
+}
+
+std::vector<std::uint32_t> spatial_order(const std::vector<Vec3>& scaled, const Vec3& edges,
+                                         double bin_size) {
+  const BinGrid grid = bin_particles(scaled, edges, bin_size);
+  return grid.members;
+}
+
+}  // namespace triax

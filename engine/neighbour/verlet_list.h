@@ -1,0 +1,60 @@
+#pragma once
+// Cell-list-built Verlet half list for a periodic cuboid: every pair (i < j) whose nearest-image
+// distance is below Ri + Rj + reach + skin, in compressed rows sorted by j, with the periodic image
+// of j stored as an integer shift so the branch vector is exact while the cell deforms.
+#include <cstdint>
+#include <vector>
+
+#include "engine/core/vec3.h"
+
+namespace triax {
+
+/// Integer periodic image of j relative to i: l = L ⊙ (s_j − s_i + shift).
+struct ImageShift {
+  std::int8_t x = 0, y = 0, z = 0;
+  friend bool operator==(const ImageShift&, const ImageShift&) = default;
+};
+
+class VerletList {
+ public:
+  /// Builds the list. `scaled` are positions in cell units, each component in [0, 1);
+  /// `edges` the cell edges (m); pairs within Ri + Rj + `range_padding` (m) are listed.
+  /// Rows are built in parallel on the calling TBB arena; the result does not depend on it.
+  void build(const std::vector<Vec3>& scaled, const std::vector<double>& radii, const Vec3& edges,
+             double range_padding);
+
+  [[nodiscard]] std::size_t pair_count() const { return second_.size(); }
+  [[nodiscard]] std::size_t particle_count() const {
+    return row_begin_.empty() ? 0 : row_begin_.size() - 1;
+  }
+  /// Pairs whose first particle is i: [row_begin(i), row_begin(i + 1)).
+  [[nodiscard]] std::uint32_t row_begin(std::size_t i) const { return row_begin_[i]; }
+  [[nodiscard]] std::uint32_t second(std::size_t pair) const { return second_[pair]; }
+  [[nodiscard]] const ImageShift& shift(std::size_t pair) const { return shift_[pair]; }
+  /// Pairs whose second particle is j, in increasing pair order: indices into the pair arrays.
+  [[nodiscard]] std::uint32_t column_begin(std::size_t j) const { return column_begin_[j]; }
+  [[nodiscard]] std::uint32_t column_pair(std::size_t k) const { return column_pair_[k]; }
+
+  [[nodiscard]] const std::vector<std::uint32_t>& row_begins() const { return row_begin_; }
+  [[nodiscard]] const std::vector<std::uint32_t>& seconds() const { return second_; }
+  [[nodiscard]] const std::vector<ImageShift>& shifts() const { return shift_; }
+  [[nodiscard]] const std::uint32_t* column_begin_data() const { return column_begin_.data(); }
+  [[nodiscard]] const std::uint32_t* column_pair_data() const { return column_pair_.data(); }
+
+  /// For each new pair, the index of the same (i, j) pair in `previous`, or -1 if it is new.
+  [[nodiscard]] std::vector<std::int64_t> match(const VerletList& previous) const;
+
+ private:
+  std::vector<std::uint32_t> row_begin_;
+  std::vector<std::uint32_t> second_;
+  std::vector<ImageShift> shift_;
+  std::vector<std::uint32_t> column_begin_;
+  std::vector<std::uint32_t> column_pair_;
+};
+
+/// Orders particles so that spatial neighbours are close in memory: by cell-list bin, bins in
+/// row-major order. Returns the permutation new → old.
+std::vector<std::uint32_t> spatial_order(const std::vector<Vec3>& scaled, const Vec3& edges,
+                                         double bin_size);
+
+}  // namespace triax

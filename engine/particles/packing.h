@@ -1,0 +1,25 @@
+#pragma once
+// A packing as files hold it: the cell and the spheres, in real coordinates.
+#include <cstddef>
+#include <vector>
+
+#include "engine/core/vec3.h"
+
+namespace triax {
+
+struct Packing {
+  Vec3 cell_edges;               ///< Lx, Ly, Lz of the periodic cuboid from the origin, m
+  std::vector<Vec3> positions;   ///< sphere centres, m (any image; wrapped on use)
+  std::vector<double> radii;     ///< sphere radii, m
+  std::vector<Vec3> velocities;  ///< optional, m/s (empty = at rest)
+
+  [[nodiscard]] std::size_t size() const { return radii.size(); }
+};
+
+/// Total solid volume Σ (4/3)πR³, m³
+double solid_volume(const Packing& packing);
+/// Smallest and largest radius, m
+double min_radius(const Packing& packing);
+double max_radius(const Packing& packing);
+
+}  // namespace triax

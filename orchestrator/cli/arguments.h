@@ -1,0 +1,30 @@
+#pragma once
+// A small option reader for the subcommands: `--name value`, `--flag`, positionals.
+#include <map>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "orchestrator/cli/command.h"
+
+namespace triax::cli {
+
+class OptionReader {
+ public:
+  /// `with_value`: options taking a value; `flags`: options without.
+  OptionReader(const Arguments& args, std::set<std::string> with_value, std::set<std::string> flags);
+
+  [[nodiscard]] const std::vector<std::string>& positionals() const { return positionals_; }
+  [[nodiscard]] bool flag(const std::string& name) const { return flags_seen_.count(name) > 0; }
+  [[nodiscard]] std::optional<std::string> value(const std::string& name) const;
+  [[nodiscard]] double number(const std::string& name, double fallback) const;
+  [[nodiscard]] long long integer(const std::string& name, long long fallback) const;
+
+ private:
+  std::vector<std::string> positionals_;
+  std::map<std::string, std::string> values_;
+  std::set<std::string> flags_seen_;
+};
+
+}  // namespace triax::cli

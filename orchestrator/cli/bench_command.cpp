@@ -1,0 +1,83 @@
+// `triax bench`: the reference scene under the peers' loading (bench/peers.sh): axial true strain
+// rate 1e-4 1/s on z, fixed lateral edges, Δt = 0.015 s, μ = 0.3, Thornton rule on.
+#include <chrono>
+#include <filesystem>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "engine/contact/hertz_mindlin.h"
+#include "engine/dynamics/simulation.h"
+#include "engine/io/packing_io.h"
+#include "engine/observables/observables.h"
+#include "orchestrator/cli/arguments.h"
+#include "orchestrator/cli/command.h"
+
+namespace triax::cli {
+namespace {
+
+std::filesystem::path default_scene() {
+  for (const std::filesystem::path& candidate :
+       {std::filesystem::path("../shared/bench/jammed-5206.csv"),
+        std::filesystem::path(TRIAX_SOURCE_DIR) / "../shared/bench/jammed-5206.csv"})
+    if (std::filesystem::exists(candidate)) return candidate;
+  throw UsageError("no --scene given and the reference scene ../shared/bench/jammed-5206.csv is not there");
+}
+
+struct BenchResult {
+  double ns_per_particle_step;
+  Observables end;
+  std::int64_t rebuilds;
+};
+
+BenchResult time_scene(const Packing& packing, const Material& material, long long steps, int threads,
+                       double time_step) {
+  SimulationConfig config;
+  config.time_step = time_step;
+  config.skin = 1.5e-5;  // m, as the peers' `neighbor 1.5e-5 bin`
+  config.threads = threads;
+  Simulation<HertzMindlin> scene(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.05 / (2 * 3.141592653589793 * 0.5))},
+                                 config);
+  scene.set_true_strain_rates({0.0, 0.0, 1e-4});
+  scene.run(std::min<long long>(200, steps / 10));  // warm-up
+  const auto start = std::chrono::steady_clock::now();
+  scene.run(steps);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return {seconds / static_cast<double>(steps) / static_cast<double>(packing.size()) * 1e9, observe(scene, material),
+          scene.rebuild_count()};
+}
+
+}  // namespace
+
+int bench_command(const Arguments& args) {
+  const OptionReader options(args, {"scene", "steps", "threads", "time-step"}, {"help"});
+  if (options.flag("help")) {
+    fmt::print("usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S]\n"
+               "  Runs the scene (default: the reference jammed-5206 packing) under axial compression at a true\n"
+               "  strain rate of 1e-4 1/s with fixed lateral edges, Hertz–Mindlin–Thornton, mu = 0.3, and prints\n"
+               "  ns_per_particle_step for one thread and for T threads (default: all cores).\n");
+    return 0;
+  }
+  const std::filesystem::path scene_path = options.value("scene") ? std::filesystem::path(*options.value("scene")) : default_scene();
+  const long long steps = options.integer("steps", 20000);
+  const int threads = static_cast<int>(options.integer("threads", std::max(1u, std::thread::hardware_concurrency())));
+  const double time_step = options.number("time-step", 0.015);
+  if (steps < 1) throw UsageError("--steps must be at least 1");
+  if (threads < 1) throw UsageError("--threads must be at least 1");
+  const Packing packing = read_packing(scene_path);
+  const Material material;
+  fmt::print("scene {} ({} particles), {} steps of {} s\n", scene_path.filename().string(), packing.size(), steps,
+             time_step);
+  const BenchResult one = time_scene(packing, material, steps, 1, time_step);
+  fmt::print("threads 1 ns_per_particle_step {:.2f}\n", one.ns_per_particle_step);
+  if (threads > 1) {
+    const BenchResult all = time_scene(packing, material, steps, threads, time_step);
+    fmt::print("threads {} ns_per_particle_step {:.2f}\n", threads, all.ns_per_particle_step);
+    fmt::print("speed-up {:.2f}\n", one.ns_per_particle_step / all.ns_per_particle_step);
+  }
+  fmt::print("end state: p {:.6g} Pa, q {:.6g} Pa, contacts {}, Z {:.3f}, neighbour rebuilds {}\n", one.end.mean_stress,
+             one.end.deviator_stress, one.end.contacts, one.end.coordination, one.rebuilds);
+  return 0;
+}
+
+}  // namespace triax::cli

@@ -1,0 +1,31 @@
+#pragma once
+// The subcommands of `triax`. Each takes its arguments (after the subcommand name) and returns
+// the process exit code; errors for the user are thrown as UsageError.
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace triax::cli {
+
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+using Arguments = std::vector<std::string>;
+
+struct Command {
+  std::string_view name;
+  std::string_view summary;
+  std::function<int(const Arguments&)> run;
+};
+
+/// Every subcommand, in the order `triax --help` lists them.
+const std::vector<Command>& commands();
+
+int inspect_command(const Arguments& args);
+int bench_command(const Arguments& args);
+
+}  // namespace triax::cli

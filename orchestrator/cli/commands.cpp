@@ -1,0 +1,13 @@
+#include "orchestrator/cli/command.h"
+
+namespace triax::cli {
+
+const std::vector<Command>& commands() {
+  static const std::vector<Command> all = {
+      {"inspect", "print the static state of a packing file (stress, void ratio, contacts, Z, Zm)", inspect_command},
+      {"bench", "time the engine on the reference scene (ns per particle-step)", bench_command},
+  };
+  return all;
+}
+
+}  // namespace triax::cli

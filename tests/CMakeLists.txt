@@ -1,0 +1,10 @@
+# GoogleTest suite mirroring the source tree: tests/engine/..., tests/orchestrator/...
+find_package(GTest REQUIRED)
+include(GoogleTest)
+file(GLOB_RECURSE TRIAX_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+add_executable(triax_tests ${TRIAX_TEST_SOURCES})
+target_link_libraries(triax_tests PRIVATE orchestrator GTest::gtest GTest::gtest_main)
+target_compile_definitions(triax_tests PRIVATE TRIAX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  TRIAX_EXECUTABLE="$<TARGET_FILE:triax>")
+add_dependencies(triax_tests triax)
+gtest_discover_tests(triax_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
