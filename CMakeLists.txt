@@ -28,7 +28,9 @@ endif()
 
 # Flags shared by every target of the project, kept on an interface target (no global flag editing).
 add_library(triax_flags INTERFACE)
-target_compile_options(triax_flags INTERFACE -Wall -Wextra -Wpedantic)
+target_compile_options(triax_flags INTERFACE -Wall -Wextra -Wpedantic
+  # sqrt never sets errno here: lets the compiler emit the bare instruction in the contact kernels.
+  -fno-math-errno)
 if(TRIAX_NATIVE)
   target_compile_options(triax_flags INTERFACE -march=native)
 endif()

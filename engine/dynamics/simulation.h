@@ -163,6 +163,10 @@ class Simulation {
     double x, y, z;   ///< scaled position, cell units
     double radius;    ///< m
   };
+  struct PairConstants {
+    double effective_radius;  ///< R*, m
+    double effective_mass;    ///< m*, kg
+  };
   struct VelocityMass {
     Vec3 velocity;    ///< fluctuating velocity, m/s
     double mass;      ///< kg
@@ -181,10 +185,201 @@ class Simulation {
   }
 
   void advance_one_step() {
-    compute_pair_forces();
+    if constexpr (kHasLaneKernel) {
+      compute_pair_forces_on_lanes();
+    } else {
+      compute_pair_forces();
+    }
     integrate();
     ++step_count_;
     if (needs_rebuild()) rebuild_list();
+  }
+
+  /// Pairs within reach are evaluated in batches of kLanes: a law with a lane kernel
+  /// (`force_kernel<LaneReal>`) runs on SIMD registers, any other law runs its scalar code per
+  /// lane. Partial batches are padded, so every pair goes through the same code and results do not
+  /// depend on where a thread's block boundary falls.
+  static constexpr bool kHasLaneKernel = requires(const Law& law, LaneReal r, Vec3Of<LaneReal> v) {
+    law.template force_kernel<LaneReal>(r, v, v, r, r, v, r, 1.0);
+  };
+  static constexpr int kBatch = kLanes;
+
+  struct Batch {
+    alignas(64) double branch[3][kBatch];     // l, m
+    alignas(64) double velocity[3][kBatch];   // relative velocity, m/s
+    alignas(64) double sum_radii[kBatch];     // Ri + Rj, m
+    alignas(64) double effective_radius[kBatch];
+    alignas(64) double effective_mass[kBatch];
+    alignas(64) double tangential[3][kBatch];  // history: Ft, N
+    alignas(64) double stiffness[kBatch];      // history: kt, N/m
+    alignas(64) double overlap[kBatch];        // out: α, m
+    alignas(64) double force[3][kBatch];       // out: total force on i, N
+    History history[kBatch];                   // laws without a lane kernel
+    std::uint32_t pair[kBatch];
+    int size = 0;
+
+    void add(std::uint32_t p, const Vec3& l, const Vec3& v, double radii, const PairConstants& c, const History& h) {
+      const int k = size++;
+      pair[k] = p;
+      for (int d = 0; d < 3; ++d) {
+        branch[d][k] = l[d];
+        velocity[d][k] = v[d];
+      }
+      sum_radii[k] = radii;
+      effective_radius[k] = c.effective_radius;
+      effective_mass[k] = c.effective_mass;
+      if constexpr (kHasLaneKernel) {
+        for (int d = 0; d < 3; ++d) tangential[d][k] = h.tangential_force[d];
+        stiffness[k] = h.tangential_stiffness;
+      } else {
+        history[k] = h;
+      }
+    }
+  };
+
+  void evaluate_batch(Batch& batch, History* history, Vec3* pair_force, const Law& law, double dt) const {
+    const int used = batch.size;
+    if constexpr (kHasLaneKernel) {
+      for (int k = used; k < kBatch; ++k) {  // pad with lane 0: computed, never stored
+        for (int d = 0; d < 3; ++d) {
+          batch.branch[d][k] = batch.branch[d][0];
+          batch.velocity[d][k] = batch.velocity[d][0];
+          batch.tangential[d][k] = batch.tangential[d][0];
+        }
+        batch.sum_radii[k] = batch.sum_radii[0];
+        batch.effective_radius[k] = batch.effective_radius[0];
+        batch.effective_mass[k] = batch.effective_mass[0];
+        batch.stiffness[k] = batch.stiffness[0];
+      }
+      const auto load = [](const double* v) { return LaneReal(v, stdx::vector_aligned); };
+      const auto load3 = [&](double (*v)[kBatch]) { return Vec3Of<LaneReal>{load(v[0]), load(v[1]), load(v[2])}; };
+      const Vec3Of<LaneReal> branch = load3(batch.branch);
+      const LaneReal distance = square_root(dot(branch, branch));
+      const LaneReal overlap = load(batch.sum_radii) - distance;
+      const Vec3Of<LaneReal> normal = branch * (LaneReal(1.0) / distance);
+      Vec3Of<LaneReal> tangential = load3(batch.tangential);
+      LaneReal stiffness = load(batch.stiffness);
+      const Vec3Of<LaneReal> total =
+          law.template force_kernel<LaneReal>(overlap, normal, load3(batch.velocity), load(batch.effective_radius),
+                                              load(batch.effective_mass), tangential, stiffness, dt);
+      overlap.copy_to(batch.overlap, stdx::vector_aligned);
+      tangential.x.copy_to(batch.tangential[0], stdx::vector_aligned);
+      tangential.y.copy_to(batch.tangential[1], stdx::vector_aligned);
+      tangential.z.copy_to(batch.tangential[2], stdx::vector_aligned);
+      stiffness.copy_to(batch.stiffness, stdx::vector_aligned);
+      total.x.copy_to(batch.force[0], stdx::vector_aligned);
+      total.y.copy_to(batch.force[1], stdx::vector_aligned);
+      total.z.copy_to(batch.force[2], stdx::vector_aligned);
+      for (int k = 0; k < used; ++k) {
+        const std::uint32_t p = batch.pair[k];
+        if (!Law::interacts(batch.overlap[k], history[p])) {
+          Law::separate(history[p]);
+          pair_force[p] = Vec3{};
+          continue;
+        }
+        history[p].tangential_force = {batch.tangential[0][k], batch.tangential[1][k], batch.tangential[2][k]};
+        history[p].tangential_stiffness = batch.stiffness[k];
+        pair_force[p] = {batch.force[0][k], batch.force[1][k], batch.force[2][k]};
+      }
+    } else {
+      for (int k = 0; k < used; ++k) {
+        const std::uint32_t p = batch.pair[k];
+        const Vec3 l{batch.branch[0][k], batch.branch[1][k], batch.branch[2][k]};
+        const double distance = std::sqrt(norm2(l));
+        const double overlap = batch.sum_radii[k] - distance;
+        if (!Law::interacts(overlap, batch.history[k])) {
+          Law::separate(history[p]);
+          pair_force[p] = Vec3{};
+          continue;
+        }
+        const ContactKinematics contact{overlap, l * (1.0 / distance),
+                                        {batch.velocity[0][k], batch.velocity[1][k], batch.velocity[2][k]},
+                                        batch.effective_radius[k], batch.effective_mass[k]};
+        pair_force[p] = law.force_on_first(contact, batch.history[k], dt);
+        history[p] = batch.history[k];
+      }
+    }
+    batch.size = 0;
+  }
+
+  /// Laws with a lane kernel (touching-only laws such as HertzMindlin) run on SIMD registers over
+  /// consecutive pairs of the list, kLanes at a time, branch-free: pairs that do not touch are
+  /// computed and masked out. Every pair goes through the same instructions, so the result does
+  /// not depend on how the pairs are split between threads.
+  void compute_pair_forces_on_lanes() {
+    const Vec3 edges = cell_.edges();
+    const Vec3 rate = last_deformation_rate_;
+    const double dt = config_.time_step;
+    const auto* pos = position_.data();
+    const auto* vel = velocity_.data();
+    const std::uint32_t* first = pair_first_.data();
+    const std::uint32_t* second = list_.seconds().data();
+    const ImageShift* shift = list_.shifts().data();
+    const double* effective_radius = pair_effective_radius_.data();
+    const double* effective_mass = pair_effective_mass_.data();
+    History* history = history_.data();
+    Vec3* pair_force = pair_force_.data();
+    const Law law = law_;
+    const std::size_t pairs = list_.pair_count();
+    const std::size_t batches = (pairs + kLanes - 1) / kLanes;
+    parallel_rows(batches, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t b = begin; b < end; ++b)
+        evaluate_lanes(b * kLanes, static_cast<int>(std::min<std::size_t>(kLanes, pairs - b * kLanes)), edges, rate,
+                       dt, pos, vel, first, second, shift, effective_radius, effective_mass, history, pair_force, law);
+    });
+  }
+
+  /// One SIMD batch of consecutive pairs [p0, p0 + count). Flattened: the SIMD library's
+  /// small functions must all be inlined to stay in registers.
+  [[gnu::flatten]] static void evaluate_lanes(std::size_t p0, int count, const Vec3& edges, const Vec3& rate, double dt,
+                                              const PositionRadius* pos, const VelocityMass* vel,
+                                              const std::uint32_t* first, const std::uint32_t* second,
+                                              const ImageShift* shift, const double* effective_radius,
+                                              const double* effective_mass, History* history, Vec3* pair_force,
+                                              const Law& law) {
+    // Lanes past the end of the list repeat the last pair (computed, never stored).
+    const auto pair_of = [&](int k) { return p0 + static_cast<std::size_t>(std::min(k, count - 1)); };
+    const auto gather = [&](auto&& value) { return LaneReal([&](auto k) { return value(pair_of(k)); }); };
+    const Vec3Of<LaneReal> branch{
+        (gather([&](std::size_t p) { return pos[second[p]].x; }) - gather([&](std::size_t p) { return pos[first[p]].x; }) +
+         gather([&](std::size_t p) { return double(shift[p].x); })) * LaneReal(edges.x),
+        (gather([&](std::size_t p) { return pos[second[p]].y; }) - gather([&](std::size_t p) { return pos[first[p]].y; }) +
+         gather([&](std::size_t p) { return double(shift[p].y); })) * LaneReal(edges.y),
+        (gather([&](std::size_t p) { return pos[second[p]].z; }) - gather([&](std::size_t p) { return pos[first[p]].z; }) +
+         gather([&](std::size_t p) { return double(shift[p].z); })) * LaneReal(edges.z)};
+    const LaneReal sum_radii = gather([&](std::size_t p) { return pos[first[p]].radius; }) +
+                               gather([&](std::size_t p) { return pos[second[p]].radius; });
+    const LaneReal distance = square_root(dot(branch, branch));
+    const LaneReal overlap = sum_radii - distance;
+    const Vec3Of<LaneReal> normal = branch * (LaneReal(1.0) / distance);
+    const Vec3Of<LaneReal> velocity{
+        gather([&](std::size_t p) { return vel[second[p]].velocity.x; }) -
+            gather([&](std::size_t p) { return vel[first[p]].velocity.x; }) + LaneReal(rate.x) * branch.x,
+        gather([&](std::size_t p) { return vel[second[p]].velocity.y; }) -
+            gather([&](std::size_t p) { return vel[first[p]].velocity.y; }) + LaneReal(rate.y) * branch.y,
+        gather([&](std::size_t p) { return vel[second[p]].velocity.z; }) -
+            gather([&](std::size_t p) { return vel[first[p]].velocity.z; }) + LaneReal(rate.z) * branch.z};
+    Vec3Of<LaneReal> tangential{gather([&](std::size_t p) { return history[p].tangential_force.x; }),
+                                gather([&](std::size_t p) { return history[p].tangential_force.y; }),
+                                gather([&](std::size_t p) { return history[p].tangential_force.z; })};
+    LaneReal stiffness = gather([&](std::size_t p) { return history[p].tangential_stiffness; });
+    const Vec3Of<LaneReal> total = law.template force_kernel<LaneReal>(
+        overlap, normal, velocity, gather([&](std::size_t p) { return effective_radius[p]; }),
+        gather([&](std::size_t p) { return effective_mass[p]; }), tangential, stiffness, dt);
+    const LaneMask touching = overlap > LaneReal(0.0);
+    const LaneReal zero(0.0);
+    alignas(64) double out[7][kLanes];
+    select(touching, tangential.x, zero).copy_to(out[0], stdx::vector_aligned);
+    select(touching, tangential.y, zero).copy_to(out[1], stdx::vector_aligned);
+    select(touching, tangential.z, zero).copy_to(out[2], stdx::vector_aligned);
+    select(touching, stiffness, zero).copy_to(out[3], stdx::vector_aligned);
+    select(touching, total.x, zero).copy_to(out[4], stdx::vector_aligned);
+    select(touching, total.y, zero).copy_to(out[5], stdx::vector_aligned);
+    select(touching, total.z, zero).copy_to(out[6], stdx::vector_aligned);
+    for (int k = 0; k < count; ++k) {
+      history[p0 + k] = History{{out[0][k], out[1][k], out[2][k]}, out[3][k]};
+      pair_force[p0 + k] = {out[4][k], out[5][k], out[6][k]};
+    }
   }
 
   void compute_pair_forces() {
@@ -196,45 +391,34 @@ class Simulation {
     const std::uint32_t* row = list_.row_begins().data();
     const std::uint32_t* second = list_.seconds().data();
     const ImageShift* shift = list_.shifts().data();
+    const PairConstants* constants = pair_constants_.data();
     History* history = history_.data();
     Vec3* pair_force = pair_force_.data();
     const Law law = law_;
     const std::size_t n = size();
     parallel_rows(n, [&](std::size_t begin, std::size_t end) {
+      Batch batch;
       for (std::size_t i = begin; i < end; ++i) {
         const PositionRadius pi = pos[i];
+        const Vec3 vi = vel[i].velocity;
         for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) {
           const std::uint32_t j = second[p];
           const PositionRadius pj = pos[j];
           const ImageShift s = shift[p];
           const Vec3 l{(pj.x - pi.x + s.x) * edges.x, (pj.y - pi.y + s.y) * edges.y,
                        (pj.z - pi.z + s.z) * edges.z};
-          const double distance2 = norm2(l);
-          const double contact_distance = pi.radius + pj.radius + Law::reach(history[p]);
-          if (distance2 >= contact_distance * contact_distance) {
+          const double sum_radii = pi.radius + pj.radius;
+          const double reach = sum_radii + Law::reach(history[p]);
+          if (norm2(l) >= reach * reach) {
             Law::separate(history[p]);
             pair_force[p] = Vec3{};
             continue;
           }
-          const double distance = std::sqrt(distance2);
-          const double overlap = pi.radius + pj.radius - distance;
-          if (!Law::interacts(overlap, history[p])) {
-            Law::separate(history[p]);
-            pair_force[p] = Vec3{};
-            continue;
-          }
-          const Vec3 normal = l * (1.0 / distance);
-          const VelocityMass& vi = vel[i];
-          const VelocityMass& vj = vel[j];
-          ContactKinematics contact;
-          contact.overlap = overlap;
-          contact.normal = normal;
-          contact.relative_velocity = vj.velocity - vi.velocity + hadamard(rate, l);
-          contact.effective_radius = pi.radius * pj.radius / (pi.radius + pj.radius);
-          contact.effective_mass = vi.mass * vj.mass / (vi.mass + vj.mass);
-          pair_force[p] = law.force_on_first(contact, history[p], dt);
+          batch.add(p, l, vel[j].velocity - vi + hadamard(rate, l), sum_radii, constants[p], history[p]);
+          if (batch.size == kBatch) evaluate_batch(batch, history, pair_force, law, dt);
         }
       }
+      if (batch.size > 0) evaluate_batch(batch, history, pair_force, law, dt);
     });
   }
 
@@ -331,6 +515,20 @@ class Simulation {
     list_ = std::move(next);
     history_ = std::move(next_history);
     pair_force_.assign(list_.pair_count(), Vec3{});
+    pair_constants_.resize(list_.pair_count());
+    pair_first_.resize(list_.pair_count());
+    pair_effective_radius_.resize(list_.pair_count());
+    pair_effective_mass_.resize(list_.pair_count());
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::uint32_t p = list_.row_begin(i); p < list_.row_begin(i + 1); ++p) {
+        const std::uint32_t j = list_.second(p);
+        pair_constants_[p] = {effective_radius(position_[i].radius, position_[j].radius),
+                              effective_mass(velocity_[i].mass, velocity_[j].mass)};
+        pair_first_[p] = static_cast<std::uint32_t>(i);
+        pair_effective_radius_[p] = pair_constants_[p].effective_radius;
+        pair_effective_mass_[p] = pair_constants_[p].effective_mass;
+      }
+    }
     reference_position_ = std::move(scaled_positions);
     reference_edges_ = cell_.edges();
     max_displacement2_ = 0.0;
@@ -369,6 +567,10 @@ class Simulation {
   VerletList list_;
   std::vector<History> history_;
   std::vector<Vec3> pair_force_;
+  std::vector<PairConstants> pair_constants_;
+  std::vector<std::uint32_t> pair_first_;
+  std::vector<double> pair_effective_radius_;
+  std::vector<double> pair_effective_mass_;
 
   // neighbour-list upkeep
   std::vector<Vec3> reference_position_;

@@ -1,0 +1,217 @@
+#pragma once
+// The modified JKR cement bond (MODEL.md §3.4): the JKR relations of one pair, and the bonded
+// contact law `BondedHertzMindlin` (state machine Hertz → bonded → broken) with the interface of
+// HertzMindlin, templated into the force loop.
+//
+// Scaled form used throughout (exact rewriting of eqs. 3.4a–c): with a_c the contact radius at the
+// maximum tension (a_c³ = 3 R* Fnc / (4 E*)), α_c = a_c²/R* and t = sqrt(a / a_c),
+//     α = α_c (t⁴ − 4t/3)        Fn = Fnc (t⁶ − 2t³)
+// The stable branch is t ≥ 1; t = 1 is the maximum tension Fn = −Fnc at α = −α_c/3 = −αf/3^(2/3).
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numbers>
+
+#include "engine/contact/contact_kinematics.h"
+#include "engine/contact/hertz_mindlin.h"
+#include "engine/material/material.h"
+
+namespace triax {
+
+/// Root t ≥ 1 of t⁴ − 4t/3 = `scaled_overlap` (= α/α_c), the stable JKR branch; t = sqrt(a/a_c).
+/// Safeguarded Newton: g(t) = t⁴ − 4t/3 − α/α_c is convex and increasing on t ≥ 1 (g' ≥ 8/3), so
+/// from the lower bound t0 = (α/α_c + 4/3)^(1/4) one step lands above the root and the iterates then
+/// decrease monotonically; iteration stops when they stop decreasing (converged to rounding).
+/// Below the branch end (α/α_c ≤ −1/3) returns 1.
+inline double jkr_stable_root(double scaled_overlap) {
+  constexpr double four_thirds = 4.0 / 3.0;
+  if (scaled_overlap <= -1.0 / 3.0) return 1.0;
+  const auto newton_step = [scaled_overlap](double t) {
+    const double t3 = t * t * t;
+    return (t3 * t - four_thirds * t - scaled_overlap) / (4.0 * t3 - four_thirds);
+  };
+  double t = std::sqrt(std::sqrt(scaled_overlap + four_thirds));  // g(t0) = (4/3)(1 − t0) ≤ 0
+  t = std::max(1.0, t - newton_step(t));
+  for (int iteration = 0; iteration < 64; ++iteration) {
+    const double next = t - newton_step(t);
+    if (!(next < t)) break;
+    t = next;
+  }
+  return t;
+}
+
+/// The JKR relations of one pair, fixed by E*, R* and the bond strength Γ (MODEL.md §3.4).
+class JkrBond {
+ public:
+  /// `effective_modulus` E* (Pa), `effective_radius` R* (m), `bond_strength` Γ (J/m², > 0).
+  JkrBond(double effective_modulus, double effective_radius, double bond_strength)
+      : critical_force_(1.5 * std::numbers::pi * bond_strength * effective_radius),
+        critical_contact_radius_(std::cbrt(0.75 * effective_radius * critical_force_ / effective_modulus)),
+        overlap_scale_(critical_contact_radius_ * critical_contact_radius_ / effective_radius) {}
+
+  /// Fnc = 1.5 π Γ R*, magnitude of the largest tensile force, N (MODEL.md eq. 3.4c)
+  [[nodiscard]] double critical_force() const { return critical_force_; }
+  /// a_c, contact radius at the maximum tension: a_c³ = 3 R* Fnc / (4 E*), m
+  [[nodiscard]] double critical_contact_radius() const { return critical_contact_radius_; }
+  /// αf = (3 Fnc² / (16 R* E*²))^(1/3) = α_c / 3^(1/3), m (> 0) (MODEL.md eq. 3.4d)
+  [[nodiscard]] double failure_overlap() const { return overlap_scale_ / std::cbrt(3.0); }
+  /// α_break = −αf / 3^(2/3) = −α_c / 3, m (< 0): the maximum tension, where the modified bond breaks.
+  [[nodiscard]] double break_overlap() const { return -overlap_scale_ / 3.0; }
+
+  /// α(a) = a²/R* − sqrt(2π Γ a / E*), m (MODEL.md eq. 3.4a); `contact_radius` a in m.
+  [[nodiscard]] double overlap_at(double contact_radius) const {
+    const double t = std::sqrt(contact_radius / critical_contact_radius_);
+    return overlap_scale_ * (t * t * t * t - 4.0 / 3.0 * t);
+  }
+  /// Fn(a) = 4 E* a³/(3 R*) − sqrt(8π Γ E* a³), N, negative tensile (MODEL.md eq. 3.4b)
+  [[nodiscard]] double normal_force_at(double contact_radius) const {
+    const double t3 = std::pow(contact_radius / critical_contact_radius_, 1.5);
+    return critical_force_ * t3 * (t3 - 2.0);
+  }
+
+  /// The stable-branch state at overlap α (m, ≥ α_break; clamped to the branch end below).
+  struct State {
+    double contact_radius;  ///< a, m
+    double normal_force;    ///< Fn, N, negative tensile
+  };
+  [[nodiscard]] State at_overlap(double overlap) const {
+    const double t = jkr_stable_root(overlap / overlap_scale_);
+    const double t3 = t * t * t;
+    return {critical_contact_radius_ * t * t, critical_force_ * t3 * (t3 - 2.0)};
+  }
+  /// a on the stable branch of eq. 3.4a at overlap α (m), m
+  [[nodiscard]] double contact_radius(double overlap) const { return at_overlap(overlap).contact_radius; }
+  /// Fn (eq. 3.4b) on the stable branch at overlap α (m), N, negative tensile
+  [[nodiscard]] double normal_force(double overlap) const { return at_overlap(overlap).normal_force; }
+
+ private:
+  double critical_force_;           ///< Fnc, N
+  double critical_contact_radius_;  ///< a_c, m
+  double overlap_scale_;            ///< α_c = a_c²/R*, m
+};
+
+/// Lifecycle of a pair under the bonded law (MODEL.md §3.4). Zero (hertz) for a new pair.
+enum class BondState : std::uint8_t { hertz, bonded, broken };
+
+/// Hertz–Mindlin for unbonded pairs, the modified JKR bond (normal) with Mindlin–Thornton
+/// (tangential) and the adhesive Coulomb cap μ (Fn + 2 Fnc) for bonded ones (MODEL.md §3.2–3.4).
+/// A pair in state hertz or broken computes exactly HertzMindlin (the same code, the same bits).
+struct BondedHertzMindlin {
+  struct Params {
+    double effective_modulus;        ///< E*, Pa
+    double effective_shear_modulus;  ///< G*, Pa
+    double friction;                 ///< Coulomb coefficient μ, dimensionless
+    double damping;                  ///< β of MODEL.md §3.3, dimensionless
+    double bond_strength;            ///< work of adhesion Γ, J/m² (> 0 for bonds to form)
+
+    static Params from(const Material& material, double friction, double damping, double bond_strength) {
+      return {material.effective_modulus(), material.effective_shear_modulus(), friction, damping, bond_strength};
+    }
+  };
+
+  /// Per-contact history. Value-initialised (History{}) for a new pair: state hertz.
+  struct History {
+    Vec3 tangential_force;        ///< Ft on i, N; after a break, the last bonded Ft until clear_break
+    double tangential_stiffness;  ///< kt at the last update, N/m
+    double break_overlap;         ///< α_break of the bond, m (< 0), set by bond(); 0 if never bonded
+    BondState state;
+    bool just_broke;              ///< set by the call that broke the bond; the loop collects, then clear_break
+  };
+
+  /// How far apart (m) the pair still interacts: |α_break| while bonded, else touching only.
+  static constexpr double reach(const History& history) {
+    return history.state == BondState::bonded ? -history.break_overlap : 0.0;
+  }
+  /// True when the pair interacts at `overlap` (m): bonded while α > α_break, else while α > 0.
+  static constexpr bool interacts(double overlap, const History& history) {
+    return history.state == BondState::bonded ? overlap > history.break_overlap : overlap > 0.0;
+  }
+  /// The pair stopped interacting. A bonded pair has just been pulled past α_break: the bond
+  /// breaks (state broken for good, `just_broke` set, Ft kept for the loop to collect). A Hertz or
+  /// broken pair forgets its tangential history, as in HertzMindlin.
+  static void separate(History& history) {
+    if (history.state == BondState::bonded) {
+      history.state = BondState::broken;
+      history.just_broke = true;
+      return;
+    }
+    if (history.tangential_stiffness != 0.0) {
+      history.tangential_force = Vec3{};
+      history.tangential_stiffness = 0.0;
+    }
+  }
+  /// The loop has recorded the break: the separated pair forgets its tangential history.
+  static void clear_break(History& history) {
+    history.just_broke = false;
+    history.tangential_force = Vec3{};
+    history.tangential_stiffness = 0.0;
+  }
+
+  Params params;
+
+  /// The unbonded law these parameters give.
+  [[nodiscard]] HertzMindlin hertz() const {
+    return HertzMindlin{{params.effective_modulus, params.effective_shear_modulus, params.friction, params.damping}};
+  }
+  /// The JKR relations of a pair of effective radius R* (m).
+  [[nodiscard]] JkrBond jkr(double effective_radius) const {
+    return JkrBond(params.effective_modulus, effective_radius, params.bond_strength);
+  }
+
+  /// The bonding event (MODEL.md §6 step 4): a touching Hertz pair (α > 0, m) becomes bonded; the new
+  /// bond takes the JKR force at the current overlap (no offset), tangential history kept.
+  /// Broken pairs never re-bond; Γ = 0 forms no bond. Returns true when a bond was formed.
+  bool bond(History& history, double overlap, double effective_radius) const {
+    if (history.state != BondState::hertz || !(overlap > 0.0) || !(params.bond_strength > 0.0)) return false;
+    history.state = BondState::bonded;
+    history.break_overlap = jkr(effective_radius).break_overlap();
+    return true;
+  }
+
+  /// Elastic normal force Fn (N, positive repulsive) at `overlap` (m) for the pair's state.
+  [[nodiscard]] double normal_force(double overlap, double effective_radius, const History& history) const {
+    if (history.state == BondState::bonded) {
+      return interacts(overlap, history) ? jkr(effective_radius).normal_force(overlap) : 0.0;
+    }
+    return hertz().normal_force(overlap, effective_radius);
+  }
+
+  /// Total (elastic + damping) force on i; updates the history. `time_step` in s.
+  [[nodiscard]] Vec3 force_on_first(const ContactKinematics& contact, History& history, double time_step) const {
+    if (history.state != BondState::bonded) return hertz_force_on_first(contact, history, time_step);
+    if (!interacts(contact.overlap, history)) {
+      separate(history);  // the bond breaks; the pair is apart (α < 0): no Hertz force
+      return Vec3{};
+    }
+    const JkrBond relations = jkr(contact.effective_radius);
+    const JkrBond::State jkr_state = relations.at_overlap(contact.overlap);
+    // MODEL.md §3.2–3.3 with the JKR contact radius: kt = 8 G* a, kn = 2 E* a (damping only).
+    const double normal_stiffness = 2.0 * params.effective_modulus * jkr_state.contact_radius;
+    const double tangential_stiffness = 8.0 * params.effective_shear_modulus * jkr_state.contact_radius;
+    const double sliding_limit = params.friction * (jkr_state.normal_force + 2.0 * relations.critical_force());
+    const Vec3 tangential_velocity = update_tangential_force(
+        history.tangential_force, history.tangential_stiffness, tangential_stiffness, sliding_limit, contact, time_step);
+    const double normal_speed = dot(contact.relative_velocity, contact.normal);
+    const double normal_damping = 2.0 * params.damping * std::sqrt(contact.effective_mass * normal_stiffness);
+    const double tangential_damping =
+        normal_damping * std::sqrt(4.0 * params.effective_shear_modulus / params.effective_modulus);
+    return contact.normal * (normal_damping * normal_speed - jkr_state.normal_force) + history.tangential_force +
+           tangential_velocity * tangential_damping;
+  }
+
+  /// The elastic force for the stress tensor, from the overlap and the stored history.
+  [[nodiscard]] ElasticForce elastic_force(double overlap, double effective_radius, const History& history) const {
+    return {normal_force(overlap, effective_radius, history), history.tangential_force};
+  }
+
+ private:
+  Vec3 hertz_force_on_first(const ContactKinematics& contact, History& history, double time_step) const {
+    HertzMindlin::History hertz_history{history.tangential_force, history.tangential_stiffness};
+    const Vec3 force = hertz().force_on_first(contact, hertz_history, time_step);
+    history.tangential_force = hertz_history.tangential_force;
+    history.tangential_stiffness = hertz_history.tangential_stiffness;
+    return force;
+  }
+};
+
+}  // namespace triax

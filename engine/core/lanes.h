@@ -1,0 +1,39 @@
+#pragma once
+// Lane-generic arithmetic: the contact kernels are written once over a number type `Real` that is
+// either `double` (one contact) or `LaneReal` (a SIMD batch of contacts). Both instantiations
+// execute the same IEEE operations in the same order, so they give the same bits.
+#include <cmath>
+#include <experimental/simd>
+
+namespace triax {
+
+namespace stdx = std::experimental;
+/// The widest SIMD vector of doubles of the build target (8 lanes with AVX-512).
+using LaneReal = stdx::native_simd<double>;
+using LaneMask = LaneReal::mask_type;
+inline constexpr int kLanes = static_cast<int>(LaneReal::size());
+
+inline double select(bool mask, double if_true, double if_false) { return mask ? if_true : if_false; }
+inline LaneReal select(const LaneMask& mask, const LaneReal& if_true, const LaneReal& if_false) {
+  LaneReal out = if_false;
+  stdx::where(mask, out) = if_true;
+  return out;
+}
+inline double square_root(double x) { return std::sqrt(x); }
+inline LaneReal square_root(const LaneReal& x) { return stdx::sqrt(x); }
+
+/// A 3-vector over `Real`.
+template <class Real>
+struct Vec3Of {
+  Real x, y, z;
+};
+template <class Real>
+inline Vec3Of<Real> operator+(const Vec3Of<Real>& a, const Vec3Of<Real>& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+template <class Real>
+inline Vec3Of<Real> operator-(const Vec3Of<Real>& a, const Vec3Of<Real>& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+template <class Real>
+inline Vec3Of<Real> operator*(const Vec3Of<Real>& a, const Real& s) { return {a.x * s, a.y * s, a.z * s}; }
+template <class Real>
+inline Real dot(const Vec3Of<Real>& a, const Vec3Of<Real>& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+
+}  // namespace triax

@@ -1,0 +1,31 @@
+#pragma once
+// An XDMF side file that lets ParaView (readers "Xdmf3ReaderS" and the XDMF 2 reader) and VisIt show
+// particle snapshots kept in an HDF5 file, without copying them: a temporal collection with one
+// Polyvertex grid per snapshot, whose geometry and attributes are hyperslabs (one row) of the
+// time-dependent datasets.
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace triax {
+
+struct XdmfParticleSeries {
+  std::string hdf5_file;         ///< the HDF5 file as the .xdmf names it, relative to the .xdmf's folder
+  std::string position_dataset;  ///< [snapshots][particles][3] float64, m
+  std::string velocity_dataset;  ///< [snapshots][particles][3] float64, m/s
+  std::string radius_dataset;    ///< [snapshots][particles] float64, m
+  std::size_t particles = 0;
+  std::vector<std::int64_t> steps;  ///< one per snapshot, in row order of the datasets
+  std::vector<double> times;        ///< s, one per snapshot
+};
+
+/// The XDMF 3 document (plain XML, no XInclude).
+std::string particle_series_xdmf(const XdmfParticleSeries& series);
+
+/// Writes the document to `path` through a temporary file and a rename, so that a reader (or a
+/// killed writer) never leaves half a file behind. Throws OutputFileError.
+void write_particle_series_xdmf(const XdmfParticleSeries& series, const std::filesystem::path& path);
+
+}  // namespace triax

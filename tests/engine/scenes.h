@@ -1,0 +1,147 @@
+#pragma once
+// Scenes and independent reference evaluations shared by the engine tests. Everything here is
+// written from MODEL.md, not taken from the engine, so that the tests compare against it.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <random>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+#include "engine/core/vec3.h"
+#include "engine/material/material.h"
+#include "engine/particles/packing.h"
+
+namespace triax::test {
+
+// ---- effective values and Hertz, from MODEL.md §3 and eq. 3.1 -----------------------------------
+
+/// 1/E* = (1−ν²)/E + (1−ν²)/E for two spheres of one material, Pa
+inline double effective_modulus_of(double young_modulus, double poisson_ratio) {
+  const double compliance = (1.0 - poisson_ratio * poisson_ratio) / young_modulus;
+  return 1.0 / (compliance + compliance);
+}
+/// 1/G* = (2−ν)/G + (2−ν)/G, G = E/(2(1+ν)), Pa
+inline double effective_shear_modulus_of(double young_modulus, double poisson_ratio) {
+  const double shear_modulus = young_modulus / (2.0 * (1.0 + poisson_ratio));
+  const double compliance = (2.0 - poisson_ratio) / shear_modulus;
+  return 1.0 / (compliance + compliance);
+}
+/// Fn = (4/3) E* sqrt(R*) α^(3/2), N
+inline double hertz_force(double effective_modulus, double effective_radius, double overlap) {
+  return overlap > 0.0 ? 4.0 / 3.0 * effective_modulus * std::sqrt(effective_radius) * std::pow(overlap, 1.5)
+                       : 0.0;
+}
+/// kn = dFn/dα = 2 E* sqrt(R* α), N/m
+inline double hertz_stiffness(double effective_modulus, double effective_radius, double overlap) {
+  return overlap > 0.0 ? 2.0 * effective_modulus * std::sqrt(effective_radius * overlap) : 0.0;
+}
+/// Elastic energy ∫ Fn dα = (8/15) E* sqrt(R*) α^(5/2), J
+inline double hertz_energy(double effective_modulus, double effective_radius, double overlap) {
+  return overlap > 0.0 ? 8.0 / 15.0 * effective_modulus * std::sqrt(effective_radius) * std::pow(overlap, 2.5)
+                       : 0.0;
+}
+/// m = ρ (4/3) π R³, kg
+inline double sphere_mass_of(double density, double radius) {
+  return density * 4.0 / 3.0 * 3.14159265358979323846 * radius * radius * radius;
+}
+
+// ---- periodic geometry --------------------------------------------------------------------------
+
+/// The nearest periodic image of the separation `d` in a cuboid of `edges` (m).
+inline Vec3 nearest_image(Vec3 d, const Vec3& edges) {
+  for (int k = 0; k < 3; ++k) d[k] -= edges[k] * std::nearbyint(d[k] / edges[k]);
+  return d;
+}
+
+struct BrutePair {
+  std::size_t i, j;  ///< i < j
+  Vec3 branch;       ///< from i to the nearest image of j, m
+  double overlap;    ///< Ri + Rj − |branch|, m
+};
+
+/// Every pair (all N²/2 of them) whose nearest-image gap is below `padding` (m).
+inline std::vector<BrutePair> brute_force_pairs(const std::vector<Vec3>& positions,
+                                                const std::vector<double>& radii, const Vec3& edges,
+                                                double padding) {
+  std::vector<BrutePair> out;
+  for (std::size_t i = 0; i < positions.size(); ++i)
+    for (std::size_t j = i + 1; j < positions.size(); ++j) {
+      const Vec3 l = nearest_image(positions[j] - positions[i], edges);
+      const double overlap = radii[i] + radii[j] - norm(l);
+      if (overlap > -padding) out.push_back({i, j, l, overlap});
+    }
+  return out;
+}
+
+// ---- scenes -------------------------------------------------------------------------------------
+
+/// The reference PSD of MODEL.md §2: diameter (m) and count out of 5206.
+inline constexpr std::array<std::pair<double, int>, 8> kReferencePsd{{{0.15e-3, 614},
+                                                                      {0.18e-3, 911},
+                                                                      {0.20e-3, 783},
+                                                                      {0.22e-3, 811},
+                                                                      {0.25e-3, 1027},
+                                                                      {0.275e-3, 583},
+                                                                      {0.30e-3, 318},
+                                                                      {0.355e-3, 159}}};
+
+/// Radii (m) of about `count` spheres in the proportions of the reference PSD (rounded counts).
+inline std::vector<double> psd_radii(int count) {
+  std::vector<double> radii;
+  for (const auto& [diameter, reference_count] : kReferencePsd) {
+    const int n = static_cast<int>(std::lround(static_cast<double>(reference_count) * count / 5206.0));
+    radii.insert(radii.end(), static_cast<std::size_t>(n), 0.5 * diameter);
+  }
+  return radii;
+}
+
+/// Spheres of `radii` at uniform random positions in a cubic cell of the given solid fraction.
+/// With `allow_overlap` false, positions are drawn again until the sphere overlaps none placed.
+inline Packing random_packing(std::vector<double> radii, double solid_fraction, std::uint64_t seed,
+                              bool allow_overlap) {
+  Packing packing;
+  double solid = 0.0;
+  for (double r : radii) solid += 4.0 / 3.0 * 3.14159265358979323846 * r * r * r;
+  const double edge = std::cbrt(solid / solid_fraction);
+  packing.cell_edges = {edge, edge, edge};
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  // Largest first, so that rejection sampling places the hard ones while there is room.
+  std::sort(radii.begin(), radii.end(), [](double a, double b) { return a > b; });
+  for (double r : radii) {
+    Vec3 x;
+    for (int attempt = 0;; ++attempt) {
+      x = {unit(rng) * edge, unit(rng) * edge, unit(rng) * edge};
+      if (allow_overlap) break;
+      bool free = true;
+      for (std::size_t k = 0; k < packing.size() && free; ++k)
+        free = norm(nearest_image(x - packing.positions[k], packing.cell_edges)) > r + packing.radii[k];
+      if (free) break;
+      if (attempt > 100000) throw std::runtime_error("random_packing: no room; lower the solid fraction");
+    }
+    packing.positions.push_back(x);
+    packing.radii.push_back(r);
+  }
+  return packing;
+}
+
+/// Random velocities (each component uniform in [−speed, speed], m/s), centre-of-mass motion removed.
+inline void add_random_velocities(Packing& packing, double density, double speed, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> component(-speed, speed);
+  Vec3 momentum;
+  double total_mass = 0.0;
+  packing.velocities.resize(packing.size());
+  for (std::size_t i = 0; i < packing.size(); ++i) {
+    packing.velocities[i] = {component(rng), component(rng), component(rng)};
+    const double m = sphere_mass_of(density, packing.radii[i]);
+    momentum += packing.velocities[i] * m;
+    total_mass += m;
+  }
+  for (Vec3& v : packing.velocities) v -= momentum * (1.0 / total_mass);
+}
+
+}  // namespace triax::test
