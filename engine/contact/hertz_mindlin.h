@@ -49,6 +49,15 @@ inline Vec3 update_tangential_force(Vec3& tangential_force, double& previous_sti
   return {tangential_velocity.x, tangential_velocity.y, tangential_velocity.z};
 }
 
+/// What a contact kernel returns: the force for the dynamics, and the elastic normal part for
+/// the stress and the servo.
+template <class Real>
+struct ContactForce {
+  Vec3Of<Real> total;     ///< elastic + damping force on i, N
+  Real normal_force;      ///< elastic Fn, N (positive repulsive)
+  Real normal_stiffness;  ///< kn = dFn/dα, N/m
+};
+
 struct HertzMindlin {
   struct Params {
     double effective_modulus;        ///< E*, Pa
@@ -92,7 +101,7 @@ struct HertzMindlin {
   /// The kernel over one contact (Real = double) or a SIMD batch (Real = LaneReal). Updates the
   /// history (tangential force, stiffness) and returns the total force on i, N.
   template <class Real>
-  Vec3Of<Real> force_kernel(const Real& overlap, const Vec3Of<Real>& normal, const Vec3Of<Real>& relative_velocity,
+  ContactForce<Real> force_kernel(const Real& overlap, const Vec3Of<Real>& normal, const Vec3Of<Real>& relative_velocity,
                             const Real& effective_radius, const Real& effective_mass, Vec3Of<Real>& tangential_force,
                             Real& tangential_stiffness, double time_step) const {
     const Real contact_radius = square_root(effective_radius * overlap);
@@ -106,8 +115,9 @@ struct HertzMindlin {
     // MODEL.md §3.3; sqrt(m* kt) = sqrt(m* kn) sqrt(kt/kn).
     const Real normal_damping = Real(2.0 * params.damping) * square_root(effective_mass * normal_stiffness);
     const Real tangential_damping = normal_damping * Real(tangential_damping_ratio);
-    return normal * (normal_damping * normal_speed - normal_force) + tangential_force +
-           tangential_velocity * tangential_damping;
+    return {normal * (normal_damping * normal_speed - normal_force) + tangential_force +
+                tangential_velocity * tangential_damping,
+            normal_force, normal_stiffness};
   }
 
   /// Total (elastic + damping) force on i for one touching contact; updates the history.
@@ -116,7 +126,7 @@ struct HertzMindlin {
     const Vec3Of<double> total = force_kernel<double>(
         contact.overlap, {contact.normal.x, contact.normal.y, contact.normal.z},
         {contact.relative_velocity.x, contact.relative_velocity.y, contact.relative_velocity.z},
-        contact.effective_radius, contact.effective_mass, force, history.tangential_stiffness, time_step);
+        contact.effective_radius, contact.effective_mass, force, history.tangential_stiffness, time_step).total;
     history.tangential_force = {force.x, force.y, force.z};
     return {total.x, total.y, total.z};
   }

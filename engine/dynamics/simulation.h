@@ -40,10 +40,38 @@ class NumericalBlowUp : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Everything a scene needs to continue with identical bits: saved in checkpoints, and the
+/// bridge between laws at the bonding event. Particles in the simulation's (spatial) order.
+template <class History>
+struct SimulationState {
+  Vec3 cell_edges;              ///< m
+  Vec3 true_strain_rates;       ///< 1/s, compression positive
+  Vec3 last_deformation_rate;   ///< D of the last step, 1/s
+  Vec3 reference_edges;         ///< cell edges at the last neighbour rebuild, m
+  std::int64_t step_count = 0;
+  std::int64_t rebuild_count = 0;
+  double list_range = 0.0;      ///< 2 R_max + bond reach of the last rebuild, m
+  std::vector<Vec3> scaled_position;     ///< cell units (not wrapped since the last rebuild)
+  std::vector<double> radius;            ///< m
+  std::vector<double> mass;              ///< kg
+  std::vector<Vec3> velocity;            ///< fluctuating, m/s
+  std::vector<Vec3> force;               ///< net force of the last step, N
+  std::vector<std::uint32_t> original_index;
+  std::vector<Vec3> reference_position;  ///< scaled positions at the last rebuild
+  std::vector<std::uint32_t> row_begin;  ///< neighbour list rows
+  std::vector<std::uint32_t> second;
+  std::vector<ImageShift> shift;
+  std::vector<History> history;          ///< per listed pair
+};
+
 template <class Law>
 class Simulation {
+  template <class>
+  friend class Simulation;
+
  public:
   using History = typename Law::History;
+  using State = SimulationState<History>;
 
   Simulation(const Packing& packing, const Material& material, Law law, SimulationConfig config)
       : law_(law), config_(config), cell_(packing.cell_edges),
@@ -76,6 +104,81 @@ class Simulation {
       inverse_mass_[k] = 1.0 / m;
     }
     rebuild();
+  }
+
+  /// Continues a saved state (a checkpoint): the run goes on with the same bits.
+  Simulation(const State& state, Law law, SimulationConfig config)
+      : law_(law), config_(config), cell_(state.cell_edges), arena_(std::max(1, config.threads)) {
+    restore(state);
+  }
+
+  /// The state with every pair's history converted to another law's: `convert(old_history,
+  /// overlap_m, effective_radius_m)` returns the new history (e.g. the bonding event, which
+  /// bonds the touching pairs). The neighbour list is rebuilt for the new law's reach.
+  template <class FromLaw, class Convert>
+  Simulation(const Simulation<FromLaw>& from, Law law, Convert&& convert)
+      : law_(law), config_(from.config_), cell_(from.cell_.edges()), arena_(std::max(1, from.config_.threads)) {
+    const auto old = from.state();
+    State state;
+    state.cell_edges = old.cell_edges;
+    state.true_strain_rates = old.true_strain_rates;
+    state.last_deformation_rate = old.last_deformation_rate;
+    state.reference_edges = old.reference_edges;
+    state.step_count = old.step_count;
+    state.rebuild_count = old.rebuild_count;
+    state.list_range = old.list_range;
+    state.scaled_position = old.scaled_position;
+    state.radius = old.radius;
+    state.mass = old.mass;
+    state.velocity = old.velocity;
+    state.force = old.force;
+    state.original_index = old.original_index;
+    state.reference_position = old.reference_position;
+    state.row_begin = old.row_begin;
+    state.second = old.second;
+    state.shift = old.shift;
+    state.history.resize(old.history.size());
+    restore_geometry_only(state);
+    for (std::size_t i = 0; i < size(); ++i) {
+      for (std::uint32_t p = list_.row_begin(i); p < list_.row_begin(i + 1); ++p) {
+        const std::uint32_t j = list_.second(p);
+        const double overlap = position_[i].radius + position_[j].radius - norm(branch(i, p));
+        state.history[p] = convert(old.history[p], overlap, effective_radius(position_[i].radius, position_[j].radius));
+      }
+    }
+    restore(state);
+    rebuild();
+  }
+
+  /// A copy of everything needed to continue with identical bits.
+  [[nodiscard]] State state() const {
+    State s;
+    s.cell_edges = cell_.edges();
+    s.true_strain_rates = cell_.true_strain_rates();
+    s.last_deformation_rate = last_deformation_rate_;
+    s.reference_edges = reference_edges_;
+    s.step_count = step_count_;
+    s.rebuild_count = rebuild_count_;
+    s.list_range = list_range_;
+    const std::size_t n = size();
+    s.scaled_position.resize(n);
+    s.radius.resize(n);
+    s.mass.resize(n);
+    s.velocity.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      s.scaled_position[i] = {position_[i].x, position_[i].y, position_[i].z};
+      s.radius[i] = position_[i].radius;
+      s.mass[i] = velocity_[i].mass;
+      s.velocity[i] = velocity_[i].velocity;
+    }
+    s.force = force_;
+    s.original_index = original_index_;
+    s.reference_position = reference_position_;
+    s.row_begin = list_.row_begins();
+    s.second = list_.seconds();
+    s.shift = list_.shifts();
+    s.history = history_;
+    return s;
   }
 
   // ---- driving ---------------------------------------------------------------------------------
@@ -112,6 +215,11 @@ class Simulation {
   [[nodiscard]] const VerletList& neighbours() const { return list_; }
   [[nodiscard]] const std::vector<History>& histories() const { return history_; }
   [[nodiscard]] std::vector<History>& histories() { return history_; }
+  /// Diagonal of the contact stress at the last force evaluation (σxx, σyy, σzz), Pa,
+  /// compression positive — what the servo reads every step.
+  [[nodiscard]] const Vec3& contact_stress() const { return contact_stress_; }
+  /// Affine stiffness dσkk/dεkk ≈ (1/V) Σ kn (n_k l_k)² at the last force evaluation, Pa.
+  [[nodiscard]] const Vec3& affine_stiffness() const { return affine_stiffness_; }
   [[nodiscard]] double interaction_range() const { return 2.0 * max_radius_ + config_.skin; }
 
   /// Branch vector l from i to the listed image of j, for pair index p of the list, m.
@@ -159,6 +267,46 @@ class Simulation {
   }
 
  private:
+  /// Particles, cell and list from a state, histories left as they are.
+  void restore_geometry_only(const State& s) {
+    const std::size_t n = s.radius.size();
+    if (s.scaled_position.size() != n || s.mass.size() != n || s.velocity.size() != n ||
+        s.original_index.size() != n || s.reference_position.size() != n || s.row_begin.size() != n + 1)
+      throw std::invalid_argument("simulation state: particle arrays differ in length");
+    cell_ = PeriodicCell(s.cell_edges);
+    cell_.set_true_strain_rates(s.true_strain_rates);
+    last_deformation_rate_ = s.last_deformation_rate;
+    reference_edges_ = s.reference_edges;
+    step_count_ = s.step_count;
+    rebuild_count_ = s.rebuild_count;
+    list_range_ = s.list_range;
+    position_.resize(n);
+    velocity_.resize(n);
+    inverse_mass_.resize(n);
+    max_radius_ = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      position_[i] = {s.scaled_position[i].x, s.scaled_position[i].y, s.scaled_position[i].z, s.radius[i]};
+      velocity_[i] = {s.velocity[i], s.mass[i]};
+      inverse_mass_[i] = 1.0 / s.mass[i];
+      max_radius_ = std::max(max_radius_, s.radius[i]);
+    }
+    force_ = s.force.size() == n ? s.force : std::vector<Vec3>(n, Vec3{});
+    original_index_ = s.original_index;
+    reference_position_ = s.reference_position;
+    list_.assign(s.row_begin, s.second, s.shift);
+    cell_.require_thickness(interaction_range());
+  }
+
+  void restore(const State& s) {
+    restore_geometry_only(s);
+    if (s.history.size() != list_.pair_count())
+      throw std::invalid_argument("simulation state: histories differ from the neighbour list in length");
+    history_ = s.history;
+    prepare_pairs();
+    max_displacement2_ = 0.0;
+    displacement_chunk_max_.assign(static_cast<std::size_t>(std::max(1, config_.threads)) * 4, 0.0);
+  }
+
   struct PositionRadius {
     double x, y, z;   ///< scaled position, cell units
     double radius;    ///< m
@@ -195,158 +343,79 @@ class Simulation {
     if (needs_rebuild()) rebuild_list();
   }
 
-  /// Pairs within reach are evaluated in batches of kLanes: a law with a lane kernel
-  /// (`force_kernel<LaneReal>`) runs on SIMD registers, any other law runs its scalar code per
-  /// lane. Partial batches are padded, so every pair goes through the same code and results do not
-  /// depend on where a thread's block boundary falls.
+  /// A law with a lane kernel (`force_kernel<LaneReal>`, touching-only laws such as HertzMindlin)
+  /// runs on SIMD registers; any other law runs its scalar code pair by pair.
   static constexpr bool kHasLaneKernel = requires(const Law& law, LaneReal r, Vec3Of<LaneReal> v) {
     law.template force_kernel<LaneReal>(r, v, v, r, r, v, r, 1.0);
   };
-  static constexpr int kBatch = kLanes;
 
-  struct Batch {
-    alignas(64) double branch[3][kBatch];     // l, m
-    alignas(64) double velocity[3][kBatch];   // relative velocity, m/s
-    alignas(64) double sum_radii[kBatch];     // Ri + Rj, m
-    alignas(64) double effective_radius[kBatch];
-    alignas(64) double effective_mass[kBatch];
-    alignas(64) double tangential[3][kBatch];  // history: Ft, N
-    alignas(64) double stiffness[kBatch];      // history: kt, N/m
-    alignas(64) double overlap[kBatch];        // out: α, m
-    alignas(64) double force[3][kBatch];       // out: total force on i, N
-    History history[kBatch];                   // laws without a lane kernel
-    std::uint32_t pair[kBatch];
-    int size = 0;
-
-    void add(std::uint32_t p, const Vec3& l, const Vec3& v, double radii, const PairConstants& c, const History& h) {
-      const int k = size++;
-      pair[k] = p;
-      for (int d = 0; d < 3; ++d) {
-        branch[d][k] = l[d];
-        velocity[d][k] = v[d];
-      }
-      sum_radii[k] = radii;
-      effective_radius[k] = c.effective_radius;
-      effective_mass[k] = c.effective_mass;
-      if constexpr (kHasLaneKernel) {
-        for (int d = 0; d < 3; ++d) tangential[d][k] = h.tangential_force[d];
-        stiffness[k] = h.tangential_stiffness;
-      } else {
-        history[k] = h;
-      }
-    }
+  /// Sums over the contacts of one block of rows, for the servo: diagonal of Σ f ⊗ l (N·m) and of
+  /// Σ kn (n ⊗ l)² (N·m, the affine stiffness times V).
+  struct BlockSums {
+    double stress[3] = {0.0, 0.0, 0.0};
+    double stiffness[3] = {0.0, 0.0, 0.0};
   };
 
-  void evaluate_batch(Batch& batch, History* history, Vec3* pair_force, const Law& law, double dt) const {
-    const int used = batch.size;
-    if constexpr (kHasLaneKernel) {
-      for (int k = used; k < kBatch; ++k) {  // pad with lane 0: computed, never stored
-        for (int d = 0; d < 3; ++d) {
-          batch.branch[d][k] = batch.branch[d][0];
-          batch.velocity[d][k] = batch.velocity[d][0];
-          batch.tangential[d][k] = batch.tangential[d][0];
-        }
-        batch.sum_radii[k] = batch.sum_radii[0];
-        batch.effective_radius[k] = batch.effective_radius[0];
-        batch.effective_mass[k] = batch.effective_mass[0];
-        batch.stiffness[k] = batch.stiffness[0];
-      }
-      const auto load = [](const double* v) { return LaneReal(v, stdx::vector_aligned); };
-      const auto load3 = [&](double (*v)[kBatch]) { return Vec3Of<LaneReal>{load(v[0]), load(v[1]), load(v[2])}; };
-      const Vec3Of<LaneReal> branch = load3(batch.branch);
-      const LaneReal distance = square_root(dot(branch, branch));
-      const LaneReal overlap = load(batch.sum_radii) - distance;
-      const Vec3Of<LaneReal> normal = branch * (LaneReal(1.0) / distance);
-      Vec3Of<LaneReal> tangential = load3(batch.tangential);
-      LaneReal stiffness = load(batch.stiffness);
-      const Vec3Of<LaneReal> total =
-          law.template force_kernel<LaneReal>(overlap, normal, load3(batch.velocity), load(batch.effective_radius),
-                                              load(batch.effective_mass), tangential, stiffness, dt);
-      overlap.copy_to(batch.overlap, stdx::vector_aligned);
-      tangential.x.copy_to(batch.tangential[0], stdx::vector_aligned);
-      tangential.y.copy_to(batch.tangential[1], stdx::vector_aligned);
-      tangential.z.copy_to(batch.tangential[2], stdx::vector_aligned);
-      stiffness.copy_to(batch.stiffness, stdx::vector_aligned);
-      total.x.copy_to(batch.force[0], stdx::vector_aligned);
-      total.y.copy_to(batch.force[1], stdx::vector_aligned);
-      total.z.copy_to(batch.force[2], stdx::vector_aligned);
-      for (int k = 0; k < used; ++k) {
-        const std::uint32_t p = batch.pair[k];
-        if (!Law::interacts(batch.overlap[k], history[p])) {
-          Law::separate(history[p]);
-          pair_force[p] = Vec3{};
-          continue;
-        }
-        history[p].tangential_force = {batch.tangential[0][k], batch.tangential[1][k], batch.tangential[2][k]};
-        history[p].tangential_stiffness = batch.stiffness[k];
-        pair_force[p] = {batch.force[0][k], batch.force[1][k], batch.force[2][k]};
-      }
-    } else {
-      for (int k = 0; k < used; ++k) {
-        const std::uint32_t p = batch.pair[k];
-        const Vec3 l{batch.branch[0][k], batch.branch[1][k], batch.branch[2][k]};
-        const double distance = std::sqrt(norm2(l));
-        const double overlap = batch.sum_radii[k] - distance;
-        if (!Law::interacts(overlap, batch.history[k])) {
-          Law::separate(history[p]);
-          pair_force[p] = Vec3{};
-          continue;
-        }
-        const ContactKinematics contact{overlap, l * (1.0 / distance),
-                                        {batch.velocity[0][k], batch.velocity[1][k], batch.velocity[2][k]},
-                                        batch.effective_radius[k], batch.effective_mass[k]};
-        pair_force[p] = law.force_on_first(contact, batch.history[k], dt);
-        history[p] = batch.history[k];
-      }
-    }
-    batch.size = 0;
-  }
-
-  /// Laws with a lane kernel (touching-only laws such as HertzMindlin) run on SIMD registers over
-  /// consecutive pairs of the list, kLanes at a time, branch-free: pairs that do not touch are
-  /// computed and masked out. Every pair goes through the same instructions, so the result does
-  /// not depend on how the pairs are split between threads.
+  /// Lanes over consecutive pairs of the list, kLanes at a time, branch-free: pairs that do not
+  /// touch are computed and masked out. Every pair goes through the same instructions, so the
+  /// result does not depend on how the pairs are split between threads.
   void compute_pair_forces_on_lanes() {
-    const Vec3 edges = cell_.edges();
-    const Vec3 rate = last_deformation_rate_;
-    const double dt = config_.time_step;
-    const auto* pos = position_.data();
-    const auto* vel = velocity_.data();
-    const std::uint32_t* first = pair_first_.data();
-    const std::uint32_t* second = list_.seconds().data();
-    const ImageShift* shift = list_.shifts().data();
-    const double* effective_radius = pair_effective_radius_.data();
-    const double* effective_mass = pair_effective_mass_.data();
-    History* history = history_.data();
-    Vec3* pair_force = pair_force_.data();
+    const LaneInputs in{position_.data(),
+                        velocity_.data(),
+                        pair_first_.data(),
+                        list_.seconds().data(),
+                        list_.shifts().data(),
+                        pair_effective_radius_.data(),
+                        pair_effective_mass_.data(),
+                        history_.data(),
+                        pair_force_.data(),
+                        cell_.edges(),
+                        last_deformation_rate_,
+                        config_.time_step};
     const Law law = law_;
     const std::size_t pairs = list_.pair_count();
     const std::size_t batches = (pairs + kLanes - 1) / kLanes;
-    parallel_rows(batches, [&](std::size_t begin, std::size_t end) {
+    parallel_blocks(batches, [&](std::size_t begin, std::size_t end, BlockSums& sums) {
       for (std::size_t b = begin; b < end; ++b)
-        evaluate_lanes(b * kLanes, static_cast<int>(std::min<std::size_t>(kLanes, pairs - b * kLanes)), edges, rate,
-                       dt, pos, vel, first, second, shift, effective_radius, effective_mass, history, pair_force, law);
+        evaluate_lanes(b * kLanes, static_cast<int>(std::min<std::size_t>(kLanes, pairs - b * kLanes)), law, in, sums);
     });
   }
 
-  /// One SIMD batch of consecutive pairs [p0, p0 + count). Flattened: the SIMD library's
-  /// small functions must all be inlined to stay in registers.
-  [[gnu::flatten]] static void evaluate_lanes(std::size_t p0, int count, const Vec3& edges, const Vec3& rate, double dt,
-                                              const PositionRadius* pos, const VelocityMass* vel,
-                                              const std::uint32_t* first, const std::uint32_t* second,
-                                              const ImageShift* shift, const double* effective_radius,
-                                              const double* effective_mass, History* history, Vec3* pair_force,
-                                              const Law& law) {
+  struct LaneInputs {
+    const PositionRadius* pos;
+    const VelocityMass* vel;
+    const std::uint32_t* first;
+    const std::uint32_t* second;
+    const ImageShift* shift;
+    const double* effective_radius;
+    const double* effective_mass;
+    History* history;
+    Vec3* pair_force;
+    Vec3 edges;
+    Vec3 rate;
+    double dt;
+  };
+
+  /// One SIMD batch of consecutive pairs [p0, p0 + count). Flattened: the SIMD library's small
+  /// functions must all be inlined to stay in registers.
+  [[gnu::flatten]] static void evaluate_lanes(std::size_t p0, int count, const Law& law, const LaneInputs& in,
+                                              BlockSums& sums) {
+    const auto* pos = in.pos;
+    const auto* vel = in.vel;
+    const auto* first = in.first;
+    const auto* second = in.second;
+    const auto* shift = in.shift;
+    const History* history = in.history;
     // Lanes past the end of the list repeat the last pair (computed, never stored).
     const auto pair_of = [&](int k) { return p0 + static_cast<std::size_t>(std::min(k, count - 1)); };
     const auto gather = [&](auto&& value) { return LaneReal([&](auto k) { return value(pair_of(k)); }); };
     const Vec3Of<LaneReal> branch{
         (gather([&](std::size_t p) { return pos[second[p]].x; }) - gather([&](std::size_t p) { return pos[first[p]].x; }) +
-         gather([&](std::size_t p) { return double(shift[p].x); })) * LaneReal(edges.x),
+         gather([&](std::size_t p) { return double(shift[p].x); })) * LaneReal(in.edges.x),
         (gather([&](std::size_t p) { return pos[second[p]].y; }) - gather([&](std::size_t p) { return pos[first[p]].y; }) +
-         gather([&](std::size_t p) { return double(shift[p].y); })) * LaneReal(edges.y),
+         gather([&](std::size_t p) { return double(shift[p].y); })) * LaneReal(in.edges.y),
         (gather([&](std::size_t p) { return pos[second[p]].z; }) - gather([&](std::size_t p) { return pos[first[p]].z; }) +
-         gather([&](std::size_t p) { return double(shift[p].z); })) * LaneReal(edges.z)};
+         gather([&](std::size_t p) { return double(shift[p].z); })) * LaneReal(in.edges.z)};
     const LaneReal sum_radii = gather([&](std::size_t p) { return pos[first[p]].radius; }) +
                                gather([&](std::size_t p) { return pos[second[p]].radius; });
     const LaneReal distance = square_root(dot(branch, branch));
@@ -354,34 +423,42 @@ class Simulation {
     const Vec3Of<LaneReal> normal = branch * (LaneReal(1.0) / distance);
     const Vec3Of<LaneReal> velocity{
         gather([&](std::size_t p) { return vel[second[p]].velocity.x; }) -
-            gather([&](std::size_t p) { return vel[first[p]].velocity.x; }) + LaneReal(rate.x) * branch.x,
+            gather([&](std::size_t p) { return vel[first[p]].velocity.x; }) + LaneReal(in.rate.x) * branch.x,
         gather([&](std::size_t p) { return vel[second[p]].velocity.y; }) -
-            gather([&](std::size_t p) { return vel[first[p]].velocity.y; }) + LaneReal(rate.y) * branch.y,
+            gather([&](std::size_t p) { return vel[first[p]].velocity.y; }) + LaneReal(in.rate.y) * branch.y,
         gather([&](std::size_t p) { return vel[second[p]].velocity.z; }) -
-            gather([&](std::size_t p) { return vel[first[p]].velocity.z; }) + LaneReal(rate.z) * branch.z};
+            gather([&](std::size_t p) { return vel[first[p]].velocity.z; }) + LaneReal(in.rate.z) * branch.z};
     Vec3Of<LaneReal> tangential{gather([&](std::size_t p) { return history[p].tangential_force.x; }),
                                 gather([&](std::size_t p) { return history[p].tangential_force.y; }),
                                 gather([&](std::size_t p) { return history[p].tangential_force.z; })};
     LaneReal stiffness = gather([&](std::size_t p) { return history[p].tangential_stiffness; });
-    const Vec3Of<LaneReal> total = law.template force_kernel<LaneReal>(
-        overlap, normal, velocity, gather([&](std::size_t p) { return effective_radius[p]; }),
-        gather([&](std::size_t p) { return effective_mass[p]; }), tangential, stiffness, dt);
-    const LaneMask touching = overlap > LaneReal(0.0);
+    const ContactForce<LaneReal> result = law.template force_kernel<LaneReal>(
+        overlap, normal, velocity, gather([&](std::size_t p) { return in.effective_radius[p]; }),
+        gather([&](std::size_t p) { return in.effective_mass[p]; }), tangential, stiffness, in.dt);
+    const LaneMask touching = overlap > LaneReal(0.0) && LaneReal([&](auto k) { return double(int(k) < count); }) > LaneReal(0.0);
     const LaneReal zero(0.0);
+    const Vec3Of<LaneReal> elastic_on_j = normal * result.normal_force - tangential;  // −(elastic force on i)
+    const LaneReal axial[3] = {normal.x * branch.x, normal.y * branch.y, normal.z * branch.z};
+    sums.stress[0] += stdx::reduce(select(touching, elastic_on_j.x * branch.x, zero));
+    sums.stress[1] += stdx::reduce(select(touching, elastic_on_j.y * branch.y, zero));
+    sums.stress[2] += stdx::reduce(select(touching, elastic_on_j.z * branch.z, zero));
+    for (int d = 0; d < 3; ++d)
+      sums.stiffness[d] += stdx::reduce(select(touching, result.normal_stiffness * axial[d] * axial[d], zero));
     alignas(64) double out[7][kLanes];
     select(touching, tangential.x, zero).copy_to(out[0], stdx::vector_aligned);
     select(touching, tangential.y, zero).copy_to(out[1], stdx::vector_aligned);
     select(touching, tangential.z, zero).copy_to(out[2], stdx::vector_aligned);
     select(touching, stiffness, zero).copy_to(out[3], stdx::vector_aligned);
-    select(touching, total.x, zero).copy_to(out[4], stdx::vector_aligned);
-    select(touching, total.y, zero).copy_to(out[5], stdx::vector_aligned);
-    select(touching, total.z, zero).copy_to(out[6], stdx::vector_aligned);
+    select(touching, result.total.x, zero).copy_to(out[4], stdx::vector_aligned);
+    select(touching, result.total.y, zero).copy_to(out[5], stdx::vector_aligned);
+    select(touching, result.total.z, zero).copy_to(out[6], stdx::vector_aligned);
     for (int k = 0; k < count; ++k) {
-      history[p0 + k] = History{{out[0][k], out[1][k], out[2][k]}, out[3][k]};
-      pair_force[p0 + k] = {out[4][k], out[5][k], out[6][k]};
+      in.history[p0 + k] = History{{out[0][k], out[1][k], out[2][k]}, out[3][k]};
+      in.pair_force[p0 + k] = {out[4][k], out[5][k], out[6][k]};
     }
   }
 
+  /// Scalar path, pair by pair, for laws without a lane kernel (e.g. the bonded law).
   void compute_pair_forces() {
     const Vec3 edges = cell_.edges();
     const Vec3 rate = last_deformation_rate_;
@@ -391,13 +468,12 @@ class Simulation {
     const std::uint32_t* row = list_.row_begins().data();
     const std::uint32_t* second = list_.seconds().data();
     const ImageShift* shift = list_.shifts().data();
-    const PairConstants* constants = pair_constants_.data();
+    const double* effective_radius = pair_effective_radius_.data();
+    const double* effective_mass = pair_effective_mass_.data();
     History* history = history_.data();
     Vec3* pair_force = pair_force_.data();
     const Law law = law_;
-    const std::size_t n = size();
-    parallel_rows(n, [&](std::size_t begin, std::size_t end) {
-      Batch batch;
+    parallel_blocks(size(), [&](std::size_t begin, std::size_t end, BlockSums& sums) {
       for (std::size_t i = begin; i < end; ++i) {
         const PositionRadius pi = pos[i];
         const Vec3 vi = vel[i].velocity;
@@ -414,11 +490,27 @@ class Simulation {
             pair_force[p] = Vec3{};
             continue;
           }
-          batch.add(p, l, vel[j].velocity - vi + hadamard(rate, l), sum_radii, constants[p], history[p]);
-          if (batch.size == kBatch) evaluate_batch(batch, history, pair_force, law, dt);
+          const double distance = std::sqrt(norm2(l));
+          const double overlap = sum_radii - distance;
+          if (!Law::interacts(overlap, history[p])) {
+            Law::separate(history[p]);
+            pair_force[p] = Vec3{};
+            continue;
+          }
+          const Vec3 normal = l * (1.0 / distance);
+          const ContactKinematics contact{overlap, normal, vel[j].velocity - vi + hadamard(rate, l),
+                                          effective_radius[p], effective_mass[p]};
+          pair_force[p] = law.force_on_first(contact, history[p], dt);
+          const ElasticForce elastic = law.elastic_force(overlap, effective_radius[p], history[p]);
+          // Affine stiffness for the servo: Hertz's kn = 2E*a at the current overlap.
+          const double normal_stiffness =
+              overlap > 0.0 ? 2.0 * law.params.effective_modulus * std::sqrt(effective_radius[p] * overlap) : 0.0;
+          for (int d = 0; d < 3; ++d) {
+            sums.stress[d] += (normal[d] * elastic.normal - elastic.tangential[d]) * l[d];
+            sums.stiffness[d] += normal_stiffness * (normal[d] * l[d]) * (normal[d] * l[d]);
+          }
         }
       }
-      if (batch.size > 0) evaluate_batch(batch, history, pair_force, law, dt);
     });
   }
 
@@ -514,6 +606,17 @@ class Simulation {
       if (from[p] >= 0) next_history[p] = history_[static_cast<std::size_t>(from[p])];
     list_ = std::move(next);
     history_ = std::move(next_history);
+    prepare_pairs();
+    reference_position_ = std::move(scaled_positions);
+    reference_edges_ = cell_.edges();
+    max_displacement2_ = 0.0;
+    displacement_chunk_max_.assign(static_cast<std::size_t>(std::max(1, config_.threads)) * 4, 0.0);
+    ++rebuild_count_;
+  }
+
+  /// Per-pair constants and force slots for the current list.
+  void prepare_pairs() {
+    const std::size_t n = size();
     pair_force_.assign(list_.pair_count(), Vec3{});
     pair_constants_.resize(list_.pair_count());
     pair_first_.resize(list_.pair_count());
@@ -529,24 +632,32 @@ class Simulation {
         pair_effective_mass_[p] = pair_constants_[p].effective_mass;
       }
     }
-    reference_position_ = std::move(scaled_positions);
-    reference_edges_ = cell_.edges();
-    max_displacement2_ = 0.0;
-    displacement_chunk_max_.assign(static_cast<std::size_t>(std::max(1, config_.threads)) * 4, 0.0);
-    ++rebuild_count_;
   }
 
-  /// Splits [0, n) into a fixed number of contiguous row blocks, run on the arena's threads.
+  /// Splits [0, n) into contiguous blocks of a fixed size, independent of the thread count, runs
+  /// them on the arena's threads, then adds the blocks' sums in block order: the sums have the
+  /// same bits on any thread count.
   template <class Body>
-  void parallel_rows(std::size_t n, Body&& body) {
-    const std::size_t blocks = static_cast<std::size_t>(std::max(1, config_.threads)) * 4;
-    const std::size_t size = (n + blocks - 1) / blocks;
+  void parallel_blocks(std::size_t n, Body&& body) {
+    constexpr std::size_t kBlock = 64;
+    const std::size_t blocks = std::max<std::size_t>(1, (n + kBlock - 1) / kBlock);
+    block_sums_.assign(blocks, BlockSums{});
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, blocks, 1),
         [&](const tbb::blocked_range<std::size_t>& r) {
-          for (std::size_t b = r.begin(); b != r.end(); ++b) body(b * size, std::min(n, (b + 1) * size));
+          for (std::size_t b = r.begin(); b != r.end(); ++b) body(b * kBlock, std::min(n, (b + 1) * kBlock), block_sums_[b]);
         },
         tbb::static_partitioner());
+    const double volume = cell_.volume();
+    for (int d = 0; d < 3; ++d) {
+      double stress = 0.0, stiffness = 0.0;
+      for (const BlockSums& sums : block_sums_) {
+        stress += sums.stress[d];
+        stiffness += sums.stiffness[d];
+      }
+      contact_stress_[d] = stress / volume;
+      affine_stiffness_[d] = stiffness / volume;
+    }
   }
 
   Law law_;
@@ -582,6 +693,11 @@ class Simulation {
 
   std::int64_t step_count_ = 0;
   std::int64_t rebuild_count_ = 0;
+
+  // per-step sums for the servo
+  std::vector<BlockSums> block_sums_;
+  Vec3 contact_stress_;
+  Vec3 affine_stiffness_;
 };
 
 }  // namespace triax

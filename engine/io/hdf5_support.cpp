@@ -116,9 +116,10 @@ Handle create_file(const Context& ctx, bool overwrite) {
   // writing" superblock flag, so a file left by a killed process opens again without h5clear.
   ctx.check(H5Pset_libver_bounds(access.get(), H5F_LIBVER_V18, H5F_LIBVER_V18), "cannot set the file format version");
   ctx.check(H5Pset_fclose_degree(access.get(), H5F_CLOSE_STRONG), "cannot set the file close degree");
+  if (!overwrite && std::filesystem::exists(ctx.file()))
+    ctx.fail("the file exists already (open it for appending, or allow overwriting)");
   const unsigned mode = overwrite ? H5F_ACC_TRUNC : H5F_ACC_EXCL;
-  return ctx.check(H5Fcreate(ctx.file().c_str(), mode, H5P_DEFAULT, access.get()), H5Fclose,
-                   overwrite ? "cannot create the file" : "cannot create the file (does it exist already?)");
+  return ctx.check(H5Fcreate(ctx.file().c_str(), mode, H5P_DEFAULT, access.get()), H5Fclose, "cannot create the file");
 }
 
 Handle open_file_for_writing(const Context& ctx) {

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <numeric>
+#include <stdexcept>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -113,7 +114,22 @@ void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double
     }
   });
 
+  build_columns();
+}
+
+void VerletList::assign(std::vector<std::uint32_t> row_begin, std::vector<std::uint32_t> second,
+                        std::vector<ImageShift> shift) {
+  if (row_begin.empty() || second.size() != shift.size() || row_begin.back() != second.size())
+    throw std::invalid_argument("neighbour list: inconsistent saved rows");
+  row_begin_ = std::move(row_begin);
+  second_ = std::move(second);
+  shift_ = std::move(shift);
+  build_columns();
+}
+
+void VerletList::build_columns() {
   // Transpose: for each j, the pairs in which it is second, in increasing pair order.
+  const std::size_t n = row_begin_.size() - 1;
   column_begin_.assign(n + 1, 0);
   for (std::uint32_t j : second_) ++column_begin_[j + 1];
   std::partial_sum(column_begin_.begin(), column_begin_.end(), column_begin_.begin());

@@ -41,10 +41,15 @@ class VerletList {
   [[nodiscard]] const std::uint32_t* column_begin_data() const { return column_begin_.data(); }
   [[nodiscard]] const std::uint32_t* column_pair_data() const { return column_pair_.data(); }
 
+  /// Restores a list saved from row_begins(), seconds() and shifts() (e.g. from a checkpoint).
+  void assign(std::vector<std::uint32_t> row_begin, std::vector<std::uint32_t> second, std::vector<ImageShift> shift);
+
   /// For each new pair, the index of the same (i, j) pair in `previous`, or -1 if it is new.
   [[nodiscard]] std::vector<std::int64_t> match(const VerletList& previous) const;
 
  private:
+  void build_columns();
+
   std::vector<std::uint32_t> row_begin_;
   std::vector<std::uint32_t> second_;
   std::vector<ImageShift> shift_;

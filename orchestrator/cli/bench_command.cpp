@@ -31,10 +31,10 @@ struct BenchResult {
 };
 
 BenchResult time_scene(const Packing& packing, const Material& material, long long steps, int threads,
-                       double time_step) {
+                       double time_step, double skin) {
   SimulationConfig config;
   config.time_step = time_step;
-  config.skin = 1.5e-5;  // m, as the peers' `neighbor 1.5e-5 bin`
+  config.skin = skin;
   config.threads = threads;
   Simulation<HertzMindlin> scene(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.05 / (2 * 3.141592653589793 * 0.5))},
                                  config);
@@ -50,9 +50,9 @@ BenchResult time_scene(const Packing& packing, const Material& material, long lo
 }  // namespace
 
 int bench_command(const Arguments& args) {
-  const OptionReader options(args, {"scene", "steps", "threads", "time-step"}, {"help"});
+  const OptionReader options(args, {"scene", "steps", "threads", "time-step", "skin"}, {"help"});
   if (options.flag("help")) {
-    fmt::print("usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S]\n"
+    fmt::print("usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S] [--skin M]\n"
                "  Runs the scene (default: the reference jammed-5206 packing) under axial compression at a true\n"
                "  strain rate of 1e-4 1/s with fixed lateral edges, Hertz–Mindlin–Thornton, mu = 0.3, and prints\n"
                "  ns_per_particle_step for one thread and for T threads (default: all cores).\n");
@@ -62,16 +62,17 @@ int bench_command(const Arguments& args) {
   const long long steps = options.integer("steps", 20000);
   const int threads = static_cast<int>(options.integer("threads", std::max(1u, std::thread::hardware_concurrency())));
   const double time_step = options.number("time-step", 0.015);
+  const double skin = options.number("skin", 1.5e-5);  // m, as the peers' `neighbor 1.5e-5 bin`
   if (steps < 1) throw UsageError("--steps must be at least 1");
   if (threads < 1) throw UsageError("--threads must be at least 1");
   const Packing packing = read_packing(scene_path);
   const Material material;
   fmt::print("scene {} ({} particles), {} steps of {} s\n", scene_path.filename().string(), packing.size(), steps,
              time_step);
-  const BenchResult one = time_scene(packing, material, steps, 1, time_step);
+  const BenchResult one = time_scene(packing, material, steps, 1, time_step, skin);
   fmt::print("threads 1 ns_per_particle_step {:.2f}\n", one.ns_per_particle_step);
   if (threads > 1) {
-    const BenchResult all = time_scene(packing, material, steps, threads, time_step);
+    const BenchResult all = time_scene(packing, material, steps, threads, time_step, skin);
     fmt::print("threads {} ns_per_particle_step {:.2f}\n", threads, all.ns_per_particle_step);
     fmt::print("speed-up {:.2f}\n", one.ns_per_particle_step / all.ns_per_particle_step);
   }

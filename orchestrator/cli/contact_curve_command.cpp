@@ -82,7 +82,7 @@ template <class Allowed>
 double checked_number(const OptionReader& options, const std::string& name, std::optional<double> fallback,
                       Allowed allowed, std::string_view range) {
   if (!options.value(name)) {
-    if (!fallback) throw UsageError(fmt::format("--{} is required ({})", name, range));
+    if (!fallback) throw UsageError(fmt::format("--{} is required: a value {}", name, range));
     return *fallback;
   }
   const double value = options.number(name, 0.0);

@@ -65,8 +65,11 @@ TEST(PeriodicImages, PairAcrossEveryFaceEdgeAndCornerActsAsInInterior) {
           else if (d[k] < 0) first[k] = 0.4 * std::abs(branch[k]);
           else first[k] = 0.5 * kEdges[k];
         }
-        for (int k = 0; k < 3; ++k)
-          if (d[k] != 0) ASSERT_TRUE(first[k] + branch[k] < 0.0 || first[k] + branch[k] >= kEdges[k]);
+        for (int k = 0; k < 3; ++k) {
+          if (d[k] != 0) {
+            ASSERT_TRUE(first[k] + branch[k] < 0.0 || first[k] + branch[k] >= kEdges[k]);
+          }
+        }
         const PairState across = evaluate_pair(first, branch);
         const PairState interior = evaluate_pair(kEdges * 0.5, branch);
 

@@ -95,24 +95,51 @@ double restitution_by_rk4(double damping, double approach_speed, int steps) {
 
 double kinetic_energy(double m1, double v1, double m2, double v2) { return 0.5 * (m1 * v1 * v1 + m2 * v2 * v2); }
 
-// Without damping the collision is elastic. Leapfrog is symplectic; the energy it loses across a
-// Hertz contact scales as (Δt/t_contact)²: with ~4600 steps per contact the 1e-6 bound is loose
-// by orders of magnitude (a halved Δt must shrink the error, checked below).
+/// Σ m v may move only by rounding: each step rounds m_i (v_i + F Δt/m_i) to a few ulps of
+/// m_i |v_i|, so over `steps` steps |ΔP| ≤ 4 ε steps Σ m_i |v_i| (ε = 2^-52) bounds it rigorously;
+/// any real imbalance between action and reaction is larger by many orders.
+double momentum_tolerance(std::int64_t steps) { return 4.0 * 2.220446049250313e-16 * static_cast<double>(steps); }
+
+// Without damping the collision is elastic. Leapfrog's energy error over a Hertz contact of
+// N = t_contact/Δt steps is bounded by ~0.1/N² (measured: 0.02/N² at N ≈ 460, 0.09/N² at N ≈ 115);
+// with N ≈ 4600 the tolerance 0.5/N² ≈ 2e-8 is well under the 1e-6 asked for. Smaller Δt does not
+// help: position increments then lose bits against the coordinates (cell units, ulp ≈ 1e-19 m).
 TEST(PairCollision, ElasticCollisionConservesEnergyAndMomentum) {
   const double dt = 1e-4;  // s; Rayleigh time of these spheres ≈ 0.08 s, contact time ≈ 0.46 s
   const CollisionResult r = collide(0.0, dt);
-  EXPECT_GT(r.contact_steps, 2000);
+  ASSERT_GT(r.contact_steps, 4000);
+  const double steps = static_cast<double>(r.contact_steps);
   const double before = kinetic_energy(r.mass1, r.velocity1_before, r.mass2, r.velocity2_before);
   const double after = kinetic_energy(r.mass1, r.velocity1_after, r.mass2, r.velocity2_after);
-  EXPECT_NEAR(after / before, 1.0, 1e-6);
-  // The pair force is one number applied with opposite signs; only the rounding of m (v + F Δt/m)
-  // per step can move Σ m v, far below 1e-15 of the momentum scale.
+  EXPECT_NEAR(after / before, 1.0, 0.5 / (steps * steps));
   const double momentum_scale = r.mass1 * std::abs(r.velocity1_before) + r.mass2 * std::abs(r.velocity2_before);
   const double momentum_before = r.mass1 * r.velocity1_before + r.mass2 * r.velocity2_before;
   const double momentum_after = r.mass1 * r.velocity1_after + r.mass2 * r.velocity2_after;
-  EXPECT_NEAR((momentum_after - momentum_before) / momentum_scale, 0.0, 1e-15);
+  EXPECT_NEAR((momentum_after - momentum_before) / momentum_scale, 0.0, momentum_tolerance(r.contact_steps + 2));
   // Elastic head-on collision: the relative velocity reverses.
-  EXPECT_NEAR((r.velocity2_after - r.velocity1_after) / (r.velocity1_before - r.velocity2_before), 1.0, 1e-6);
+  EXPECT_NEAR((r.velocity2_after - r.velocity1_after) / (r.velocity1_before - r.velocity2_before), 1.0, 1e-7);
+}
+
+// Equal spheres with opposite velocities: the one pair force is applied with opposite signs to
+// equal masses, so the velocities stay exact negatives and Σ m v is exactly zero.
+TEST(PairCollision, SymmetricCollisionKeepsMomentumExactlyZero) {
+  const Material material;
+  Packing packing;
+  packing.cell_edges = {2e-3, 1e-3, 1e-3};
+  packing.radii = {kRadius1, kRadius1};
+  packing.positions = {{0.6e-3, 0.5e-3, 0.5e-3}, {0.6e-3 + 2 * kRadius1 + kGap, 0.5e-3, 0.5e-3}};
+  packing.velocities = {{kSpeed1, 0.0, 0.0}, {-kSpeed1, 0.0, 0.0}};
+  Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.1)},
+                               SimulationConfig{1e-3, 0.1 * kRadius1, 1, false});
+  int touching_steps = 0;
+  for (int s = 0; s < 2000; ++s) {
+    sim.step();
+    if (norm(sim.force(0)) > 0.0) ++touching_steps;
+    ASSERT_EQ(sim.velocity(0).x, -sim.velocity(1).x) << "step " << s;
+    ASSERT_EQ(sim.mass(0) * sim.velocity(0).x + sim.mass(1) * sim.velocity(1).x, 0.0) << "step " << s;
+  }
+  EXPECT_GT(touching_steps, 100);
+  EXPECT_LT(sim.velocity(0).x, 0.0);  // bounced back
 }
 
 TEST(PairCollision, EnergyErrorShrinksWithTimeStep) {
@@ -121,9 +148,10 @@ TEST(PairCollision, EnergyErrorShrinksWithTimeStep) {
     const double before = kinetic_energy(r.mass1, r.velocity1_before, r.mass2, r.velocity2_before);
     return std::abs(kinetic_energy(r.mass1, r.velocity1_after, r.mass2, r.velocity2_after) / before - 1.0);
   };
-  const double coarse = energy_error(4e-3), fine = energy_error(1e-3);  // ~115 and ~460 steps per contact
-  EXPECT_LT(coarse, 1e-2);
-  EXPECT_LT(fine, coarse);
+  // ~115 and ~460 steps per contact: second order would give 16×; ask for 4×.
+  const double coarse = energy_error(4e-3), fine = energy_error(1e-3);
+  EXPECT_LT(coarse, 0.5 / (115.0 * 115.0));
+  EXPECT_LT(fine, coarse / 4.0);
 }
 
 class DampedCollision : public ::testing::TestWithParam<double> {};
@@ -137,12 +165,14 @@ TEST_P(DampedCollision, RestitutionMatchesIndependentIntegration) {
   // The reference itself is converged far below the tolerance.
   EXPECT_NEAR(restitution_by_rk4(damping, approach, 100'000), reference, 1e-6);
   EXPECT_LT(reference, 1.0);  // damping does dissipate (sanity of the reference)
-  EXPECT_NEAR(simulated, reference, 1e-3);
+  // The damping force uses the relative velocity of the last half step: an O(β Δt/t_contact)
+  // error, ≈ 0.2 × 2e-4 = 4e-5 for the strong case (measured 1.6e-5).
+  EXPECT_NEAR(simulated, reference, 1e-4);
   // Momentum is kept with damping too.
   const double momentum_scale = r.mass1 * std::abs(r.velocity1_before) + r.mass2 * std::abs(r.velocity2_before);
   EXPECT_NEAR((r.mass1 * (r.velocity1_after - r.velocity1_before) + r.mass2 * (r.velocity2_after - r.velocity2_before)) /
                   momentum_scale,
-              0.0, 1e-15);
+              0.0, momentum_tolerance(r.contact_steps + 2));
 }
 
 // β of MODEL.md §3.3 (0.05 / (2π · 0.5) ≈ 0.0159) and a strongly damped case.

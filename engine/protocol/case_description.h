@@ -1,0 +1,69 @@
+#pragma once
+// What one triaxial test is (MODEL.md §6), as a study file or a case file describes it. Plain
+// data: the runner (protocol/triaxial_test.h) executes it; canonical_text() is what its cache key
+// hashes.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "engine/material/material.h"
+#include "engine/material/psd.h"
+
+namespace triax {
+
+enum class DensityClass { loose, medium_dense };
+
+/// "loose" or "medium_dense"
+const char* to_string(DensityClass density);
+
+/// The knobs that trade accuracy for speed (MODEL.md §9).
+struct Fidelity {
+  std::string preset = "paper";              ///< name of the preset the knobs came from
+  std::int64_t particle_count = 5206;         ///< spheres in the cell
+  double time_step_factor = 0.2;              ///< c in Δt = c · Δt_R, dimensionless
+  double shear_strain_rate = 1e-4;            ///< axial true strain rate of the shear, 1/s
+  double final_axial_strain = 0.46;           ///< true axial strain where the shear stops
+  /// Preparation (stages 2–5): the servo's strain-rate cap comes from this inertial number.
+  double preparation_inertial_number = 1e-3;  ///< dimensionless
+  std::int64_t first_compression_min_steps = 20000;   ///< stage 2 runs at least this many steps
+  std::int64_t first_compression_max_steps = 1000000; ///< and stops here if never steady
+  std::int64_t equilibration_steps = 5000;    ///< steps of the steadiness window of each stage
+};
+
+struct CaseDescription {
+  std::string name;                       ///< label (not part of the physics key)
+  Material material;
+  ParticleSizeDistribution psd = ParticleSizeDistribution::reference();
+  DensityClass density = DensityClass::loose;
+  double generation_friction = 0.3;       ///< μ in stages 1–3 (0.3 loose, 0.1 medium dense)
+  double shear_friction = 0.3;            ///< μ from stage 4 on
+  double bond_strength = 0.0;             ///< Γ, J/m² (0 = uncemented)
+  double confining_pressure = 300e3;      ///< σc, Pa
+  std::uint64_t seed = 1;                 ///< generation RNG seed
+  double initial_solid_fraction = 0.45;   ///< of the generated gas
+  double first_pressure = 10e3;           ///< stage 2 target mean stress, Pa
+  double bonding_pressure = 80e3;         ///< stage 3–4 target mean stress, Pa
+  double damping_fraction = 0.05;         ///< MODEL.md §3.3
+  double damping_frequency = 0.5;         ///< MODEL.md §3.3, 1/s
+  Fidelity fidelity;
+  std::vector<double> snapshot_strains;   ///< axial strains of shear where particles are saved
+  std::int64_t record_interval = 0;       ///< steps between time-series rows (0 = ~2000 rows per stage)
+
+  /// β of MODEL.md §3.3
+  [[nodiscard]] double damping_beta() const;
+  /// Edge of the cubic generation cell, m
+  [[nodiscard]] double generation_cell_edge() const;
+  /// Δt = c · Δt_R of the smallest sphere, s
+  [[nodiscard]] double time_step() const;
+
+  /// Canonical text of everything the prepared sample (stages 1–4 up to the bonding moment)
+  /// depends on: density class, seed, PSD, material, generation and preparation knobs.
+  [[nodiscard]] std::string preparation_canonical_text() const;
+  /// Canonical text of everything the whole case depends on (preparation + Γ, σc, shear).
+  [[nodiscard]] std::string case_canonical_text() const;
+};
+
+/// The version of the model: part of every cache key; bump when results would change.
+inline constexpr const char* kModelVersion = "triax-model-1";
+
+}  // namespace triax
