@@ -1,6 +1,7 @@
 #pragma once
 // What the force loop tells a contact law about one pair: geometry and relative motion.
 // The loop owns periodic images and the affine field; laws never see the cell.
+#include "engine/core/lanes.h"
 #include "engine/core/vec3.h"
 
 namespace triax {
@@ -17,6 +18,15 @@ struct ContactKinematics {
 struct ElasticForce {
   double normal;      ///< Fn, N, positive repulsive (acts on i along −n)
   Vec3 tangential;    ///< Ft on i, N, in the contact plane
+};
+
+/// What a contact kernel returns: the force for the dynamics, and the elastic normal part for
+/// the stress and the servo.
+template <class Real>
+struct ContactForce {
+  Vec3Of<Real> total;     ///< elastic + damping force on i, N
+  Real normal_force;      ///< elastic Fn, N (positive repulsive)
+  Real normal_stiffness;  ///< kn = dFn/dα, N/m
 };
 
 }  // namespace triax

@@ -49,15 +49,6 @@ inline Vec3 update_tangential_force(Vec3& tangential_force, double& previous_sti
   return {tangential_velocity.x, tangential_velocity.y, tangential_velocity.z};
 }
 
-/// What a contact kernel returns: the force for the dynamics, and the elastic normal part for
-/// the stress and the servo.
-template <class Real>
-struct ContactForce {
-  Vec3Of<Real> total;     ///< elastic + damping force on i, N
-  Real normal_force;      ///< elastic Fn, N (positive repulsive)
-  Real normal_stiffness;  ///< kn = dFn/dα, N/m
-};
-
 struct HertzMindlin {
   struct Params {
     double effective_modulus;        ///< E*, Pa

@@ -29,7 +29,7 @@ inline double jkr_stable_root(double scaled_overlap) {
   constexpr double four_thirds = 4.0 / 3.0;
   if (scaled_overlap <= -1.0 / 3.0) return 1.0;
   double t = std::sqrt(std::sqrt(scaled_overlap + four_thirds));
-  for (int step = 0; step < 2; ++step) {
+  for (int step = 0; step < 4; ++step) {
     const double t3 = t * t * t;
     t -= (t3 * t - four_thirds * t - scaled_overlap) / (4.0 * t3 - four_thirds);
   }
@@ -109,7 +109,7 @@ struct BondedHertzMindlin {
   struct History {
     Vec3 tangential_force;        ///< Ft on i, N; after a break, the last bonded Ft until clear_break
     double tangential_stiffness;  ///< kt at the last update, N/m
-    double break_overlap;         ///< α_break of the bond, m (< 0), set by bond(); 0 if never bonded
+    double break_overlap;         ///< α_break of the bond, m (< 0), set by bond() and kept after a break; 0 if never bonded
     BondState state;
     bool just_broke;              ///< set by the call that broke the bond; the loop collects, then clear_break
   };
@@ -136,6 +136,8 @@ struct BondedHertzMindlin {
       history.tangential_stiffness = 0.0;
     }
   }
+  /// True while the pair holds an intact bond.
+  static constexpr bool is_bonded(const History& history) { return history.state == BondState::bonded; }
   /// The loop has recorded the break: the separated pair forgets its tangential history.
   static void clear_break(History& history) {
     history.just_broke = false;

@@ -7,9 +7,14 @@
 // forces in a fixed order. No floating-point sum depends on how TBB splits the work, so the bits
 // are the same on any thread count.
 #include <algorithm>
+#include <cstddef>
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <utility>
 #include <stdexcept>
 #include <vector>
 
@@ -20,6 +25,7 @@
 
 #include "engine/cell/periodic_cell.h"
 #include "engine/contact/contact_kinematics.h"
+#include "engine/core/lanes.h"
 #include "engine/core/vec3.h"
 #include "engine/material/material.h"
 #include "engine/neighbour/verlet_list.h"
@@ -32,6 +38,16 @@ struct SimulationConfig {
   double skin = 0.0;        ///< Verlet skin added to the interaction range, m
   int threads = 1;          ///< TBB worker threads for this scene (≥ 1)
   bool spatial_sort = true; ///< reorder particles by cell-list bin at start (cache locality)
+};
+
+/// A bond that broke, as the loop records it (MODEL.md §3.4 accounting).
+struct BondBreak {
+  std::int64_t step = 0;        ///< step at which it broke
+  std::uint32_t particle_i = 0; ///< particle indices in the original (packing) order
+  std::uint32_t particle_j = 0;
+  double normal_force = 0.0;    ///< elastic Fn at the break, N (negative: tension)
+  double tangential_force = 0.0;  ///< |Ft| at the break, N
+  double overlap = 0.0;         ///< α at the break, m (negative)
 };
 
 /// Thrown when the state stops being finite (a blow-up).
@@ -50,6 +66,7 @@ struct SimulationState {
   Vec3 reference_edges;         ///< cell edges at the last neighbour rebuild, m
   std::int64_t step_count = 0;
   std::int64_t rebuild_count = 0;
+  std::int64_t broken_bonds = 0;
   double list_range = 0.0;      ///< 2 R_max + bond reach of the last rebuild, m
   std::vector<Vec3> scaled_position;     ///< cell units (not wrapped since the last rebuild)
   std::vector<double> radius;            ///< m
@@ -72,6 +89,8 @@ class Simulation {
  public:
   using History = typename Law::History;
   using State = SimulationState<History>;
+  /// Laws whose contacts can break report it in the history (`just_broke`, `clear_break`).
+  static constexpr bool kCanBreak = requires(typename Law::History h) { Law::clear_break(h); h.just_broke; };
 
   Simulation(const Packing& packing, const Material& material, Law law, SimulationConfig config)
       : law_(law), config_(config), cell_(packing.cell_edges),
@@ -159,6 +178,7 @@ class Simulation {
     s.reference_edges = reference_edges_;
     s.step_count = step_count_;
     s.rebuild_count = rebuild_count_;
+    s.broken_bonds = broken_bonds_;
     s.list_range = list_range_;
     const std::size_t n = size();
     s.scaled_position.resize(n);
@@ -215,6 +235,11 @@ class Simulation {
   [[nodiscard]] const VerletList& neighbours() const { return list_; }
   [[nodiscard]] const std::vector<History>& histories() const { return history_; }
   [[nodiscard]] std::vector<History>& histories() { return history_; }
+  /// Breaks recorded since the last call (moved out), for laws whose bonds break.
+  std::vector<BondBreak> take_breaks() { return std::exchange(breaks_, {}); }
+  /// Bonds broken since the bonding event.
+  [[nodiscard]] std::int64_t broken_bond_count() const { return broken_bonds_; }
+
   /// Diagonal of the contact stress at the last force evaluation (σxx, σyy, σzz), Pa,
   /// compression positive — what the servo reads every step.
   [[nodiscard]] const Vec3& contact_stress() const { return contact_stress_; }
@@ -279,6 +304,7 @@ class Simulation {
     reference_edges_ = s.reference_edges;
     step_count_ = s.step_count;
     rebuild_count_ = s.rebuild_count;
+    broken_bonds_ = s.broken_bonds;
     list_range_ = s.list_range;
     position_.resize(n);
     velocity_.resize(n);
@@ -310,10 +336,6 @@ class Simulation {
   struct PositionRadius {
     double x, y, z;   ///< scaled position, cell units
     double radius;    ///< m
-  };
-  struct PairConstants {
-    double effective_radius;  ///< R*, m
-    double effective_mass;    ///< m*, kg
   };
   struct VelocityMass {
     Vec3 velocity;    ///< fluctuating velocity, m/s
@@ -354,6 +376,7 @@ class Simulation {
   struct BlockSums {
     double stress[3] = {0.0, 0.0, 0.0};
     double stiffness[3] = {0.0, 0.0, 0.0};
+    std::int64_t breaks = 0;
   };
 
   /// Lanes over consecutive pairs of the list, kLanes at a time, branch-free: pairs that do not
@@ -363,8 +386,8 @@ class Simulation {
     const LaneInputs in{position_.data(),
                         velocity_.data(),
                         pair_first_.data(),
-                        list_.seconds().data(),
-                        list_.shifts().data(),
+                        pair_second_.data(),
+                        {pair_shift_[0].data(), pair_shift_[1].data(), pair_shift_[2].data()},
                         pair_effective_radius_.data(),
                         pair_effective_mass_.data(),
                         history_.data(),
@@ -384,11 +407,11 @@ class Simulation {
   struct LaneInputs {
     const PositionRadius* pos;
     const VelocityMass* vel;
-    const std::uint32_t* first;
-    const std::uint32_t* second;
-    const ImageShift* shift;
-    const double* effective_radius;
-    const double* effective_mass;
+    const std::uint32_t* first;   ///< padded to a multiple of kLanes
+    const std::uint32_t* second;  ///< padded
+    const double* shift[3];       ///< image shift per axis, padded
+    const double* effective_radius;  ///< padded
+    const double* effective_mass;    ///< padded
     History* history;
     Vec3* pair_force;
     Vec3 edges;
@@ -396,45 +419,58 @@ class Simulation {
     double dt;
   };
 
+  /// Field `offset` (in doubles) of the 32-byte records `base[index[k]]`, k < kLanes.
+  [[gnu::always_inline]] static LaneReal gather_records(const double* base, const std::uint32_t* index, int offset) {
+#if defined(__AVX512F__)
+    if constexpr (kLanes == 8) {
+      const __m256i records = _mm256_slli_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(index)), 2);
+      return LaneReal(_mm512_i32gather_pd(records, base + offset, 8));
+    }
+#endif
+    return LaneReal([&](auto k) { return base[4 * static_cast<std::size_t>(index[k]) + offset]; });
+  }
+  /// Field `offset` of History records p0 + k (k clamped to count − 1).
+  [[gnu::always_inline]] static LaneReal gather_history(const History* history, std::size_t p0, int count, int offset) {
+    constexpr int kStride = static_cast<int>(sizeof(History) / sizeof(double));
+    const double* base = reinterpret_cast<const double*>(history + p0);
+#if defined(__AVX512F__)
+    if constexpr (kLanes == 8) {
+      const __m256i lane = _mm256_min_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), _mm256_set1_epi32(count - 1));
+      return LaneReal(_mm512_i32gather_pd(_mm256_mullo_epi32(lane, _mm256_set1_epi32(kStride)), base + offset, 8));
+    }
+#endif
+    return LaneReal([&](auto k) { return base[kStride * std::min(static_cast<int>(k), count - 1) + offset]; });
+  }
+
   /// One SIMD batch of consecutive pairs [p0, p0 + count). Flattened: the SIMD library's small
   /// functions must all be inlined to stay in registers.
   [[gnu::flatten]] static void evaluate_lanes(std::size_t p0, int count, const Law& law, const LaneInputs& in,
                                               BlockSums& sums) {
-    const auto* pos = in.pos;
-    const auto* vel = in.vel;
-    const auto* first = in.first;
-    const auto* second = in.second;
-    const auto* shift = in.shift;
-    const History* history = in.history;
-    // Lanes past the end of the list repeat the last pair (computed, never stored).
-    const auto pair_of = [&](int k) { return p0 + static_cast<std::size_t>(std::min(k, count - 1)); };
-    const auto gather = [&](auto&& value) { return LaneReal([&](auto k) { return value(pair_of(k)); }); };
+    static_assert(sizeof(PositionRadius) == 4 * sizeof(double) && sizeof(VelocityMass) == 4 * sizeof(double));
+    static_assert(sizeof(History) % sizeof(double) == 0 && offsetof(History, tangential_stiffness) == 3 * sizeof(double));
+    const double* pos = reinterpret_cast<const double*>(in.pos);
+    const double* vel = reinterpret_cast<const double*>(in.vel);
+    const std::uint32_t* first = in.first + p0;
+    const std::uint32_t* second = in.second + p0;
+    const auto contiguous = [&](const double* v) { return LaneReal(v + p0, stdx::element_aligned); };
     const Vec3Of<LaneReal> branch{
-        (gather([&](std::size_t p) { return pos[second[p]].x; }) - gather([&](std::size_t p) { return pos[first[p]].x; }) +
-         gather([&](std::size_t p) { return double(shift[p].x); })) * LaneReal(in.edges.x),
-        (gather([&](std::size_t p) { return pos[second[p]].y; }) - gather([&](std::size_t p) { return pos[first[p]].y; }) +
-         gather([&](std::size_t p) { return double(shift[p].y); })) * LaneReal(in.edges.y),
-        (gather([&](std::size_t p) { return pos[second[p]].z; }) - gather([&](std::size_t p) { return pos[first[p]].z; }) +
-         gather([&](std::size_t p) { return double(shift[p].z); })) * LaneReal(in.edges.z)};
-    const LaneReal sum_radii = gather([&](std::size_t p) { return pos[first[p]].radius; }) +
-                               gather([&](std::size_t p) { return pos[second[p]].radius; });
+        (gather_records(pos, second, 0) - gather_records(pos, first, 0) + contiguous(in.shift[0])) * LaneReal(in.edges.x),
+        (gather_records(pos, second, 1) - gather_records(pos, first, 1) + contiguous(in.shift[1])) * LaneReal(in.edges.y),
+        (gather_records(pos, second, 2) - gather_records(pos, first, 2) + contiguous(in.shift[2])) * LaneReal(in.edges.z)};
+    const LaneReal sum_radii = gather_records(pos, first, 3) + gather_records(pos, second, 3);
     const LaneReal distance = square_root(dot(branch, branch));
     const LaneReal overlap = sum_radii - distance;
     const Vec3Of<LaneReal> normal = branch * (LaneReal(1.0) / distance);
     const Vec3Of<LaneReal> velocity{
-        gather([&](std::size_t p) { return vel[second[p]].velocity.x; }) -
-            gather([&](std::size_t p) { return vel[first[p]].velocity.x; }) + LaneReal(in.rate.x) * branch.x,
-        gather([&](std::size_t p) { return vel[second[p]].velocity.y; }) -
-            gather([&](std::size_t p) { return vel[first[p]].velocity.y; }) + LaneReal(in.rate.y) * branch.y,
-        gather([&](std::size_t p) { return vel[second[p]].velocity.z; }) -
-            gather([&](std::size_t p) { return vel[first[p]].velocity.z; }) + LaneReal(in.rate.z) * branch.z};
-    Vec3Of<LaneReal> tangential{gather([&](std::size_t p) { return history[p].tangential_force.x; }),
-                                gather([&](std::size_t p) { return history[p].tangential_force.y; }),
-                                gather([&](std::size_t p) { return history[p].tangential_force.z; })};
-    LaneReal stiffness = gather([&](std::size_t p) { return history[p].tangential_stiffness; });
-    const ContactForce<LaneReal> result = law.template force_kernel<LaneReal>(
-        overlap, normal, velocity, gather([&](std::size_t p) { return in.effective_radius[p]; }),
-        gather([&](std::size_t p) { return in.effective_mass[p]; }), tangential, stiffness, in.dt);
+        gather_records(vel, second, 0) - gather_records(vel, first, 0) + LaneReal(in.rate.x) * branch.x,
+        gather_records(vel, second, 1) - gather_records(vel, first, 1) + LaneReal(in.rate.y) * branch.y,
+        gather_records(vel, second, 2) - gather_records(vel, first, 2) + LaneReal(in.rate.z) * branch.z};
+    Vec3Of<LaneReal> tangential{gather_history(in.history, p0, count, 0), gather_history(in.history, p0, count, 1),
+                                gather_history(in.history, p0, count, 2)};
+    LaneReal stiffness = gather_history(in.history, p0, count, 3);
+    const ContactForce<LaneReal> result =
+        law.template force_kernel<LaneReal>(overlap, normal, velocity, contiguous(in.effective_radius),
+                                            contiguous(in.effective_mass), tangential, stiffness, in.dt);
     const LaneMask touching = overlap > LaneReal(0.0) && LaneReal([&](auto k) { return double(int(k) < count); }) > LaneReal(0.0);
     const LaneReal zero(0.0);
     const Vec3Of<LaneReal> elastic_on_j = normal * result.normal_force - tangential;  // −(elastic force on i)
@@ -488,6 +524,7 @@ class Simulation {
           if (norm2(l) >= reach * reach) {
             Law::separate(history[p]);
             pair_force[p] = Vec3{};
+            if constexpr (kCanBreak) sums.breaks += history[p].just_broke ? 1 : 0;
             continue;
           }
           const double distance = std::sqrt(norm2(l));
@@ -495,12 +532,19 @@ class Simulation {
           if (!Law::interacts(overlap, history[p])) {
             Law::separate(history[p]);
             pair_force[p] = Vec3{};
+            if constexpr (kCanBreak) sums.breaks += history[p].just_broke ? 1 : 0;
             continue;
           }
           const Vec3 normal = l * (1.0 / distance);
           const ContactKinematics contact{overlap, normal, vel[j].velocity - vi + hadamard(rate, l),
                                           effective_radius[p], effective_mass[p]};
           pair_force[p] = law.force_on_first(contact, history[p], dt);
+          if constexpr (kCanBreak) {
+            if (history[p].just_broke) {
+              ++sums.breaks;
+              continue;
+            }
+          }
           const ElasticForce elastic = law.elastic_force(overlap, effective_radius[p], history[p]);
           // Affine stiffness for the servo: Hertz's kn = 2E*a at the current overlap.
           const double normal_stiffness =
@@ -617,20 +661,35 @@ class Simulation {
   /// Per-pair constants and force slots for the current list.
   void prepare_pairs() {
     const std::size_t n = size();
-    pair_force_.assign(list_.pair_count(), Vec3{});
-    pair_constants_.resize(list_.pair_count());
-    pair_first_.resize(list_.pair_count());
-    pair_effective_radius_.resize(list_.pair_count());
-    pair_effective_mass_.resize(list_.pair_count());
+    const std::size_t pairs = list_.pair_count();
+    // Lane arrays are padded to whole batches with copies of the last pair (read, never written).
+    const std::size_t padded = (pairs + kLanes - 1) / kLanes * kLanes;
+    pair_force_.assign(pairs, Vec3{});
+    pair_first_.resize(padded);
+    pair_second_.resize(padded);
+    for (auto& axis : pair_shift_) axis.resize(padded);
+    pair_effective_radius_.resize(padded);
+    pair_effective_mass_.resize(padded);
     for (std::size_t i = 0; i < n; ++i) {
       for (std::uint32_t p = list_.row_begin(i); p < list_.row_begin(i + 1); ++p) {
         const std::uint32_t j = list_.second(p);
-        pair_constants_[p] = {effective_radius(position_[i].radius, position_[j].radius),
-                              effective_mass(velocity_[i].mass, velocity_[j].mass)};
         pair_first_[p] = static_cast<std::uint32_t>(i);
-        pair_effective_radius_[p] = pair_constants_[p].effective_radius;
-        pair_effective_mass_[p] = pair_constants_[p].effective_mass;
+        pair_second_[p] = j;
+        const ImageShift& shift = list_.shift(p);
+        pair_shift_[0][p] = shift.x;
+        pair_shift_[1][p] = shift.y;
+        pair_shift_[2][p] = shift.z;
+        pair_effective_radius_[p] = effective_radius(position_[i].radius, position_[j].radius);
+        pair_effective_mass_[p] = effective_mass(velocity_[i].mass, velocity_[j].mass);
       }
+    }
+    for (std::size_t p = pairs; p < padded; ++p) {
+      const std::size_t last = pairs > 0 ? pairs - 1 : 0;
+      pair_first_[p] = pairs > 0 ? pair_first_[last] : 0;
+      pair_second_[p] = pairs > 0 ? pair_second_[last] : 0;
+      for (auto& axis : pair_shift_) axis[p] = pairs > 0 ? axis[last] : 0.0;
+      pair_effective_radius_[p] = pairs > 0 ? pair_effective_radius_[last] : 1.0;
+      pair_effective_mass_[p] = pairs > 0 ? pair_effective_mass_[last] : 1.0;
     }
   }
 
@@ -658,6 +717,33 @@ class Simulation {
       contact_stress_[d] = stress / volume;
       affine_stiffness_[d] = stiffness / volume;
     }
+    if constexpr (kCanBreak) {
+      std::int64_t breaks = 0;
+      for (const BlockSums& sums : block_sums_) breaks += sums.breaks;
+      if (breaks > 0) collect_breaks();
+    }
+  }
+
+  /// Records the bonds that broke in this step's pair loop, in pair order, and clears the flags.
+  void collect_breaks() {
+    for (std::size_t i = 0; i < size(); ++i) {
+      for (std::uint32_t p = list_.row_begin(i); p < list_.row_begin(i + 1); ++p) {
+        History& h = history_[p];
+        if (!h.just_broke) continue;
+        const std::uint32_t j = list_.second(p);
+        BondBreak event;
+        event.step = step_count_ + 1;
+        event.particle_i = original_index_[i];
+        event.particle_j = original_index_[j];
+        // At the break point the JKR force is at its tensile extreme, −Fnc (MODEL.md §3.4).
+        event.normal_force = -law_.jkr(pair_effective_radius_[p]).critical_force();
+        event.tangential_force = norm(h.tangential_force);
+        event.overlap = h.break_overlap;
+        breaks_.push_back(event);
+        ++broken_bonds_;
+        Law::clear_break(h);
+      }
+    }
   }
 
   Law law_;
@@ -678,8 +764,9 @@ class Simulation {
   VerletList list_;
   std::vector<History> history_;
   std::vector<Vec3> pair_force_;
-  std::vector<PairConstants> pair_constants_;
   std::vector<std::uint32_t> pair_first_;
+  std::vector<std::uint32_t> pair_second_;
+  std::vector<double> pair_shift_[3];
   std::vector<double> pair_effective_radius_;
   std::vector<double> pair_effective_mass_;
 
@@ -693,6 +780,10 @@ class Simulation {
 
   std::int64_t step_count_ = 0;
   std::int64_t rebuild_count_ = 0;
+
+  // bond accounting (laws that can break)
+  std::vector<BondBreak> breaks_;
+  std::int64_t broken_bonds_ = 0;
 
   // per-step sums for the servo
   std::vector<BlockSums> block_sums_;

@@ -23,6 +23,7 @@ constexpr const char* stage_element = "stage";
 constexpr const char* position_value_path = "/particles/all/position/value";
 constexpr const char* velocity_value_path = "/particles/all/velocity/value";
 constexpr const char* radius_value_path = "/particles/all/radius/value";
+constexpr const char* id_value_path = "/particles/all/id/value";
 
 struct BreakColumn {
   const char* name;
@@ -41,19 +42,27 @@ constexpr std::array<BreakColumn, 8> break_columns{{{"step", "", true},
 
 std::int64_t break_integer(const BondBreak& b, std::size_t column) {
   switch (column) {
-    case 0: return b.step;
-    case 3: return b.particle_i;
-    default: return b.particle_j;
+    case 0:
+      return b.step;
+    case 3:
+      return b.particle_i;
+    default:
+      return b.particle_j;
   }
 }
 
 double break_real(const BondBreak& b, std::size_t column) {
   switch (column) {
-    case 1: return b.time;
-    case 2: return b.axial_strain;
-    case 5: return b.normal_force;
-    case 6: return b.tangential_force;
-    default: return b.overlap;
+    case 1:
+      return b.time;
+    case 2:
+      return b.axial_strain;
+    case 5:
+      return b.normal_force;
+    case 6:
+      return b.tangential_force;
+    default:
+      return b.overlap;
   }
 }
 
@@ -92,7 +101,8 @@ void check_column_name(const hdf5::Context& ctx, const std::string& name) {
 
 std::string describe(const std::vector<SeriesColumn>& columns) {
   std::string out;
-  for (const auto& c : columns) out += fmt::format("{}{}{}", out.empty() ? "" : ", ", c.name, c.unit.empty() ? "" : " [" + c.unit + "]");
+  for (const auto& c : columns)
+    out += fmt::format("{}{}{}", out.empty() ? "" : ", ", c.name, c.unit.empty() ? "" : " [" + c.unit + "]");
   return out;
 }
 
@@ -101,7 +111,7 @@ std::string describe(const std::vector<SeriesColumn>& columns) {
 struct SeriesState {
   bool declared = false;
   std::vector<SeriesColumn> columns;
-  Handle step, time, stage;   // /observables/stage/{step,time,value}; step, time hard-linked into every column
+  Handle step, time, stage;    // /observables/stage/{step,time,value}; step, time hard-linked into every column
   std::vector<Handle> values;  // /observables/<column>/value
   std::vector<std::string> stage_names;
   bool stage_names_changed = false;
@@ -245,8 +255,8 @@ struct CaseFile {
     if (shape.size() != 3 || shape[1] == 0 || shape[2] != 3)
       ctx.fail("/particles/all/position/value is not [snapshots][particles][3]");
     s.particles = shape[1];
-    const std::array<hid_t, 7> datasets{s.step.get(), s.time.get(),   s.position.get(), s.velocity.get(),
-                                        s.radius.get(), s.id.get(), s.edges.get()};
+    const std::array<hid_t, 7> datasets{s.step.get(),   s.time.get(), s.position.get(), s.velocity.get(),
+                                        s.radius.get(), s.id.get(),   s.edges.get()};
     const hsize_t rows = common_rows(ctx, datasets);
     s.steps = hdf5::read_int64_column(ctx, s.step.get());
     s.times = hdf5::read_double_column(ctx, s.time.get());
@@ -268,9 +278,8 @@ struct CaseFile {
     SeriesState& s = series_state;
     if (s.declared) {
       const bool same = columns.size() == s.columns.size() &&
-                        std::equal(columns.begin(), columns.end(), s.columns.begin(), [](const auto& a, const auto& b) {
-                          return a.name == b.name && a.unit == b.unit;
-                        });
+                        std::equal(columns.begin(), columns.end(), s.columns.begin(),
+                                   [](const auto& a, const auto& b) { return a.name == b.name && a.unit == b.unit; });
       if (!same)
         ctx.fail(fmt::format("time-series columns are already declared as ({}); cannot redeclare them as ({})",
                              describe(s.columns), describe(columns)));
@@ -311,9 +320,10 @@ struct CaseFile {
       ctx.fail(fmt::format("time-series row at step {} has {} values for {} columns ({})", step, values.size(),
                            s.columns.size(), describe(s.columns)));
     if (step < s.last_step)
-      ctx.fail(fmt::format("time-series step {} comes after step {}; steps must not decrease "
-                           "(a resumed run calls truncate_after(checkpoint step) first)",
-                           step, s.last_step));
+      ctx.fail(
+          fmt::format("time-series step {} comes after step {}; steps must not decrease "
+                      "(a resumed run calls truncate_after(checkpoint step) first)",
+                      step, s.last_step));
     auto code = std::find(s.stage_names.begin(), s.stage_names.end(), stage) - s.stage_names.begin();
     if (code == static_cast<std::ptrdiff_t>(s.stage_names.size())) {
       s.stage_names.emplace_back(stage);
@@ -392,9 +402,10 @@ struct CaseFile {
     if (s.particles != 0 && s.particles != n)
       ctx.fail(fmt::format("snapshot at step {} has {} particles; the file's snapshots have {}", step, n, s.particles));
     if (!s.steps.empty() && step < s.steps.back())
-      ctx.fail(fmt::format("snapshot step {} comes after step {}; steps must not decrease "
-                           "(a resumed run calls truncate_after(checkpoint step) first)",
-                           step, s.steps.back()));
+      ctx.fail(
+          fmt::format("snapshot step {} comes after step {}; steps must not decrease "
+                      "(a resumed run calls truncate_after(checkpoint step) first)",
+                      step, s.steps.back()));
     if (s.particles == 0) create_snapshot_datasets(n);
 
     std::vector<double> xyz(3 * n);
@@ -421,9 +432,10 @@ struct CaseFile {
 
   void append_break(const BondBreak& bond_break) {
     if (bond_break.step < breaks.last_step)
-      ctx.fail(fmt::format("bond break at step {} comes after step {}; steps must not decrease "
-                           "(a resumed run calls truncate_after(checkpoint step) first)",
-                           bond_break.step, breaks.last_step));
+      ctx.fail(
+          fmt::format("bond break at step {} comes after step {}; steps must not decrease "
+                      "(a resumed run calls truncate_after(checkpoint step) first)",
+                      bond_break.step, breaks.last_step));
     breaks.buffered.push_back(bond_break);
     breaks.last_step = bond_break.step;
   }
@@ -494,6 +506,7 @@ struct CaseFile {
                                    .position_dataset = position_value_path,
                                    .velocity_dataset = velocity_value_path,
                                    .radius_dataset = radius_value_path,
+                                   .id_dataset = id_value_path,
                                    .particles = snapshots.particles,
                                    .steps = snapshots.steps,
                                    .times = snapshots.times};
@@ -613,10 +626,14 @@ std::optional<ParameterValue> CaseOutput::parameter(std::string_view name) const
   hdf5::Lock lock;
   if (!hdf5::has_attribute(f.ctx, f.parameters.get(), key)) return std::nullopt;
   switch (hdf5::attribute_class(f.ctx, f.parameters.get(), key)) {
-    case H5T_STRING: return hdf5::read_string_attribute(f.ctx, f.parameters.get(), key);
-    case H5T_INTEGER: return hdf5::read_int64_attribute(f.ctx, f.parameters.get(), key);
-    case H5T_FLOAT: return hdf5::read_double_attribute(f.ctx, f.parameters.get(), key);
-    default: f.ctx.fail(fmt::format("parameter '{}' is neither a string, an integer nor a float", key));
+    case H5T_STRING:
+      return hdf5::read_string_attribute(f.ctx, f.parameters.get(), key);
+    case H5T_INTEGER:
+      return hdf5::read_int64_attribute(f.ctx, f.parameters.get(), key);
+    case H5T_FLOAT:
+      return hdf5::read_double_attribute(f.ctx, f.parameters.get(), key);
+    default:
+      f.ctx.fail(fmt::format("parameter '{}' is neither a string, an integer nor a float", key));
   }
 }
 

@@ -50,9 +50,9 @@ struct SeriesColumn {
 /// One broken cement bond (MODEL.md §3.4), a row of /bonds/breaks.
 struct BondBreak {
   std::int64_t step = 0;
-  double time = 0.0;              ///< s
-  double axial_strain = 0.0;      ///< true axial strain εa when it broke (MODEL.md §1)
-  std::int64_t particle_i = 0;    ///< particle index, as in the snapshots' rows
+  double time = 0.0;            ///< s
+  double axial_strain = 0.0;    ///< true axial strain εa when it broke (MODEL.md §1)
+  std::int64_t particle_i = 0;  ///< particle index, as in the snapshots' rows
   std::int64_t particle_j = 0;
   double normal_force = 0.0;      ///< N, compression positive (tension negative)
   double tangential_force = 0.0;  ///< N, magnitude
@@ -117,8 +117,7 @@ class CaseOutput {
   void set_parameter(std::string_view name, double value);
   void set_parameter(std::string_view name, std::int64_t value);
   template <std::integral Integer>
-    requires(!std::same_as<Integer, std::int64_t>)
-  void set_parameter(std::string_view name, Integer value) {
+  requires(!std::same_as<Integer, std::int64_t>) void set_parameter(std::string_view name, Integer value) {
     set_parameter(name, static_cast<std::int64_t>(value));
   }
   [[nodiscard]] std::optional<ParameterValue> parameter(std::string_view name) const;

@@ -20,15 +20,19 @@ herr_t keep_innermost_error(unsigned depth, const H5E_error2_t* error, void* rea
 }
 
 Handle simple_space(const Context& ctx, std::span<const hsize_t> dims, std::span<const hsize_t> max_dims = {}) {
-  return ctx.check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), max_dims.empty() ? nullptr : max_dims.data()),
-                   H5Sclose, "cannot create a dataspace");
+  return ctx.check(
+      H5Screate_simple(static_cast<int>(dims.size()), dims.data(), max_dims.empty() ? nullptr : max_dims.data()),
+      H5Sclose, "cannot create a dataspace");
 }
 
-Handle scalar_space(const Context& ctx) { return ctx.check(H5Screate(H5S_SCALAR), H5Sclose, "cannot create a dataspace"); }
+Handle scalar_space(const Context& ctx) {
+  return ctx.check(H5Screate(H5S_SCALAR), H5Sclose, "cannot create a dataspace");
+}
 
 Handle string_type(const Context& ctx, StringStorage storage, std::size_t fixed_size) {
   Handle type = ctx.check(H5Tcopy(H5T_C_S1), H5Tclose, "cannot copy the string type");
-  ctx.check(H5Tset_size(type.get(), storage == StringStorage::variable_length ? H5T_VARIABLE : std::max<std::size_t>(fixed_size, 1)),
+  ctx.check(H5Tset_size(type.get(), storage == StringStorage::variable_length ? H5T_VARIABLE
+                                                                              : std::max<std::size_t>(fixed_size, 1)),
             "cannot size the string type");
   ctx.check(H5Tset_strpad(type.get(), H5T_STR_NULLTERM), "cannot set the string padding");
   // H5MD's unit strings are ASCII; UTF-8 is a superset that h5py decodes to str either way.
@@ -50,11 +54,13 @@ void write_raw_attribute(const Context& ctx, hid_t object, const std::string& na
 }
 
 Handle open_attribute(const Context& ctx, hid_t object, const std::string& name) {
-  return ctx.check(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose, fmt::format("cannot open attribute '{}'", name));
+  return ctx.check(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose,
+                   fmt::format("cannot open attribute '{}'", name));
 }
 
 hssize_t attribute_element_count(const Context& ctx, hid_t attribute, const std::string& name) {
-  Handle space = ctx.check(H5Aget_space(attribute), H5Sclose, fmt::format("cannot get the dataspace of attribute '{}'", name));
+  Handle space =
+      ctx.check(H5Aget_space(attribute), H5Sclose, fmt::format("cannot get the dataspace of attribute '{}'", name));
   const hssize_t count = H5Sget_simple_extent_npoints(space.get());
   if (count < 0) ctx.fail(fmt::format("cannot count the elements of attribute '{}'", name));
   return count;
@@ -62,7 +68,8 @@ hssize_t attribute_element_count(const Context& ctx, hid_t attribute, const std:
 
 std::vector<std::string> read_strings(const Context& ctx, hid_t attribute, const std::string& name) {
   const auto count = static_cast<std::size_t>(attribute_element_count(ctx, attribute, name));
-  Handle file_type = ctx.check(H5Aget_type(attribute), H5Tclose, fmt::format("cannot get the type of attribute '{}'", name));
+  Handle file_type =
+      ctx.check(H5Aget_type(attribute), H5Tclose, fmt::format("cannot get the type of attribute '{}'", name));
   if (H5Tget_class(file_type.get()) != H5T_STRING) ctx.fail(fmt::format("attribute '{}' is not a string", name));
   std::vector<std::string> out;
   out.reserve(count);
@@ -127,10 +134,13 @@ Handle open_file_for_writing(const Context& ctx) {
   Handle access = ctx.check(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot create file access properties");
   ctx.check(H5Pset_libver_bounds(access.get(), H5F_LIBVER_V18, H5F_LIBVER_V18), "cannot set the file format version");
   ctx.check(H5Pset_fclose_degree(access.get(), H5F_CLOSE_STRONG), "cannot set the file close degree");
-  return ctx.check(H5Fopen(ctx.file().c_str(), H5F_ACC_RDWR, access.get()), H5Fclose, "cannot open the file for writing");
+  return ctx.check(H5Fopen(ctx.file().c_str(), H5F_ACC_RDWR, access.get()), H5Fclose,
+                   "cannot open the file for writing");
 }
 
-void flush_file(const Context& ctx, hid_t file) { ctx.check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot flush the file"); }
+void flush_file(const Context& ctx, hid_t file) {
+  ctx.check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot flush the file");
+}
 
 bool link_exists(const Context& ctx, hid_t parent, const std::string& name) {
   return ctx.check_bool(H5Lexists(parent, name.c_str(), H5P_DEFAULT), fmt::format("cannot look up '{}'", name));
@@ -146,7 +156,8 @@ Handle open_group(const Context& ctx, hid_t parent, const std::string& name) {
 }
 
 Handle open_dataset(const Context& ctx, hid_t parent, const std::string& name) {
-  return ctx.check(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, fmt::format("cannot open dataset '{}'", name));
+  return ctx.check(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose,
+                   fmt::format("cannot open dataset '{}'", name));
 }
 
 void hard_link(const Context& ctx, hid_t object, hid_t parent, const std::string& name) {
@@ -200,20 +211,23 @@ void write_attribute(const Context& ctx, hid_t object, const std::string& name, 
     for (const std::string& value : values) size = std::max(size, value.size() + 1);
     Handle type = string_type(ctx, storage, size);
     std::vector<char> buffer(values.size() * size, '\0');
-    for (std::size_t k = 0; k < values.size(); ++k) std::copy(values[k].begin(), values[k].end(), buffer.begin() + k * size);
+    for (std::size_t k = 0; k < values.size(); ++k)
+      std::copy(values[k].begin(), values[k].end(), buffer.begin() + k * size);
     write_raw_attribute(ctx, object, name, type.get(), space.get(), type.get(), buffer.data());
   }
 }
 
 H5T_class_t attribute_class(const Context& ctx, hid_t object, const std::string& name) {
   Handle attribute = open_attribute(ctx, object, name);
-  Handle type = ctx.check(H5Aget_type(attribute.get()), H5Tclose, fmt::format("cannot get the type of attribute '{}'", name));
+  Handle type =
+      ctx.check(H5Aget_type(attribute.get()), H5Tclose, fmt::format("cannot get the type of attribute '{}'", name));
   return H5Tget_class(type.get());
 }
 
 std::int64_t read_int64_attribute(const Context& ctx, hid_t object, const std::string& name) {
   Handle attribute = open_attribute(ctx, object, name);
-  if (attribute_element_count(ctx, attribute.get(), name) != 1) ctx.fail(fmt::format("attribute '{}' is not a scalar", name));
+  if (attribute_element_count(ctx, attribute.get(), name) != 1)
+    ctx.fail(fmt::format("attribute '{}' is not a scalar", name));
   std::int64_t value = 0;
   ctx.check(H5Aread(attribute.get(), H5T_NATIVE_INT64, &value), fmt::format("cannot read attribute '{}'", name));
   return value;
@@ -221,7 +235,8 @@ std::int64_t read_int64_attribute(const Context& ctx, hid_t object, const std::s
 
 double read_double_attribute(const Context& ctx, hid_t object, const std::string& name) {
   Handle attribute = open_attribute(ctx, object, name);
-  if (attribute_element_count(ctx, attribute.get(), name) != 1) ctx.fail(fmt::format("attribute '{}' is not a scalar", name));
+  if (attribute_element_count(ctx, attribute.get(), name) != 1)
+    ctx.fail(fmt::format("attribute '{}' is not a scalar", name));
   double value = 0.0;
   ctx.check(H5Aread(attribute.get(), H5T_NATIVE_DOUBLE, &value), fmt::format("cannot read attribute '{}'", name));
   return value;
@@ -297,7 +312,8 @@ void append_rows(const Context& ctx, hid_t dataset, hid_t memory_type, const voi
   ctx.check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr),
             "cannot select the new rows");
   Handle memory_space = simple_space(ctx, count);
-  ctx.check(H5Dwrite(dataset, memory_type, memory_space.get(), file_space.get(), H5P_DEFAULT, data), "cannot write rows");
+  ctx.check(H5Dwrite(dataset, memory_type, memory_space.get(), file_space.get(), H5P_DEFAULT, data),
+            "cannot write rows");
 }
 
 void resize_rows(const Context& ctx, hid_t dataset, hsize_t rows) {

@@ -15,37 +15,41 @@ std::string xml_escaped(std::string_view text) {
   out.reserve(text.size());
   for (char c : text) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&apos;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&apos;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
 }
 
-/// One snapshot row of a [snapshots][particles](components) dataset; `components` = 0 for scalars.
-void append_row_slab(std::string& out, const XdmfParticleSeries& series, const std::string& dataset,
-                     std::size_t row, std::size_t components, std::string_view indent) {
+/// One snapshot row of a [snapshots][particles](components) dataset; components = 0 for scalars.
+/// XDMF 3 selects it in the path, "file:/dataset|start:stride:count:dataspace": VTK's Xdmf3
+/// readers skip an XDMF 2 HyperSlab item (its type is unknown until read), but read this.
+void append_row_item(std::string& out, const XdmfParticleSeries& series, const std::string& dataset, std::size_t row,
+                     std::size_t components, std::string_view number_type) {
   const std::size_t n = series.particles, snapshots = series.steps.size();
-  const std::string file_item = xml_escaped(series.hdf5_file + ":" + dataset);
-  if (components == 0) {
-    fmt::format_to(std::back_inserter(out),
-                   "{0}<DataItem ItemType=\"HyperSlab\" Dimensions=\"{1}\" NumberType=\"Float\" Precision=\"8\">\n"
-                   "{0}  <DataItem Dimensions=\"3 2\" NumberType=\"Int\" Format=\"XML\">{2} 0 1 1 1 {1}</DataItem>\n"
-                   "{0}  <DataItem Dimensions=\"{3} {1}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{4}</DataItem>\n"
-                   "{0}</DataItem>\n",
-                   indent, n, row, snapshots, file_item);
-  } else {
-    fmt::format_to(std::back_inserter(out),
-                   "{0}<DataItem ItemType=\"HyperSlab\" Dimensions=\"{1} {5}\" NumberType=\"Float\" Precision=\"8\">\n"
-                   "{0}  <DataItem Dimensions=\"3 3\" NumberType=\"Int\" Format=\"XML\">{2} 0 0 1 1 1 1 {1} {5}</DataItem>\n"
-                   "{0}  <DataItem Dimensions=\"{3} {1} {5}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{4}</DataItem>\n"
-                   "{0}</DataItem>\n",
-                   indent, n, row, snapshots, file_item, components);
-  }
+  const std::string item_shape = components == 0 ? fmt::format("{}", n) : fmt::format("{} {}", n, components);
+  const std::string selection =
+      components == 0 ? fmt::format("{} 0:1 1:1 {}:{} {}", row, n, snapshots, n)
+                      : fmt::format("{} 0 0:1 1 1:1 {} {}:{} {} {}", row, n, components, snapshots, n, components);
+  fmt::format_to(std::back_inserter(out),
+                 "<DataItem Dimensions=\"{}\" NumberType=\"{}\" Precision=\"8\" Format=\"HDF\">{}</DataItem>\n",
+                 item_shape, number_type, xml_escaped(series.hdf5_file + ":" + dataset + "|" + selection));
 }
 
 }  // namespace
@@ -60,14 +64,20 @@ std::string particle_series_xdmf(const XdmfParticleSeries& series) {
     fmt::format_to(std::back_inserter(out),
                    "      <Grid Name=\"snapshot_{}_step_{}\" GridType=\"Uniform\">\n"
                    "        <Time Value=\"{:.17g}\"/>\n"
-                   "        <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{}\" NodesPerElement=\"1\"/>\n"
-                   "        <Geometry GeometryType=\"XYZ\">\n",
+                   "        <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{}\" NodesPerElement=\"1\">\n"
+                   "          ",
                    row, series.steps[row], series.times[row], series.particles);
-    append_row_slab(out, series, series.position_dataset, row, 3, "          ");
-    out += "        </Geometry>\n        <Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\">\n";
-    append_row_slab(out, series, series.radius_dataset, row, 0, "          ");
-    out += "        </Attribute>\n        <Attribute Name=\"velocity\" AttributeType=\"Vector\" Center=\"Node\">\n";
-    append_row_slab(out, series, series.velocity_dataset, row, 3, "          ");
+    // Connectivity = particle ids 0..N-1: without it the Xdmf3 readers make points but no cells.
+    append_row_item(out, series, series.id_dataset, row, 0, "Int");
+    out += "        </Topology>\n        <Geometry GeometryType=\"XYZ\">\n          ";
+    append_row_item(out, series, series.position_dataset, row, 3, "Float");
+    out +=
+        "        </Geometry>\n        <Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\">\n          ";
+    append_row_item(out, series, series.radius_dataset, row, 0, "Float");
+    out +=
+        "        </Attribute>\n        <Attribute Name=\"velocity\" AttributeType=\"Vector\" Center=\"Node\">\n        "
+        "  ";
+    append_row_item(out, series, series.velocity_dataset, row, 3, "Float");
     out += "        </Attribute>\n      </Grid>\n";
   }
   out += "    </Grid>\n  </Domain>\n</Xdmf>\n";
@@ -86,7 +96,8 @@ void write_particle_series_xdmf(const XdmfParticleSeries& series, const std::fil
   std::error_code error;
   std::filesystem::rename(temporary, path, error);
   if (error)
-    throw OutputFileError(fmt::format("{}: cannot rename {} to it: {}", path.string(), temporary.string(), error.message()));
+    throw OutputFileError(
+        fmt::format("{}: cannot rename {} to it: {}", path.string(), temporary.string(), error.message()));
 }
 
 }  // namespace triax

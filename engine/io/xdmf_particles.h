@@ -1,8 +1,8 @@
 #pragma once
-// An XDMF side file that lets ParaView (readers "Xdmf3ReaderS" and the XDMF 2 reader) and VisIt show
-// particle snapshots kept in an HDF5 file, without copying them: a temporal collection with one
-// Polyvertex grid per snapshot, whose geometry and attributes are hyperslabs (one row) of the
-// time-dependent datasets.
+// An XDMF 3 side file that lets ParaView (readers Xdmf3ReaderS and Xdmf3ReaderT, its default for
+// .xdmf) show particle snapshots kept in an HDF5 file, without copying them: a temporal collection
+// with one Polyvertex grid per snapshot, whose topology, geometry and attributes are hyperslabs
+// (one snapshot row) of the time-dependent datasets.
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -16,6 +16,7 @@ struct XdmfParticleSeries {
   std::string position_dataset;  ///< [snapshots][particles][3] float64, m
   std::string velocity_dataset;  ///< [snapshots][particles][3] float64, m/s
   std::string radius_dataset;    ///< [snapshots][particles] float64, m
+  std::string id_dataset;        ///< [snapshots][particles] int64, each row 0..particles-1
   std::size_t particles = 0;
   std::vector<std::int64_t> steps;  ///< one per snapshot, in row order of the datasets
   std::vector<double> times;        ///< s, one per snapshot

@@ -24,7 +24,7 @@ struct Fidelity {
   double shear_strain_rate = 1e-4;            ///< axial true strain rate of the shear, 1/s
   double final_axial_strain = 0.46;           ///< true axial strain where the shear stops
   /// Preparation (stages 2–5): the servo's strain-rate cap comes from this inertial number.
-  double preparation_inertial_number = 1e-3;  ///< dimensionless
+  double preparation_inertial_number = 1e-2;  ///< dimensionless
   std::int64_t first_compression_min_steps = 20000;   ///< stage 2 runs at least this many steps
   std::int64_t first_compression_max_steps = 1000000; ///< and stops here if never steady
   std::int64_t equilibration_steps = 5000;    ///< steps of the steadiness window of each stage

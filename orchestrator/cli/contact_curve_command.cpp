@@ -288,8 +288,8 @@ int contact_curve_command(const Arguments& args) {
     const double from = checked_number(options, "from", std::nullopt, in_overlap_range, overlap_range);
     const double to = checked_number(options, "to", std::nullopt, in_overlap_range, overlap_range);
     const long long points = options.integer("points", 1001);
-    if (points < 2 || points > 100'000'000)
-      throw UsageError(fmt::format("--points = {}: must be in [2, 100000000]", points));
+    if (points < 2 || points > 10'000'000)
+      throw UsageError(fmt::format("--points = {}: must be in [2, 10000000]", points));
     path = overlap_ramp(from, to, points);
   }
   if (start_bonded && !(path.front().overlap > 0.0))

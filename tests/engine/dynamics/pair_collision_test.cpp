@@ -136,7 +136,9 @@ TEST(PairCollision, SymmetricCollisionKeepsMomentumExactlyZero) {
     sim.step();
     if (norm(sim.force(0)) > 0.0) ++touching_steps;
     ASSERT_EQ(sim.velocity(0).x, -sim.velocity(1).x) << "step " << s;
-    ASSERT_EQ(sim.mass(0) * sim.velocity(0).x + sim.mass(1) * sim.velocity(1).x, 0.0) << "step " << s;
+    // Compared as two products: a fused multiply-add in a sum would keep the rounding of one.
+    const double momentum0 = sim.mass(0) * sim.velocity(0).x, momentum1 = sim.mass(1) * sim.velocity(1).x;
+    ASSERT_EQ(momentum0, -momentum1) << "step " << s;
   }
   EXPECT_GT(touching_steps, 100);
   EXPECT_LT(sim.velocity(0).x, 0.0);  // bounced back

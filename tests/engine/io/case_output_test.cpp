@@ -77,7 +77,9 @@ class ReadOnlyFile {
     H5Dclose(d);
     return values;
   }
-  [[nodiscard]] std::vector<double> doubles(const std::string& dataset) const { return read<double>(dataset, H5T_NATIVE_DOUBLE); }
+  [[nodiscard]] std::vector<double> doubles(const std::string& dataset) const {
+    return read<double>(dataset, H5T_NATIVE_DOUBLE);
+  }
   [[nodiscard]] std::vector<std::int64_t> int64s(const std::string& dataset) const {
     return read<std::int64_t>(dataset, H5T_NATIVE_INT64);
   }
@@ -95,7 +97,8 @@ class ReadOnlyFile {
   }
 
   template <class T>
-  [[nodiscard]] std::vector<T> numeric_attribute(const std::string& object, const std::string& name, hid_t memory_type) const {
+  [[nodiscard]] std::vector<T> numeric_attribute(const std::string& object, const std::string& name,
+                                                 hid_t memory_type) const {
     const hid_t a = H5Aopen_by_name(id_, object.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT);
     if (a < 0) return {};
     const hid_t space = H5Aget_space(a);
@@ -337,8 +340,7 @@ class CaseOutputTest : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    directory_ = fs::temp_directory_path() /
-                 ("triax_case_output_" + std::to_string(::getpid()) + "_" + info->name());
+    directory_ = fs::temp_directory_path() / ("triax_case_output_" + std::to_string(::getpid()) + "_" + info->name());
     fs::remove_all(directory_);
     fs::create_directories(directory_);
   }
@@ -357,7 +359,8 @@ TEST_F(CaseOutputTest, RoundTripOfEveryDatasetAndAttribute) {
   const fs::path path = file("case.h5");
   constexpr std::size_t particles = 5;
   {
-    CaseOutput out = CaseOutput::create(path, {.author = "Ada Lovelace", .creator_version = "0.1.0", .rows_per_write = 4});
+    CaseOutput out =
+        CaseOutput::create(path, {.author = "Ada Lovelace", .creator_version = "0.1.0", .rows_per_write = 4});
     out.set_parameter("density_class", "loose");
     out.set_parameter("confining_pressure_Pa", 300e3);
     out.set_parameter("seed", 7);
@@ -365,7 +368,8 @@ TEST_F(CaseOutputTest, RoundTripOfEveryDatasetAndAttribute) {
     out.set_parameter("seed", 8);  // replaced, not duplicated
     out.series().declare(triaxial_columns);
     for (std::int64_t step = 0; step < 10; ++step)
-      out.series().append(step * 100, 0.5 * static_cast<double>(step), step < 4 ? "isotropic" : "shear", row_values(step));
+      out.series().append(step * 100, 0.5 * static_cast<double>(step), step < 4 ? "isotropic" : "shear",
+                          row_values(step));
     for (int s = 0; s < 2; ++s) {
       const Particles p = particles_at(s, particles);
       out.append_snapshot(1000 * s, 10.0 * s, p.positions, p.velocities, p.radii, p.edges);
@@ -392,10 +396,12 @@ TEST_F(CaseOutputTest, RoundTripOfEveryDatasetAndAttribute) {
   // /parameters, with their types
   EXPECT_EQ(f.string_attribute("/parameters", "density_class"), std::vector<std::string>{"loose"});
   EXPECT_EQ(f.attribute_class("/parameters", "confining_pressure_Pa"), H5T_FLOAT);
-  EXPECT_EQ(f.numeric_attribute<double>("/parameters", "confining_pressure_Pa", H5T_NATIVE_DOUBLE), std::vector<double>{300e3});
+  EXPECT_EQ(f.numeric_attribute<double>("/parameters", "confining_pressure_Pa", H5T_NATIVE_DOUBLE),
+            std::vector<double>{300e3});
   EXPECT_EQ(f.attribute_class("/parameters", "seed"), H5T_INTEGER);
   EXPECT_EQ(f.numeric_attribute<std::int64_t>("/parameters", "seed", H5T_NATIVE_INT64), std::vector<std::int64_t>{8});
-  EXPECT_EQ(f.numeric_attribute<std::int64_t>("/parameters", "particles", H5T_NATIVE_INT64), std::vector<std::int64_t>{5206});
+  EXPECT_EQ(f.numeric_attribute<std::int64_t>("/parameters", "particles", H5T_NATIVE_INT64),
+            std::vector<std::int64_t>{5206});
 
   // /observables: one element per column, step and time shared with /observables/stage
   EXPECT_EQ(f.string_attribute("/observables", "columns"),
@@ -429,8 +435,10 @@ TEST_F(CaseOutputTest, RoundTripOfEveryDatasetAndAttribute) {
   EXPECT_EQ(f.int64s("/particles/all/position/step"), (std::vector<std::int64_t>{0, 1000}));
   EXPECT_EQ(f.doubles("/particles/all/position/time"), (std::vector<double>{0.0, 10.0}));
   for (const char* element : {"velocity", "radius", "id", "box/edges"}) {
-    EXPECT_EQ(f.address(std::string("/particles/all/") + element + "/step"), f.address("/particles/all/position/step")) << element;
-    EXPECT_EQ(f.address(std::string("/particles/all/") + element + "/time"), f.address("/particles/all/position/time")) << element;
+    EXPECT_EQ(f.address(std::string("/particles/all/") + element + "/step"), f.address("/particles/all/position/step"))
+        << element;
+    EXPECT_EQ(f.address(std::string("/particles/all/") + element + "/time"), f.address("/particles/all/position/time"))
+        << element;
   }
   EXPECT_EQ(f.shape("/particles/all/position/value"), (std::vector<hsize_t>{2, particles, 3}));
   EXPECT_EQ(f.shape("/particles/all/velocity/value"), (std::vector<hsize_t>{2, particles, 3}));
@@ -534,7 +542,8 @@ TEST_F(CaseOutputTest, AppendAfterReopenContinuesEveryDataset) {
   ReadOnlyFile f(path);
   EXPECT_EQ(f.int64s("/observables/stage/step"), (std::vector<std::int64_t>{0, 1, 2, 3, 4, 5, 6, 7}));
   EXPECT_EQ(f.int32s("/observables/stage/value"), (std::vector<std::int32_t>{0, 0, 1, 1, 1, 1, 1, 2}));
-  EXPECT_EQ(f.string_attribute("/observables", "stage_names"), (std::vector<std::string>{"isotropic", "shear", "unloading"}));
+  EXPECT_EQ(f.string_attribute("/observables", "stage_names"),
+            (std::vector<std::string>{"isotropic", "shear", "unloading"}));
   std::vector<double> sigma_z;
   for (std::int64_t r = 0; r < 8; ++r) sigma_z.push_back(row_values(r)[1]);
   EXPECT_EQ(f.doubles("/observables/sigma_z/value"), sigma_z);
@@ -550,7 +559,8 @@ TEST_F(CaseOutputTest, TruncateAfterDropsLaterRowsOfEveryTable) {
   {
     CaseOutput out = CaseOutput::create(path, {.rows_per_write = 4});
     out.series().declare(triaxial_columns);
-    for (std::int64_t step = 0; step <= 900; step += 100) out.series().append(step, 1e-3 * step, "shear", row_values(step));
+    for (std::int64_t step = 0; step <= 900; step += 100)
+      out.series().append(step, 1e-3 * step, "shear", row_values(step));
     for (std::int64_t step : {0, 500, 900}) {
       const Particles p = particles_at(static_cast<int>(step / 100), 3);
       out.append_snapshot(step, 1e-3 * step, p.positions, p.velocities, p.radii, p.edges);
@@ -572,8 +582,9 @@ TEST_F(CaseOutputTest, TruncateAfterDropsLaterRowsOfEveryTable) {
   EXPECT_EQ(f.shape("/observables/bonds_intact/value"), std::vector<hsize_t>{7});
   EXPECT_EQ(f.doubles("/observables/bonds_intact/value").back(), row_values(600)[2]);
   EXPECT_EQ(f.int64s("/particles/all/position/step"), (std::vector<std::int64_t>{0, 500}));
-  for (const char* dataset : {"/particles/all/position/value", "/particles/all/velocity/value", "/particles/all/radius/value",
-                              "/particles/all/id/value", "/particles/all/box/edges/value"})
+  for (const char* dataset :
+       {"/particles/all/position/value", "/particles/all/velocity/value", "/particles/all/radius/value",
+        "/particles/all/id/value", "/particles/all/box/edges/value"})
     EXPECT_EQ(f.shape(dataset)[0], 2u) << dataset;
   EXPECT_EQ(f.int64s("/bonds/breaks/step"), (std::vector<std::int64_t>{150, 450, 500, 550}));
   EXPECT_EQ(f.doubles("/bonds/breaks/overlap_m").size(), 4u);
@@ -590,6 +601,33 @@ TEST_F(CaseOutputTest, TruncateAfterAlsoDropsBufferedRows) {
   out.close();
   ReadOnlyFile f(file("buffered.h5"));
   EXPECT_EQ(f.int64s("/observables/stage/step"), (std::vector<std::int64_t>{0, 1, 2, 3, 4}));
+}
+
+TEST_F(CaseOutputTest, ReopeningCutsATableToItsCommonLength) {
+  // A kill between extending one column and the next leaves a table ragged.
+  const fs::path path = file("ragged.h5");
+  {
+    CaseOutput out = CaseOutput::create(path);
+    out.series().declare(triaxial_columns);
+    for (std::int64_t step = 0; step < 4; ++step) out.series().append(step, 0.0, "shear", row_values(step));
+    out.append_break(break_at(1));
+  }
+  for (const char* dataset : {"/observables/sigma_z/value", "/bonds/breaks/overlap_m"}) {
+    const hid_t file_id = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    const hid_t d = H5Dopen2(file_id, dataset, H5P_DEFAULT);
+    const hsize_t longer[1] = {7};
+    ASSERT_GE(H5Dset_extent(d, longer), 0);
+    H5Dclose(d);
+    H5Fclose(file_id);
+  }
+  {
+    CaseOutput out = CaseOutput::open_for_append(path);
+    EXPECT_EQ(out.series().rows(), 4u);
+    EXPECT_EQ(out.breaks(), 1u);
+  }
+  ReadOnlyFile f(path);
+  EXPECT_EQ(f.shape("/observables/sigma_z/value"), std::vector<hsize_t>{4});
+  EXPECT_EQ(f.shape("/bonds/breaks/overlap_m"), std::vector<hsize_t>{1});
 }
 
 TEST_F(CaseOutputTest, FlushedRowsSurviveKill9) {
@@ -666,48 +704,53 @@ TEST_F(CaseOutputTest, XdmfIsWellFormedAndPointsAtTheSnapshotRows) {
   ASSERT_EQ(grids.size(), 3u);
 
   ReadOnlyFile f(path);
-  // A HyperSlab item: selector rows start/stride/count, then the HDF5 dataset it slices.
-  auto check_slab = [&](const XmlNode& slab, std::size_t row, const std::string& dataset, std::vector<long long> item) {
-    EXPECT_EQ(slab.attributes.at("ItemType"), "HyperSlab");
-    const auto parts = slab.all("DataItem");
-    ASSERT_EQ(parts.size(), 2u);
-    const XmlNode& selector = *parts[0];
-    const XmlNode& source = *parts[1];
-    const std::size_t rank = item.size() + 1;
-    EXPECT_EQ(integers_in(selector.attributes.at("Dimensions")), (std::vector<long long>{3, static_cast<long long>(rank)}));
-    std::vector<long long> expected_selector{static_cast<long long>(row)};
-    expected_selector.insert(expected_selector.end(), item.size(), 0);
-    expected_selector.insert(expected_selector.end(), rank, 1);
-    expected_selector.push_back(1);
-    expected_selector.insert(expected_selector.end(), item.begin(), item.end());
-    EXPECT_EQ(integers_in(selector.text), expected_selector);
-    EXPECT_EQ(integers_in(slab.attributes.at("Dimensions")), item);
-
-    EXPECT_EQ(source.attributes.at("Format"), "HDF");
-    std::string reference = source.text;
-    reference.erase(std::remove_if(reference.begin(), reference.end(), ::isspace), reference.end());
-    EXPECT_EQ(reference, "snapshots.h5:" + dataset);
+  // An XDMF 3 HDF item selecting one snapshot row: "file:/dataset|start:stride:count:dataspace".
+  auto check_row_item = [&](const XmlNode& item, std::size_t row, const std::string& dataset,
+                            const std::vector<long long>& item_shape) {
+    EXPECT_EQ(item.attributes.at("Format"), "HDF");
+    EXPECT_EQ(item.attributes.at("Precision"), "8");
+    EXPECT_EQ(integers_in(item.attributes.at("Dimensions")), item_shape);
+    std::string text = item.text;
+    text.erase(std::remove(text.begin(), text.end(), '\n'), text.end());
+    const auto bar = text.find('|');
+    ASSERT_NE(bar, std::string::npos) << text;
+    EXPECT_EQ(text.substr(0, bar), "snapshots.h5:" + dataset);
+    std::vector<std::vector<long long>> selection;
+    std::stringstream parts(text.substr(bar + 1));
+    std::string part;
+    while (std::getline(parts, part, ':')) selection.push_back(integers_in(part));
+    ASSERT_EQ(selection.size(), 4u) << text;
+    std::vector<long long> start(item_shape.size() + 1, 0), stride(item_shape.size() + 1, 1), count{1};
+    start[0] = static_cast<long long>(row);
+    count.insert(count.end(), item_shape.begin(), item_shape.end());
+    EXPECT_EQ(selection[0], start);
+    EXPECT_EQ(selection[1], stride);
+    EXPECT_EQ(selection[2], count);
     ASSERT_TRUE(f.exists(dataset)) << dataset;
     std::vector<long long> actual;
     for (hsize_t d : f.shape(dataset)) actual.push_back(static_cast<long long>(d));
-    EXPECT_EQ(integers_in(source.attributes.at("Dimensions")), actual) << dataset;
+    EXPECT_EQ(selection[3], actual) << dataset;
   };
+  const long long n = particles;
   for (std::size_t row = 0; row < grids.size(); ++row) {
     const XmlNode& grid = *grids[row];
     EXPECT_DOUBLE_EQ(std::stod(grid.only("Time").attributes.at("Value")), times[row]);
     const XmlNode& topology = grid.only("Topology");
     EXPECT_EQ(topology.attributes.at("TopologyType"), "Polyvertex");
     EXPECT_EQ(topology.attributes.at("NumberOfElements"), std::to_string(particles));
+    EXPECT_EQ(topology.attributes.at("NodesPerElement"), "1");
+    check_row_item(topology.only("DataItem"), row, "/particles/all/id/value", {n});
     const XmlNode& geometry = grid.only("Geometry");
     EXPECT_EQ(geometry.attributes.at("GeometryType"), "XYZ");
-    check_slab(geometry.only("DataItem"), row, "/particles/all/position/value", {particles, 3});
+    check_row_item(geometry.only("DataItem"), row, "/particles/all/position/value", {n, 3});
     std::map<std::string, const XmlNode*> attributes;
     for (const XmlNode* a : grid.all("Attribute")) attributes[a->attributes.at("Name")] = a;
     ASSERT_TRUE(attributes.count("radius") && attributes.count("velocity"));
     EXPECT_EQ(attributes["radius"]->attributes.at("Center"), "Node");
+    EXPECT_EQ(attributes["radius"]->attributes.at("AttributeType"), "Scalar");
     EXPECT_EQ(attributes["velocity"]->attributes.at("AttributeType"), "Vector");
-    check_slab(attributes["radius"]->only("DataItem"), row, "/particles/all/radius/value", {particles});
-    check_slab(attributes["velocity"]->only("DataItem"), row, "/particles/all/velocity/value", {particles, 3});
+    check_row_item(attributes["radius"]->only("DataItem"), row, "/particles/all/radius/value", {n});
+    check_row_item(attributes["velocity"]->only("DataItem"), row, "/particles/all/velocity/value", {n, 3});
   }
 }
 
@@ -727,7 +770,8 @@ TEST_F(CaseOutputTest, H5pyReadsTheFileAndTheXdmfReferences) {
     CaseOutput out = CaseOutput::create(path);
     out.set_parameter("density_class", "loose");
     out.series().declare(triaxial_columns);
-    for (std::int64_t step = 0; step < 7; ++step) out.series().append(step, 0.1 * step, step < 3 ? "iso" : "shear", row_values(step));
+    for (std::int64_t step = 0; step < 7; ++step)
+      out.series().append(step, 0.1 * step, step < 3 ? "iso" : "shear", row_values(step));
     for (int s = 0; s < 2; ++s) {
       const Particles p = particles_at(s, 9);
       out.append_snapshot(s, s, p.positions, p.velocities, p.radii, p.edges);
@@ -760,17 +804,23 @@ with h5py.File(h5_path, "r") as f:
     root = ET.parse(xdmf_path).getroot()
     grids = root.find("Domain").find("Grid").findall("Grid")
     assert len(grids) == 2
-    for item in root.iter("DataItem"):
-        if item.get("Format") != "HDF":
-            continue
-        file_name, dataset = item.text.strip().split(":")
+    items = list(root.iter("DataItem"))
+    assert len(items) == 2 * 4, len(items)
+    for item in items:
+        assert item.get("Format") == "HDF"
+        reference, selection = item.text.strip().split("|")
+        file_name, dataset = reference.split(":")
         assert os.path.join(os.path.dirname(xdmf_path), file_name) == h5_path, file_name
+        start, stride, count, dataspace = [tuple(int(v) for v in g.split()) for g in selection.split(":")]
+        assert f[dataset].shape == dataspace, (dataset, f[dataset].shape, dataspace)
         shape = tuple(int(d) for d in item.get("Dimensions").split())
-        assert f[dataset].shape == shape, (dataset, f[dataset].shape, shape)
+        assert count == (1,) + shape and set(stride) == {1}, (count, shape, stride)
+        assert f[dataset][start[0]].shape == shape
 print("ok")
 )PY";
   const std::string command = "/usr/bin/python3 " + script.string() + " " + path.string() + " " +
-                              (path.parent_path() / "h5py.xdmf").string() + " > " + file("check.log").string() + " 2>&1";
+                              (path.parent_path() / "h5py.xdmf").string() + " > " + file("check.log").string() +
+                              " 2>&1";
   const int status = std::system(command.c_str());
   EXPECT_EQ(status, 0) << read_text(file("check.log"));
 }
@@ -867,8 +917,9 @@ TEST_F(CaseOutputTest, ErrorsNameTheFileAndWhatFailed) {
             std::string::npos);
   out.append_snapshot(5, 0.0, p.positions, {}, p.radii, p.edges);
   const Particles more = particles_at(0, 4);
-  EXPECT_NE(message_of([&] { out.append_snapshot(6, 0.0, more.positions, {}, more.radii, more.edges); }).find("4 particles"),
-            std::string::npos);
+  EXPECT_NE(
+      message_of([&] { out.append_snapshot(6, 0.0, more.positions, {}, more.radii, more.edges); }).find("4 particles"),
+      std::string::npos);
   EXPECT_NE(message_of([&] { out.append_snapshot(4, 0.0, p.positions, {}, p.radii, p.edges); }).find("truncate_after"),
             std::string::npos);
   out.close();

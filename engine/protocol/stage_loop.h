@@ -1,0 +1,227 @@
+#pragma once
+// The loop every loading stage shares: step the scene, let the servo set the cell's strain
+// rates from the stress of that step, record the time series, report progress, and stop when
+// the stage's condition holds (a steady state at the target, or a strain reached).
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "engine/dynamics/simulation.h"
+#include "engine/observables/observables.h"
+#include "engine/protocol/servo.h"
+
+namespace triax {
+
+enum class StageId : int {
+  generation = 1,
+  first_compression = 2,
+  compression_to_bonding = 3,
+  bonding = 4,
+  compression_to_confinement = 5,
+  shear = 6,
+};
+const char* stage_name(StageId stage);
+
+/// One row of the time series of a case (MODEL.md §6 step 6).
+struct SeriesRow {
+  std::int64_t step = 0;
+  double time = 0.0;                  ///< s
+  int stage = 0;                      ///< StageId
+  double axial_strain = 0.0;          ///< εa = −ln(Lz/Lz0) from the start of shear
+  double volumetric_strain = 0.0;     ///< εv = −ln(V/V0) from the start of shear
+  double sigma_x = 0.0, sigma_y = 0.0, sigma_z = 0.0;  ///< Pa
+  double mean_stress = 0.0;           ///< p, Pa
+  double deviator_stress = 0.0;       ///< q, Pa
+  double void_ratio = 0.0;
+  std::int64_t bonds_intact = 0;
+  std::int64_t contacts = 0;
+  double coordination = 0.0;          ///< Z
+  double mechanical_coordination = 0.0;  ///< Zm
+  double inertial_number = 0.0;
+  double kinetic_energy = 0.0;        ///< J
+  double unbalanced_force_ratio = 0.0;
+};
+
+/// What the loop reports to the user while it runs.
+struct Progress {
+  StageId stage;
+  std::int64_t stage_steps;   ///< steps done in this stage
+  double axial_strain;        ///< during shear
+  double final_axial_strain;  ///< during shear
+  const SeriesRow* last_row;  ///< latest record (may be null)
+};
+
+/// When a stage is done.
+struct StopRule {
+  enum class Kind { steady_at_pressure, axial_strain } kind = Kind::steady_at_pressure;
+  double target_pressure = 0.0;      ///< Pa, for steady_at_pressure
+  double minimum_mechanical_coordination = 0.0;  ///< Zm the steady state must exceed
+  std::int64_t window_steps = 5000;  ///< steadiness window
+  std::int64_t min_steps = 0;
+  std::int64_t max_steps = 1000000;  ///< failure when reached without the condition
+  double final_axial_strain = 0.0;   ///< for axial_strain
+  double pressure_tolerance = 0.01;  ///< relative, every axis
+  double void_ratio_tolerance = 2e-4;  ///< absolute change of e over the window
+  double contact_tolerance = 0.01;   ///< relative change of the contact count over the window
+  /// At max_steps, accept a state that is steady at the pressure but short of the Zm bound (with
+  /// a warning) instead of failing.
+  bool accept_low_coordination_at_budget = false;
+};
+
+/// Thrown when a stage cannot reach its condition within its budget, or the physics fails.
+class StageFailure : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Reference lengths of the shear (εa, εv are measured from them).
+struct StrainOrigin {
+  double axial_edge = 0.0;  ///< Lz0, m
+  double volume = 0.0;      ///< V0, m³
+};
+
+/// Counts bonds intact for a law: laws with bond state provide `static bool is_bonded(History)`.
+template <class Law>
+std::int64_t count_bonds(const Simulation<Law>& sim) {
+  if constexpr (requires(const typename Law::History& h) { Law::is_bonded(h); }) {
+    std::int64_t bonds = 0;
+    for (const auto& h : sim.histories()) bonds += Law::is_bonded(h) ? 1 : 0;
+    return bonds;
+  } else {
+    return 0;
+  }
+}
+
+template <class Law>
+SeriesRow make_row(const Simulation<Law>& sim, const Material& material, StageId stage, const StrainOrigin& origin) {
+  const Observables o = observe(sim, material);
+  SeriesRow row;
+  row.step = sim.step_count();
+  row.time = sim.time();
+  row.stage = static_cast<int>(stage);
+  if (origin.axial_edge > 0.0) {
+    row.axial_strain = -std::log(sim.cell().edges().z / origin.axial_edge);
+    row.volumetric_strain = -std::log(sim.cell().volume() / origin.volume);
+  }
+  row.sigma_x = o.stress(0, 0);
+  row.sigma_y = o.stress(1, 1);
+  row.sigma_z = o.stress(2, 2);
+  row.mean_stress = o.mean_stress;
+  row.deviator_stress = o.deviator_stress;
+  row.void_ratio = o.void_ratio;
+  row.bonds_intact = count_bonds(sim);
+  row.contacts = o.contacts;
+  row.coordination = o.coordination;
+  row.mechanical_coordination = o.mechanical_coordination;
+  row.inertial_number = o.inertial_number;
+  row.kinetic_energy = o.kinetic_energy;
+  row.unbalanced_force_ratio = o.unbalanced_force_ratio;
+  return row;
+}
+
+struct StageHooks {
+  std::function<void(const SeriesRow&)> record;       ///< each recorded row
+  std::function<void(const Progress&)> progress;      ///< after each record
+  std::function<void(std::int64_t stage_steps)> checkpoint;  ///< asked every checkpoint_interval steps
+  std::function<void(const BondBreak&, double axial_strain)> bond_break;  ///< each bond that breaks
+  std::function<void(const std::string&)> warning;  ///< something the user should know
+  std::int64_t record_interval = 1000;
+  std::int64_t checkpoint_interval = 0;  ///< 0 = never
+};
+
+/// Runs one stage from `stage_steps_done` (non-zero when resumed) until its stop rule holds.
+/// Returns the steps the stage took.
+template <class Law>
+std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& material, StageId stage,
+                       const StopRule& rule, const StrainOrigin& origin, const StageHooks& hooks,
+                       std::int64_t stage_steps_done = 0) {
+  const std::int64_t check_interval = std::max<std::int64_t>(1, rule.window_steps / 10);
+  struct Sample {
+    double void_ratio;
+    std::int64_t contacts;
+  };
+  std::vector<Sample> window;  // samples over the steadiness window
+  const std::size_t window_samples = static_cast<std::size_t>(rule.window_steps / check_interval) + 1;
+  std::int64_t steady_since = -1;
+  std::int64_t steps = stage_steps_done;
+  const double dt = sim.time_step();
+  while (true) {
+    sim.step();
+    sim.set_true_strain_rates(servo.update(sim.contact_stress(), sim.affine_stiffness(), dt));
+    ++steps;
+    if constexpr (Simulation<Law>::kCanBreak) {
+      if (hooks.bond_break) {
+        const double strain = origin.axial_edge > 0.0 ? -std::log(sim.cell().edges().z / origin.axial_edge) : 0.0;
+        for (const BondBreak& b : sim.take_breaks()) hooks.bond_break(b, strain);
+      } else {
+        sim.take_breaks();
+      }
+    }
+    const bool record_now = hooks.record_interval > 0 && steps % hooks.record_interval == 0;
+    if (rule.kind == StopRule::Kind::axial_strain) {
+      const double strain = -std::log(sim.cell().edges().z / origin.axial_edge);
+      const bool done = strain >= rule.final_axial_strain;
+      if (record_now || done) {
+        const SeriesRow row = make_row(sim, material, stage, origin);
+        if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
+        if (hooks.record) hooks.record(row);
+        if (hooks.progress) hooks.progress({stage, steps, strain, rule.final_axial_strain, &row});
+      }
+      if (done) return steps;
+    } else {
+      if (steps % check_interval == 0 || record_now) {
+        const SeriesRow row = make_row(sim, material, stage, origin);
+        if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
+        if (record_now) {
+          if (hooks.record) hooks.record(row);
+          if (hooks.progress) hooks.progress({stage, steps, 0.0, 0.0, &row});
+        }
+        if (steps % check_interval == 0) {
+          window.push_back({row.void_ratio, row.contacts});
+          if (window.size() > window_samples) window.erase(window.begin());
+          const double target = rule.target_pressure;
+          const bool at_pressure = std::abs(row.sigma_x - target) <= rule.pressure_tolerance * target &&
+                                   std::abs(row.sigma_y - target) <= rule.pressure_tolerance * target &&
+                                   std::abs(row.sigma_z - target) <= rule.pressure_tolerance * target;
+          bool steady = at_pressure && window.size() == window_samples;
+          if (steady) {
+            double e_min = window.front().void_ratio, e_max = e_min;
+            std::int64_t c_min = window.front().contacts, c_max = c_min;
+            for (const Sample& s : window) {
+              e_min = std::min(e_min, s.void_ratio);
+              e_max = std::max(e_max, s.void_ratio);
+              c_min = std::min(c_min, s.contacts);
+              c_max = std::max(c_max, s.contacts);
+            }
+            steady = e_max - e_min <= rule.void_ratio_tolerance &&
+                     static_cast<double>(c_max - c_min) <= rule.contact_tolerance * static_cast<double>(c_max);
+          }
+          const bool coordinated = row.mechanical_coordination > rule.minimum_mechanical_coordination;
+          const bool out_of_budget = steps >= rule.max_steps;
+          if (steady && (steps >= rule.min_steps || out_of_budget) &&
+              (coordinated || (out_of_budget && rule.accept_low_coordination_at_budget))) {
+            if (!coordinated && hooks.warning)
+              hooks.warning(fmt::format("{}: steady at {:.6g} Pa after {} steps but Zm = {:.3f} is not above {:.3g}",
+                                        stage_name(stage), rule.target_pressure, steps, row.mechanical_coordination,
+                                        rule.minimum_mechanical_coordination));
+            if (hooks.record && !record_now) hooks.record(row);
+            return steps;
+          }
+        }
+      }
+      if (steps >= rule.max_steps + (rule.accept_low_coordination_at_budget ? rule.window_steps : 0))
+        throw StageFailure(fmt::format("{}: servo did not reach a steady state at {:.6g} Pa within {} steps",
+                                       stage_name(stage), rule.target_pressure, rule.max_steps));
+    }
+    if (hooks.checkpoint && hooks.checkpoint_interval > 0 && steps % hooks.checkpoint_interval == 0)
+      hooks.checkpoint(steps);
+  }
+}
+
+}  // namespace triax

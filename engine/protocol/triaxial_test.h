@@ -1,0 +1,46 @@
+#pragma once
+// One triaxial test end to end (MODEL.md §6): generation, isotropic compression to 10 kPa and to
+// 80 kPa, friction reset and bonding at 80 kPa, compression to σc, shear at a constant axial
+// true strain rate with the lateral stresses held at σc.
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "engine/protocol/case_description.h"
+#include "engine/protocol/stage_loop.h"
+
+namespace triax {
+
+/// The headline numbers of one test (MODEL.md §7).
+struct CaseSummary {
+  double void_ratio_start_of_shear = 0.0;
+  std::int64_t bonds_created = 0;
+  double peak_deviator_stress = 0.0;     ///< q at the peak, Pa
+  double peak_axial_strain = 0.0;        ///< εa at the peak
+  double peak_mean_stress = 0.0;         ///< p' at the peak, Pa
+  double critical_mean_stress = 0.0;     ///< p' averaged over the last 10% of strain, Pa
+  double critical_deviator_stress = 0.0; ///< q, same window, Pa
+  double critical_void_ratio = 0.0;      ///< e, same window
+  double critical_q_slope = 0.0;         ///< dq/dεa over the window, Pa
+  double critical_e_slope = 0.0;         ///< de/dεa over the window
+  std::int64_t bonds_broken = 0;
+  std::int64_t total_steps = 0;
+  std::vector<double> stage_seconds;     ///< wall time per stage (index = StageId − 1)
+};
+
+struct RunOptions {
+  int threads = 1;
+  StageHooks hooks;
+  std::function<void(StageId)> stage_started;
+};
+
+/// Computes the summary of a recorded shear (rows of stage 6 only are used).
+CaseSummary summarize_shear(const std::vector<SeriesRow>& rows, double final_axial_strain);
+
+/// Runs the case from the gas to the end of the shear. Throws StageFailure on a physics failure.
+CaseSummary run_triaxial_test(const CaseDescription& description, const RunOptions& options,
+                              std::vector<SeriesRow>* rows = nullptr);
+
+}  // namespace triax
