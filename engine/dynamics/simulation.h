@@ -41,7 +41,7 @@ struct SimulationConfig {
 };
 
 /// A bond that broke, as the loop records it (MODEL.md §3.4 accounting).
-struct BondBreak {
+struct BondBreakEvent {
   std::int64_t step = 0;        ///< step at which it broke
   std::uint32_t particle_i = 0; ///< particle indices in the original (packing) order
   std::uint32_t particle_j = 0;
@@ -236,7 +236,7 @@ class Simulation {
   [[nodiscard]] const std::vector<History>& histories() const { return history_; }
   [[nodiscard]] std::vector<History>& histories() { return history_; }
   /// Breaks recorded since the last call (moved out), for laws whose bonds break.
-  std::vector<BondBreak> take_breaks() { return std::exchange(breaks_, {}); }
+  std::vector<BondBreakEvent> take_breaks() { return std::exchange(breaks_, {}); }
   /// Bonds broken since the bonding event.
   [[nodiscard]] std::int64_t broken_bond_count() const { return broken_bonds_; }
 
@@ -731,7 +731,7 @@ class Simulation {
         History& h = history_[p];
         if (!h.just_broke) continue;
         const std::uint32_t j = list_.second(p);
-        BondBreak event;
+        BondBreakEvent event;
         event.step = step_count_ + 1;
         event.particle_i = original_index_[i];
         event.particle_j = original_index_[j];
@@ -782,7 +782,7 @@ class Simulation {
   std::int64_t rebuild_count_ = 0;
 
   // bond accounting (laws that can break)
-  std::vector<BondBreak> breaks_;
+  std::vector<BondBreakEvent> breaks_;
   std::int64_t broken_bonds_ = 0;
 
   // per-step sums for the servo

@@ -98,8 +98,8 @@ class ContentCursor {
  private:
   void require(std::uint64_t size, std::string_view what) const {
     if (size > content_.size() - offset_)
-      throw CheckpointError(fmt::format("checkpoint {}: corrupt: {} runs past the end of the content", path_.string(),
-                                        what));
+      throw CheckpointError(
+          fmt::format("checkpoint {}: corrupt: {} runs past the end of the content", path_.string(), what));
   }
   const std::vector<std::byte>& content_;
   const std::filesystem::path& path_;
@@ -158,8 +158,8 @@ void CheckpointWriter::commit(const std::filesystem::path& path) const {
   {
     FileDescriptor out(::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
     if (out.get() < 0) {
-      throw CheckpointError(fmt::format("checkpoint {}: cannot create {}: {}", path.string(), temporary.string(),
-                                        system_reason()));
+      throw CheckpointError(
+          fmt::format("checkpoint {}: cannot create {}: {}", path.string(), temporary.string(), system_reason()));
     }
     try {
       write_all(out.get(), file, temporary);
@@ -191,8 +191,8 @@ CheckpointReader::CheckpointReader(const std::filesystem::path& path) : path_(pa
 
   const std::size_t magic_bytes = std::min(file.size(), sizeof(kCheckpointMagic));
   if (std::memcmp(file.data(), kCheckpointMagic, magic_bytes) != 0 || file.empty()) {
-    throw CheckpointError(fmt::format("checkpoint {}: not a Triax checkpoint (it does not start with \"TRIAXCKP\")",
-                                      path.string()));
+    throw CheckpointError(
+        fmt::format("checkpoint {}: not a Triax checkpoint (it does not start with \"TRIAXCKP\")", path.string()));
   }
   if (file.size() < kHeaderSize) {
     throw CheckpointError(fmt::format("checkpoint {}: truncated: {} bytes, shorter than the {}-byte header",
@@ -209,9 +209,10 @@ CheckpointReader::CheckpointReader(const std::filesystem::path& path) : path_(pa
   }
   const std::uint64_t found = file.size() - kHeaderSize;
   if (found < content_size) {
-    throw CheckpointError(fmt::format("checkpoint {}: truncated: the header announces {} bytes of content, the file "
-                                      "holds {}",
-                                      path.string(), content_size, found));
+    throw CheckpointError(
+        fmt::format("checkpoint {}: truncated: the header announces {} bytes of content, the file "
+                    "holds {}",
+                    path.string(), content_size, found));
   }
   if (found > content_size) {
     throw CheckpointError(fmt::format("checkpoint {}: corrupt: {} bytes after the announced {} bytes of content",
@@ -238,7 +239,8 @@ CheckpointReader::CheckpointReader(const std::filesystem::path& path) : path_(pa
     record.count = cursor.take<std::uint64_t>(name);
     record.offset = cursor.offset();
     if (record.element_size != 0 && record.count > content_.size() / record.element_size)
-      throw CheckpointError(fmt::format("checkpoint {}: corrupt: record \"{}\" runs past the end", path.string(), name));
+      throw CheckpointError(
+          fmt::format("checkpoint {}: corrupt: record \"{}\" runs past the end", path.string(), name));
     cursor.skip(record.count * record.element_size, name);
     if (!records_.emplace(std::move(name), record).second)
       throw CheckpointError(fmt::format("checkpoint {}: corrupt: a record name appears twice", path.string()));
@@ -255,8 +257,7 @@ std::vector<std::string> CheckpointReader::names() const {
 
 const CheckpointReader::Record& CheckpointReader::find(std::string_view name, std::size_t element_size) const {
   const auto it = records_.find(name);
-  if (it == records_.end())
-    throw CheckpointError(fmt::format("checkpoint {}: no record \"{}\"", path_.string(), name));
+  if (it == records_.end()) throw CheckpointError(fmt::format("checkpoint {}: no record \"{}\"", path_.string(), name));
   if (it->second.element_size != element_size) {
     throw CheckpointError(fmt::format("checkpoint {}: record \"{}\" holds elements of {} bytes, read as {} bytes",
                                       path_.string(), name, it->second.element_size, element_size));

@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
-#include <vector>
 #include <type_traits>
+#include <vector>
 
 #include "engine/dynamics/simulation.h"
 #include "engine/io/checkpoint_file.h"
@@ -24,9 +24,9 @@ inline std::string record_name(std::string_view prefix, std::string_view field) 
 /// Fails to compile when SimulationState gains or loses a field, so that put_state and get_state
 /// are brought up to date with it.
 template <class History>
-inline constexpr bool kStateFieldsCovered =
-    sizeof(SimulationState<History>) == 4 * sizeof(Vec3) + 2 * sizeof(std::int64_t) + sizeof(double) +
-                                            11 * sizeof(std::vector<History>);
+inline constexpr bool kStateFieldsCovered = sizeof(SimulationState<History>) ==
+                                            4 * sizeof(Vec3) + 3 * sizeof(std::int64_t) + sizeof(double) +
+                                                11 * sizeof(std::vector<History>);
 
 template <class History>
 void put_state(CheckpointWriter& writer, std::string_view prefix, const SimulationState<History>& state) {
@@ -39,6 +39,7 @@ void put_state(CheckpointWriter& writer, std::string_view prefix, const Simulati
   writer.put_value(name("reference_edges"), state.reference_edges);
   writer.put_value(name("step_count"), state.step_count);
   writer.put_value(name("rebuild_count"), state.rebuild_count);
+  writer.put_value(name("broken_bonds"), state.broken_bonds);
   writer.put_value(name("list_range"), state.list_range);
   writer.put(name("scaled_position"), state.scaled_position);
   writer.put(name("radius"), state.radius);
@@ -66,6 +67,7 @@ SimulationState<History> get_state(const CheckpointReader& reader, std::string_v
   state.reference_edges = reader.get_value<Vec3>(name("reference_edges"));
   state.step_count = reader.get_value<std::int64_t>(name("step_count"));
   state.rebuild_count = reader.get_value<std::int64_t>(name("rebuild_count"));
+  state.broken_bonds = reader.get_value<std::int64_t>(name("broken_bonds"));
   state.list_range = reader.get_value<double>(name("list_range"));
   state.scaled_position = reader.get<Vec3>(name("scaled_position"));
   state.radius = reader.get<double>(name("radius"));

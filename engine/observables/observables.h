@@ -22,6 +22,9 @@ struct Observables {
   double void_ratio = 0.0;               ///< e = V/Vs − 1
   double volume = 0.0;                   ///< cell volume V, m³
   std::int64_t contacts = 0;             ///< touching pairs C (overlap > 0)
+  std::int64_t bonded_contacts = 0;      ///< touching pairs holding an intact bond
+  std::int64_t unbonded_contacts = 0;    ///< touching pairs without a bond (Hertz or broken)
+  std::int64_t bonds_intact = 0;         ///< intact bonds, touching or in tension
   std::int64_t particles_without_contact = 0;  ///< N0
   std::int64_t particles_with_one_contact = 0; ///< N1
   double coordination = 0.0;             ///< Z = 2C/N
@@ -45,6 +48,9 @@ Observables observe(const Simulation<Law>& sim, const Material& material) {
   const Law& law = sim.law();
   sim.for_each_pair([&](std::size_t i, std::uint32_t j, std::uint32_t, const Vec3& l, double overlap,
                         const typename Law::History& history) {
+    bool bonded = false;
+    if constexpr (requires { Law::is_bonded(history); }) bonded = Law::is_bonded(history);
+    out.bonds_intact += bonded ? 1 : 0;
     if (!Law::interacts(overlap, history)) return;
     const double distance = norm(l);
     const Vec3 normal = l * (1.0 / distance);
@@ -60,6 +66,7 @@ Observables observe(const Simulation<Law>& sim, const Material& material) {
     ++force_count;
     if (overlap > 0.0) {
       ++out.contacts;
+      ++(bonded ? out.bonded_contacts : out.unbonded_contacts);
       ++contacts_of[i];
       ++contacts_of[j];
     }

@@ -12,8 +12,8 @@ namespace {
 struct PresetKnobs {
   std::string_view name;
   std::int64_t particle_count;
-  double shear_strain_rate;   // 1/s
-  double time_step_factor;    // c, dimensionless
+  double shear_strain_rate;  // 1/s
+  double time_step_factor;   // c, dimensionless
   std::int64_t first_compression_min_steps;
   std::int64_t first_compression_max_steps;
   std::int64_t equilibration_steps;

@@ -40,6 +40,7 @@ struct SeriesRow {
   double deviator_stress = 0.0;       ///< q, Pa
   double void_ratio = 0.0;
   std::int64_t bonds_intact = 0;
+  std::int64_t bonded_contacts = 0;   ///< touching pairs with an intact bond
   std::int64_t contacts = 0;
   double coordination = 0.0;          ///< Z
   double mechanical_coordination = 0.0;  ///< Zm
@@ -69,9 +70,9 @@ struct StopRule {
   double pressure_tolerance = 0.01;  ///< relative, every axis
   double void_ratio_tolerance = 2e-4;  ///< absolute change of e over the window
   double contact_tolerance = 0.01;   ///< relative change of the contact count over the window
-  /// At max_steps, accept a state that is steady at the pressure but short of the Zm bound (with
-  /// a warning) instead of failing.
-  bool accept_low_coordination_at_budget = false;
+  /// At max_steps, accept a state that holds the pressure but is not yet steady (with a warning)
+  /// instead of failing; the stage fails only when the pressure is not held.
+  bool accept_at_budget = true;
 };
 
 /// Thrown when a stage cannot reach its condition within its budget, or the physics fails.
@@ -85,18 +86,6 @@ struct StrainOrigin {
   double axial_edge = 0.0;  ///< Lz0, m
   double volume = 0.0;      ///< V0, m³
 };
-
-/// Counts bonds intact for a law: laws with bond state provide `static bool is_bonded(History)`.
-template <class Law>
-std::int64_t count_bonds(const Simulation<Law>& sim) {
-  if constexpr (requires(const typename Law::History& h) { Law::is_bonded(h); }) {
-    std::int64_t bonds = 0;
-    for (const auto& h : sim.histories()) bonds += Law::is_bonded(h) ? 1 : 0;
-    return bonds;
-  } else {
-    return 0;
-  }
-}
 
 template <class Law>
 SeriesRow make_row(const Simulation<Law>& sim, const Material& material, StageId stage, const StrainOrigin& origin) {
@@ -115,7 +104,8 @@ SeriesRow make_row(const Simulation<Law>& sim, const Material& material, StageId
   row.mean_stress = o.mean_stress;
   row.deviator_stress = o.deviator_stress;
   row.void_ratio = o.void_ratio;
-  row.bonds_intact = count_bonds(sim);
+  row.bonds_intact = o.bonds_intact;
+  row.bonded_contacts = o.bonded_contacts;
   row.contacts = o.contacts;
   row.coordination = o.coordination;
   row.mechanical_coordination = o.mechanical_coordination;
@@ -129,8 +119,11 @@ struct StageHooks {
   std::function<void(const SeriesRow&)> record;       ///< each recorded row
   std::function<void(const Progress&)> progress;      ///< after each record
   std::function<void(std::int64_t stage_steps)> checkpoint;  ///< asked every checkpoint_interval steps
-  std::function<void(const BondBreak&, double axial_strain)> bond_break;  ///< each bond that breaks
+  std::function<void(const BondBreakEvent&, double axial_strain)> bond_break;  ///< each bond that breaks
   std::function<void(const std::string&)> warning;  ///< something the user should know
+  /// Particle snapshots during an axial-strain stage, at these strains (ascending).
+  std::vector<double> snapshot_strains;
+  std::function<void(const Packing&, std::int64_t step, double time)> snapshot;
   std::int64_t record_interval = 1000;
   std::int64_t checkpoint_interval = 0;  ///< 0 = never
 };
@@ -148,8 +141,12 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
   };
   std::vector<Sample> window;  // samples over the steadiness window
   const std::size_t window_samples = static_cast<std::size_t>(rule.window_steps / check_interval) + 1;
-  std::int64_t steady_since = -1;
   std::int64_t steps = stage_steps_done;
+  std::size_t next_snapshot = 0;
+  if (rule.kind == StopRule::Kind::axial_strain && origin.axial_edge > 0.0) {
+    const double strain = -std::log(sim.cell().edges().z / origin.axial_edge);
+    while (next_snapshot < hooks.snapshot_strains.size() && hooks.snapshot_strains[next_snapshot] < strain) ++next_snapshot;
+  }
   const double dt = sim.time_step();
   while (true) {
     sim.step();
@@ -158,7 +155,7 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
     if constexpr (Simulation<Law>::kCanBreak) {
       if (hooks.bond_break) {
         const double strain = origin.axial_edge > 0.0 ? -std::log(sim.cell().edges().z / origin.axial_edge) : 0.0;
-        for (const BondBreak& b : sim.take_breaks()) hooks.bond_break(b, strain);
+        for (const BondBreakEvent& b : sim.take_breaks()) hooks.bond_break(b, strain);
       } else {
         sim.take_breaks();
       }
@@ -167,6 +164,11 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
     if (rule.kind == StopRule::Kind::axial_strain) {
       const double strain = -std::log(sim.cell().edges().z / origin.axial_edge);
       const bool done = strain >= rule.final_axial_strain;
+      while (hooks.snapshot && next_snapshot < hooks.snapshot_strains.size() &&
+             strain >= hooks.snapshot_strains[next_snapshot]) {
+        hooks.snapshot(sim.packing(), sim.step_count(), sim.time());
+        ++next_snapshot;
+      }
       if (record_now || done) {
         const SeriesRow row = make_row(sim, material, stage, origin);
         if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
@@ -189,33 +191,40 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
           const bool at_pressure = std::abs(row.sigma_x - target) <= rule.pressure_tolerance * target &&
                                    std::abs(row.sigma_y - target) <= rule.pressure_tolerance * target &&
                                    std::abs(row.sigma_z - target) <= rule.pressure_tolerance * target;
-          bool steady = at_pressure && window.size() == window_samples;
-          if (steady) {
+          bool steady_volume = false, steady_contacts = false;
+          if (window.size() == window_samples) {
             double e_min = window.front().void_ratio, e_max = e_min;
             std::int64_t c_min = window.front().contacts, c_max = c_min;
-            for (const Sample& s : window) {
-              e_min = std::min(e_min, s.void_ratio);
-              e_max = std::max(e_max, s.void_ratio);
-              c_min = std::min(c_min, s.contacts);
-              c_max = std::max(c_max, s.contacts);
+            for (const Sample& sample : window) {
+              e_min = std::min(e_min, sample.void_ratio);
+              e_max = std::max(e_max, sample.void_ratio);
+              c_min = std::min(c_min, sample.contacts);
+              c_max = std::max(c_max, sample.contacts);
             }
-            steady = e_max - e_min <= rule.void_ratio_tolerance &&
-                     static_cast<double>(c_max - c_min) <= rule.contact_tolerance * static_cast<double>(c_max);
+            steady_volume = e_max - e_min <= rule.void_ratio_tolerance;
+            steady_contacts = static_cast<double>(c_max - c_min) <= rule.contact_tolerance * static_cast<double>(c_max);
           }
           const bool coordinated = row.mechanical_coordination > rule.minimum_mechanical_coordination;
-          const bool out_of_budget = steps >= rule.max_steps;
-          if (steady && (steps >= rule.min_steps || out_of_budget) &&
-              (coordinated || (out_of_budget && rule.accept_low_coordination_at_budget))) {
-            if (!coordinated && hooks.warning)
-              hooks.warning(fmt::format("{}: steady at {:.6g} Pa after {} steps but Zm = {:.3f} is not above {:.3g}",
-                                        stage_name(stage), rule.target_pressure, steps, row.mechanical_coordination,
-                                        rule.minimum_mechanical_coordination));
+          const bool steady = at_pressure && steady_volume && steady_contacts && coordinated;
+          if (steady && steps >= rule.min_steps) {
+            if (hooks.record && !record_now) hooks.record(row);
+            return steps;
+          }
+          if (steps >= rule.max_steps && at_pressure && rule.accept_at_budget) {
+            // The budget is spent with the stress held: go on, and say what was not yet steady.
+            if (hooks.warning)
+              hooks.warning(fmt::format(
+                  "{}: budget of {} steps reached at {:.6g} Pa before a steady state ({}{}{})", stage_name(stage),
+                  rule.max_steps, rule.target_pressure, steady_volume ? "" : "void ratio still changing; ",
+                  steady_contacts ? "" : "contact count still changing; ",
+                  coordinated ? "" : fmt::format("Zm = {:.3f} not above {:.3g}", row.mechanical_coordination,
+                                                 rule.minimum_mechanical_coordination)));
             if (hooks.record && !record_now) hooks.record(row);
             return steps;
           }
         }
       }
-      if (steps >= rule.max_steps + (rule.accept_low_coordination_at_budget ? rule.window_steps : 0))
+      if (steps >= rule.max_steps + rule.window_steps)
         throw StageFailure(fmt::format("{}: servo did not reach a steady state at {:.6g} Pa within {} steps",
                                        stage_name(stage), rule.target_pressure, rule.max_steps));
     }

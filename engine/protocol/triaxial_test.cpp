@@ -12,10 +12,14 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+/// Integral time of the servo in time steps (docs/servo.md).
+constexpr double kIntegralSteps = 200.0;
+
 ServoSettings servo_settings(const CaseDescription& d, double pressure) {
   ServoSettings s;
   s.max_strain_rate = strain_rate_for_inertial_number(d.fidelity.preparation_inertial_number, pressure,
                                                       d.material.density, d.psd.mean_diameter());
+  s.integral_time = kIntegralSteps * d.time_step();
   return s;
 }
 
@@ -52,7 +56,6 @@ void finish_case(Simulation<Law>& sim, const CaseDescription& d, CellServo& serv
   const StrainOrigin origin{sim.cell().edges().z, sim.cell().volume()};
   ServoSettings shear_settings = servo_settings(d, d.confining_pressure);
   shear_settings.max_strain_rate = std::max(shear_settings.max_strain_rate, 10.0 * d.fidelity.shear_strain_rate);
-  shear_settings.integral_time = 200.0 * d.time_step();
   servo = CellServo({AxisControl::stress(d.confining_pressure), AxisControl::stress(d.confining_pressure),
                      AxisControl::strain_rate(d.fidelity.shear_strain_rate)},
                     shear_settings);
@@ -141,7 +144,6 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
   timed(StageId::first_compression, [&] {
     StopRule rule = steady_rule(d, d.first_pressure, 4.0, d.fidelity.first_compression_min_steps,
                                 d.fidelity.first_compression_max_steps);
-    rule.accept_low_coordination_at_budget = true;
     run_stage(sim, servo, d.material, StageId::first_compression, rule, none, hooks);
   });
   servo = CellServo(isotropic(d.bonding_pressure), servo_settings(d, d.bonding_pressure));

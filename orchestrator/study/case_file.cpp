@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <cmath>
 #include <charconv>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -40,16 +40,26 @@ std::string position_text(std::string_view source_name, const toml::source_regio
 
 const char* type_name(const toml::node& node) {
   switch (node.type()) {
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a float";
-    case toml::node_type::boolean: return "a boolean";
-    case toml::node_type::date: return "a date";
-    case toml::node_type::time: return "a time";
-    case toml::node_type::date_time: return "a date-time";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::table: return "a table";
-    default: return "nothing";
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a float";
+    case toml::node_type::boolean:
+      return "a boolean";
+    case toml::node_type::date:
+      return "a date";
+    case toml::node_type::time:
+      return "a time";
+    case toml::node_type::date_time:
+      return "a date-time";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::table:
+      return "a table";
+    default:
+      return "nothing";
   }
 }
 
@@ -79,7 +89,8 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
     for (std::size_t j = 1; j <= b.size(); ++j) {
       const std::size_t substitution = a[i - 1] == b[j - 1] ? 0 : 1;
       d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + substitution});
-      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
     }
   return d[a.size()][b.size()];
 }
@@ -138,7 +149,8 @@ class Diagnostics {
   explicit Diagnostics(std::string_view source_name) : source_name_(source_name) {}
 
   void error(const toml::source_region& where, std::string_view message) {
-    errors_.push_back(fmt::format("{}: {}", position_text(source_name_, where), message));
+    errors_.push_back(
+        {where.begin.line, where.begin.column, fmt::format("{}: {}", position_text(source_name_, where), message)});
   }
   /// "key = value: message" at the value's position.
   void bad_value(const toml::node& node, std::string_view key, std::string_view message) {
@@ -148,11 +160,23 @@ class Diagnostics {
   [[nodiscard]] const std::vector<std::string>& known_keys() const { return known_keys_; }
   [[nodiscard]] std::string_view source_name() const { return source_name_; }
   [[nodiscard]] bool empty() const { return errors_.empty(); }
-  [[noreturn]] void raise() { throw CaseFileError(std::move(errors_)); }
+  /// Throws every error collected, in the order of the file.
+  [[noreturn]] void raise() {
+    std::stable_sort(errors_.begin(), errors_.end(), [](const Located& a, const Located& b) {
+      return std::pair(a.line, a.column) < std::pair(b.line, b.column);
+    });
+    std::vector<std::string> lines;
+    for (Located& error : errors_) lines.push_back(std::move(error.text));
+    throw CaseFileError(std::move(lines));
+  }
 
  private:
+  struct Located {
+    toml::source_index line, column;
+    std::string text;
+  };
   std::string_view source_name_;
-  std::vector<std::string> errors_;
+  std::vector<Located> errors_;
   std::vector<std::string> known_keys_;  ///< full dotted keys of the layout, for suggestions
 };
 
@@ -249,7 +273,8 @@ class TableReader {
     const toml::node* node = find(name);
     const toml::table* sub = node ? node->as_table() : nullptr;
     if (node && !sub)
-      diagnostics_.bad_value(*node, key(name), fmt::format("expected a table [{}], found {}", key(name), type_name(*node)));
+      diagnostics_.bad_value(*node, key(name),
+                             fmt::format("expected a table [{}], found {}", key(name), type_name(*node)));
     return TableReader(sub, key(name), diagnostics_);
   }
 
@@ -310,7 +335,8 @@ class TableReader {
   [[nodiscard]] std::optional<std::string> known_elsewhere(const std::string& name) const {
     for (const std::string& known : diagnostics_.known_keys()) {
       const std::size_t dot = known.rfind('.');
-      const std::string_view last = dot == std::string::npos ? std::string_view(known) : std::string_view(known).substr(dot + 1);
+      const std::string_view last =
+          dot == std::string::npos ? std::string_view(known) : std::string_view(known).substr(dot + 1);
       if (last == name && known != key(name)) return known;
     }
     return std::nullopt;
@@ -377,21 +403,22 @@ void validate_cell_thickness(const CaseDescription& description, Diagnostics& di
   const std::int64_t count = description.fidelity.particle_count;
   const double minimum_edge = minimum_cell_edge(description);
   const double reach = 0.5 * minimum_edge - description.psd.max_diameter() - assumed_neighbour_skin(description);
-  const std::string range_text =
-      fmt::format("2 × (largest diameter {:.4g} mm + neighbour skin {:.3g} mm{}) = {:.4g} mm",
-                  description.psd.max_diameter() / kMetrePerMillimetre,
-                  assumed_neighbour_skin(description) / kMetrePerMillimetre,
-                  reach > 0.0 ? fmt::format(" + bond reach {:.3g} mm", reach / kMetrePerMillimetre) : "",
-                  minimum_edge / kMetrePerMillimetre);
+  const std::string range_text = fmt::format(
+      "2 × (largest diameter {:.4g} mm + neighbour skin {:.3g} mm{}) = {:.4g} mm",
+      description.psd.max_diameter() / kMetrePerMillimetre, assumed_neighbour_skin(description) / kMetrePerMillimetre,
+      reach > 1e-3 * minimum_edge ? fmt::format(" + bond reach {:.3g} mm", reach / kMetrePerMillimetre) : "",
+      minimum_edge / kMetrePerMillimetre);
   const double compressed_edge = smallest_cell_edge(description) * std::exp(description.fidelity.final_axial_strain);
   const std::string value = count_node ? value_text(*count_node) : fmt::format("{}", count);
   const std::string origin = count_node ? "" : fmt::format(" (from preset \"{}\")", description.fidelity.preset);
   if (count < kMinimumParticleCount) {
-    diagnostics.error(where, fmt::format(
-        "{} = {}{}: must be ≥ {}: the periodic cell must be at least twice the interaction range on every edge; "
-        "{} spheres of this PSD compressed to solid fraction {:g} make a cubic cell of {:.4g} mm, against {}",
-        key, value, origin, kMinimumParticleCount, count, kDensestSolidFraction,
-        compressed_edge / kMetrePerMillimetre, range_text));
+    diagnostics.error(
+        where,
+        fmt::format(
+            "{} = {}{}: must be ≥ {}: the periodic cell must be at least twice the interaction range on every edge; "
+            "{} spheres of this PSD compressed to solid fraction {:g} make a cubic cell of {:.4g} mm, against {}",
+            key, value, origin, kMinimumParticleCount, count, kDensestSolidFraction,
+            compressed_edge / kMetrePerMillimetre, range_text));
     return;
   }
   const double smallest_edge = smallest_cell_edge(description);
@@ -399,13 +426,16 @@ void validate_cell_thickness(const CaseDescription& description, Diagnostics& di
   const double longest_shear = std::log(compressed_edge / minimum_edge);
   const std::string shorter_shear =
       longest_shear > 0.0 ? fmt::format(", or fidelity.final_axial_strain ≤ {:.3f}", longest_shear) : "";
-  diagnostics.error(where, fmt::format(
-      "{} = {}{}: too few spheres for this case: compressed to solid fraction {:g} they make a cubic cell of {:.4g} mm, "
-      "and the shear to final_axial_strain {:g} shortens it to {:.4g} mm, below twice the interaction range, {}; "
-      "use particle_count ≥ {}{}",
-      key, value, origin, kDensestSolidFraction, compressed_edge / kMetrePerMillimetre,
-      description.fidelity.final_axial_strain, smallest_edge / kMetrePerMillimetre, range_text,
-      smallest_viable_particle_count(description), shorter_shear));
+  diagnostics.error(
+      where,
+      fmt::format(
+          "{} = {}{}: too few spheres for this case: compressed to solid fraction {:g} they make a cubic cell of "
+          "{:.4g} mm, "
+          "and the shear to final_axial_strain {:g} shortens it to {:.4g} mm, below twice the interaction range, {}; "
+          "use particle_count ≥ {}{}",
+          key, value, origin, kDensestSolidFraction, compressed_edge / kMetrePerMillimetre,
+          description.fidelity.final_axial_strain, smallest_edge / kMetrePerMillimetre, range_text,
+          smallest_viable_particle_count(description), shorter_shear));
 }
 
 void apply_material(TableReader& table, Material& material) {
@@ -415,22 +445,24 @@ void apply_material(TableReader& table, Material& material) {
   if (auto v = table.number("density", positive("kg/m³"))) material.density = *v;
 }
 
+std::string entries(std::size_t count) { return fmt::format("{} {}", count, count == 1 ? "entry" : "entries"); }
+
 void apply_psd(TableReader& table, ParticleSizeDistribution& psd, Diagnostics& diagnostics) {
   const auto diameters = table.numbers("diameters_mm", positive("diameters, mm"), false);
   const auto counts = table.integers("counts", at_least(1, "spheres per diameter"), false);
   const toml::node* diameters_node = table.present() ? table.table()->get("diameters_mm") : nullptr;
   const toml::node* counts_node = table.present() ? table.table()->get("counts") : nullptr;
   if (table.present() && (!diameters_node || !counts_node)) {
-    diagnostics.error(table.table()->source(),
-                      fmt::format("[{}] needs both diameters_mm and counts (omit the table for the reference PSD)",
-                                  table.path()));
+    diagnostics.error(
+        table.table()->source(),
+        fmt::format("[{}] needs both diameters_mm and counts (omit the table for the reference PSD)", table.path()));
     return;
   }
   if (!diameters || !counts) return;
   if (diameters->size() != counts->size()) {
     diagnostics.bad_value(*counts_node, table.key("counts"),
-                          fmt::format("has {} entries but {} has {}; give one count per diameter", counts->size(),
-                                      table.key("diameters_mm"), diameters->size()));
+                          fmt::format("has {} but {} has {}; give one count per diameter", entries(counts->size()),
+                                      table.key("diameters_mm"), entries(diameters->size())));
     return;
   }
   psd.classes.clear();
@@ -450,8 +482,9 @@ ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
   nodes.sets_generation_friction = table.present() && table.table()->contains("generation_friction");
   if (auto v = table.number("shear_friction", friction)) description.shear_friction = *v;
   if (auto v = table.number("initial_solid_fraction",
-                            open_closed(0.0, 0.6, "of the generated gas: a random gas of spheres cannot be placed "
-                                                  "without overlaps much above 0.6")))
+                            open_closed(0.0, 0.6,
+                                        "of the generated gas: a random gas of spheres cannot be placed "
+                                        "without overlaps much above 0.6")))
     description.initial_solid_fraction = *v;
   if (auto v = table.number("first_pressure_kpa", positive("stage 2 target mean stress, kPa")))
     description.first_pressure = pascals_from_kilopascals(*v);
@@ -482,15 +515,17 @@ FidelityNodes apply_fidelity(TableReader& table, Fidelity& fidelity) {
   if (auto name = table.choice("preset", presets)) fidelity = fidelity_preset(*name);
   if (auto v = table.integer("particle_count", at_least(1, "spheres in the cell"))) fidelity.particle_count = *v;
   if (auto v = table.number("time_step_factor",
-                            open_closed(0.0, 0.5, "c in Δt = c·Δt_R; above 0.5 the explicit velocity-Verlet scheme "
-                                                  "leaves its stability bound for the stiffest contacts")))
+                            open_closed(0.0, 0.5,
+                                        "c in Δt = c·Δt_R; above 0.5 the explicit velocity-Verlet scheme "
+                                        "leaves its stability bound for the stiffest contacts")))
     fidelity.time_step_factor = *v;
   if (auto v = table.number("shear_strain_rate",
                             open_closed(0.0, 0.1, "axial true strain rate, 1/s; faster is far from quasi-static")))
     fidelity.shear_strain_rate = *v;
   if (auto v = table.number("final_axial_strain",
-                            open_closed(0.0, 0.7, "true axial strain where the shear stops; beyond 0.7 the cell is "
-                                                  "flattened to half its height")))
+                            open_closed(0.0, 0.7,
+                                        "true axial strain where the shear stops; beyond 0.7 the cell is "
+                                        "flattened to half its height")))
     fidelity.final_axial_strain = *v;
   if (auto v = table.number("preparation_inertial_number",
                             open_closed(0.0, 1.0, "dimensionless; quasi-static needs ≲ 1e-3")))
@@ -538,7 +573,8 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
   } else if (kilopascals) {
     description.confining_pressure = pascals_from_kilopascals(*kilopascals);
   }
-  if (auto v = root.integer("seed", non_negative("generation RNG seed"))) description.seed = static_cast<std::uint64_t>(*v);
+  if (auto v = root.integer("seed", non_negative("generation RNG seed")))
+    description.seed = static_cast<std::uint64_t>(*v);
 
   TableReader material = root.subtable("material");
   apply_material(material, description.material);
@@ -557,9 +593,10 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
   const Fidelity& knobs = description.fidelity;
   if (knobs.first_compression_max_steps < knobs.first_compression_min_steps) {
     const toml::source_region& where = where_of({fidelity_nodes.max_steps, fidelity_nodes.min_steps}, table);
-    diagnostics.error(where, fmt::format("{} = {} is below {} = {}: the stage would have to stop before it may",
-                                         fidelity.key("first_compression_max_steps"), knobs.first_compression_max_steps,
-                                         fidelity.key("first_compression_min_steps"), knobs.first_compression_min_steps));
+    diagnostics.error(where,
+                      fmt::format("{} = {} is below {} = {}: the stage would have to stop before it may",
+                                  fidelity.key("first_compression_max_steps"), knobs.first_compression_max_steps,
+                                  fidelity.key("first_compression_min_steps"), knobs.first_compression_min_steps));
   }
   if (const auto* strains = protocol_nodes.snapshot_strains ? protocol_nodes.snapshot_strains->as_array() : nullptr) {
     for (std::size_t k = 0; k < strains->size(); ++k) {
@@ -577,8 +614,9 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
       (particle_count_node->is_integer() && particle_count_node->value<std::int64_t>() == knobs.particle_count);
   if (!description.psd.classes.empty() && particle_count_accepted) {
     const toml::node* psd_node = table.get("psd");
-    validate_cell_thickness(description, diagnostics, fidelity.key("particle_count"), particle_count_node,
-                            where_of({particle_count_node, fidelity_nodes.preset, fidelity_nodes.final_axial_strain, psd_node}, table));
+    validate_cell_thickness(
+        description, diagnostics, fidelity.key("particle_count"), particle_count_node,
+        where_of({particle_count_node, fidelity_nodes.preset, fidelity_nodes.final_axial_strain, psd_node}, table));
   }
 }
 
@@ -589,7 +627,7 @@ CaseFileError::CaseFileError(std::vector<std::string> errors)
 
 double default_generation_friction(DensityClass density) { return density == DensityClass::loose ? 0.3 : 0.1; }
 
-double assumed_neighbour_skin(const CaseDescription& description) { return 0.1 * description.psd.min_diameter(); }
+double assumed_neighbour_skin(const CaseDescription& description) { return 0.05 * description.psd.min_diameter(); }
 
 double minimum_cell_edge(const CaseDescription& description) {
   const double largest_diameter = description.psd.max_diameter();
@@ -619,8 +657,8 @@ CaseDescription parse_case_toml(std::string_view text, std::string_view source_n
   try {
     table = toml::parse(text, source_name);
   } catch (const toml::parse_error& error) {
-    throw CaseFileError({fmt::format("{}: TOML syntax error: {}", position_text(source_name, error.source()),
-                                     error.description())});
+    throw CaseFileError(
+        {fmt::format("{}: TOML syntax error: {}", position_text(source_name, error.source()), error.description())});
   }
   Diagnostics diagnostics(source_name);
   CaseDescription description;
@@ -631,8 +669,9 @@ CaseDescription parse_case_toml(std::string_view text, std::string_view source_n
     if (!table.contains(required))
       diagnostics.error(start, fmt::format("missing key {}: a case file must set it", required));
   if (!table.contains("confining_pressure") && !table.contains("confining_pressure_kpa"))
-    diagnostics.error(start, "missing key confining_pressure (Pa) or confining_pressure_kpa (kPa): a case file "
-                             "must set exactly one of them");
+    diagnostics.error(start,
+                      "missing key confining_pressure (Pa) or confining_pressure_kpa (kPa): a case file "
+                      "must set exactly one of them");
   if (!diagnostics.empty()) diagnostics.raise();
   return description;
 }

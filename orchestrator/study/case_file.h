@@ -53,8 +53,8 @@ inline constexpr std::int64_t kMinimumParticleCount = 50;
 /// sizes the smallest cell of a test from it.
 inline constexpr double kDensestSolidFraction = 0.64;
 
-/// Neighbour skin the validation assumes, m: a tenth of the smallest diameter (15 µm for the
-/// reference PSD, the peer codes' `neighbor 1.5e-5 bin`). The runner must not use a larger one.
+/// Neighbour skin the validation assumes, m: 5 % of the smallest diameter, as the triaxial runner
+/// sets it (engine/protocol/triaxial_test.cpp). Keep the two equal.
 double assumed_neighbour_skin(const CaseDescription& description);
 
 /// Smallest edge the periodic cell may have during this case's test, m: twice the interaction

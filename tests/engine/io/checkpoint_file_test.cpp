@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "engine/contact/hertz_mindlin.h"
+#include "engine/contact/jkr_bond.h"
 #include "engine/dynamics/simulation.h"
 #include "engine/io/checkpoint_state.h"
 #include "engine/neighbour/verlet_list.h"
@@ -276,6 +277,7 @@ void expect_same_bits(const SimulationState<History>& a, const SimulationState<H
   EXPECT_TRUE(same_bits(a.reference_edges, b.reference_edges));
   EXPECT_EQ(a.step_count, b.step_count);
   EXPECT_EQ(a.rebuild_count, b.rebuild_count);
+  EXPECT_EQ(a.broken_bonds, b.broken_bonds);
   EXPECT_TRUE(same_bits(a.list_range, b.list_range));
   EXPECT_TRUE(same_bits(a.scaled_position, b.scaled_position));
   EXPECT_TRUE(same_bits(a.radius, b.radius));
@@ -305,13 +307,18 @@ TEST(Checkpoint, RestoredSceneContinuesWithTheSameBits) {
   ASSERT_GT(sticking, 100u) << "the scene should have tangential history to carry over";
 
   const fs::path path = scratch("scene.ckp");
+  SimulationState<HertzMindlin::History> with_breaks = saved;  // no bond breaks under Hertz–Mindlin
+  with_breaks.broken_bonds = 17;
   CheckpointWriter writer;
   put_state(writer, "shear", saved);
+  put_state(writer, "with_breaks", with_breaks);  // two states side by side under their prefixes
   writer.put_string("stage", "shear");
   writer.commit(path);
   const CheckpointReader reader(path);
   const auto loaded = get_state<HertzMindlin::History>(reader, "shear");
   expect_same_bits(saved, loaded);
+  expect_same_bits(with_breaks, get_state<HertzMindlin::History>(reader, "with_breaks"));
+  EXPECT_THROW(get_state<BondedHertzMindlin::History>(reader, "shear"), CheckpointError);  // another law's history
 
   Simulation<HertzMindlin> restored(loaded, law, config);
   const std::int64_t rebuilds_before = original.rebuild_count();

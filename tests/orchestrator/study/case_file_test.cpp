@@ -28,9 +28,9 @@ std::string error_of(const std::string& text) {
 
 // The smallest valid case; malformed inputs below change one thing in it.
 const std::string kMinimalCase =
-    "name = \"t\"\n"              // line 1
-    "density = \"loose\"\n"       // line 2
-    "bond_strength = 20.0\n"      // line 3
+    "name = \"t\"\n"                   // line 1
+    "density = \"loose\"\n"            // line 2
+    "bond_strength = 20.0\n"           // line 3
     "confining_pressure_kpa = 300\n";  // line 4
 
 TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
@@ -62,16 +62,18 @@ TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
   EXPECT_EQ(read.snapshot_strains, (std::vector<double>{0.0, 0.05, 0.10, 0.20, 0.46}));
   EXPECT_EQ(read.record_interval, 0);
   EXPECT_EQ(read.fidelity.preset, "paper");
-  EXPECT_EQ(read.fidelity.particle_count, 5206);
-  EXPECT_EQ(read.fidelity.time_step_factor, 0.2);
-  EXPECT_EQ(read.fidelity.shear_strain_rate, 1e-4);
-  EXPECT_EQ(read.fidelity.final_axial_strain, 0.46);
-  EXPECT_EQ(read.fidelity.preparation_inertial_number, 1e-3);
-  EXPECT_EQ(read.fidelity.first_compression_min_steps, 20000);
-  EXPECT_EQ(read.fidelity.first_compression_max_steps, 1000000);
-  EXPECT_EQ(read.fidelity.equilibration_steps, 5000);
+  EXPECT_EQ(read.fidelity.particle_count, 5206);      // MODEL.md §2
+  EXPECT_EQ(read.fidelity.shear_strain_rate, 1e-4);   // MODEL.md §6 step 6
+  EXPECT_EQ(read.fidelity.final_axial_strain, 0.46);  // MODEL.md §6 step 6
+  const Fidelity paper = fidelity_preset("paper");
+  EXPECT_EQ(read.fidelity.time_step_factor, paper.time_step_factor);
+  EXPECT_EQ(read.fidelity.preparation_inertial_number, paper.preparation_inertial_number);
+  EXPECT_EQ(read.fidelity.first_compression_min_steps, paper.first_compression_min_steps);
+  EXPECT_EQ(read.fidelity.first_compression_max_steps, paper.first_compression_max_steps);
+  EXPECT_EQ(read.fidelity.equilibration_steps, paper.equilibration_steps);
 
-  // Spelling out the defaults changes nothing the cache key sees.
+  // The example spells out the defaults: it must hash as the case that omits them (when a default
+  // changes, update studies/example-case.toml and docs/case-file.md).
   CaseDescription minimal = parse_case_toml(kMinimalCase, "minimal.toml");
   minimal.snapshot_strains = read.snapshot_strains;
   EXPECT_EQ(read.case_canonical_text(), minimal.case_canonical_text());
@@ -82,10 +84,10 @@ TEST(CaseFile, UnitsAndDefaults) {
       "density = \"medium_dense\"\nbond_strength = 0\nconfining_pressure = 1e6\n", "/some/dir/dense-p1000.toml");
   EXPECT_EQ(pascals.name, "dense-p1000");  // the file's stem
   EXPECT_EQ(pascals.confining_pressure, 1e6);
-  EXPECT_EQ(pascals.bond_strength, 0.0);                       // an integer where a float is expected
-  EXPECT_EQ(pascals.generation_friction, 0.1);                 // medium dense, MODEL.md §6 step 1
+  EXPECT_EQ(pascals.bond_strength, 0.0);        // an integer where a float is expected
+  EXPECT_EQ(pascals.generation_friction, 0.1);  // medium dense, MODEL.md §6 step 1
   EXPECT_EQ(pascals.shear_friction, 0.3);
-  EXPECT_EQ(pascals.psd.classes.size(), 8u);                   // the reference PSD
+  EXPECT_EQ(pascals.psd.classes.size(), 8u);  // the reference PSD
 
   const CaseDescription set = parse_case_toml(
       "density = \"medium_dense\"\nbond_strength = 10\nconfining_pressure_kpa = 0.5\n"
@@ -119,24 +121,29 @@ TEST_P(CaseFileMalformed, IsRefusedNamingKeyValueAndLine) {
 std::string with(const std::string& lines) { return kMinimalCase + lines; }  // added lines start at line 5
 
 INSTANTIATE_TEST_SUITE_P(
-    Inputs, CaseFileMalformed,
+    CaseFileInputs, CaseFileMalformed,
     ::testing::Values(
         Malformed{"unknown key", with("colour = \"red\"\n"), {"case.toml:5:", "colour", "\"red\"", "unknown key"}},
         Malformed{"typo'd key",
                   "name = \"t\"\ndensity = \"loose\"\nbond_strenght = 20.0\nconfining_pressure_kpa = 300\n",
                   {"case.toml:3:", "bond_strenght", "20", "did you mean bond_strength?"}},
-        Malformed{"typo'd key in a table", with("[fidelity]\npartcle_count = 500\n"),
+        Malformed{"typo'd key in a table",
+                  with("[fidelity]\npartcle_count = 500\n"),
                   {"case.toml:6:", "fidelity.partcle_count", "500", "did you mean fidelity.particle_count?"}},
-        Malformed{"key in the wrong table", with("particle_count = 500\n"),
+        Malformed{"key in the wrong table",
+                  with("particle_count = 500\n"),
                   {"case.toml:5:", "particle_count = 500", "did you mean fidelity.particle_count?"}},
-        Malformed{"string for a number", "name = \"t\"\ndensity = \"loose\"\nbond_strength = \"twenty\"\n"
-                                         "confining_pressure_kpa = 300\n",
+        Malformed{"string for a number",
+                  "name = \"t\"\ndensity = \"loose\"\nbond_strength = \"twenty\"\n"
+                  "confining_pressure_kpa = 300\n",
                   {"case.toml:3:", "bond_strength", "\"twenty\"", "expected a number, found a string"}},
-        Malformed{"float for an integer", with("[fidelity]\nparticle_count = 500.5\n"),
+        Malformed{"float for an integer",
+                  with("[fidelity]\nparticle_count = 500.5\n"),
                   {"case.toml:6:", "fidelity.particle_count", "500.5", "expected an integer"}},
         Malformed{"table expected", with("material = 3\n"), {"case.toml:5:", "material = 3", "expected a table"}},
-        Malformed{"unknown density", "name = \"t\"\ndensity = \"lose\"\nbond_strength = 20.0\n"
-                                     "confining_pressure_kpa = 300\n",
+        Malformed{"unknown density",
+                  "name = \"t\"\ndensity = \"lose\"\nbond_strength = 20.0\n"
+                  "confining_pressure_kpa = 300\n",
                   {"case.toml:2:", "density", "\"lose\"", "\"loose\", \"medium_dense\"", "did you mean \"loose\""}},
         Malformed{"negative confining pressure",
                   "name = \"t\"\ndensity = \"loose\"\nbond_strength = 20.0\nconfining_pressure = -300e3\n",
@@ -144,14 +151,18 @@ INSTANTIATE_TEST_SUITE_P(
         Malformed{"zero confining pressure",
                   "name = \"t\"\ndensity = \"loose\"\nbond_strength = 20.0\nconfining_pressure_kpa = 0\n",
                   {"case.toml:4:", "confining_pressure_kpa = 0", "must be > 0"}},
-        Malformed{"both confining pressure forms", with("confining_pressure = 300e3\n"),
-                  {"case.toml:4:", "confining_pressure_kpa = 300", "confining_pressure = 300000", "case.toml:5:",
-                   "once"}},
-        Malformed{"no confining pressure", "name = \"t\"\ndensity = \"loose\"\nbond_strength = 20.0\n",
+        Malformed{
+            "both confining pressure forms",
+            with("confining_pressure = 300e3\n"),
+            {"case.toml:4:", "confining_pressure_kpa = 300", "confining_pressure = 300000", "case.toml:5:", "once"}},
+        Malformed{"no confining pressure",
+                  "name = \"t\"\ndensity = \"loose\"\nbond_strength = 20.0\n",
                   {"case.toml:1:", "confining_pressure", "missing"}},
-        Malformed{"negative first pressure", with("[protocol]\nfirst_pressure_kpa = -10\n"),
+        Malformed{"negative first pressure",
+                  with("[protocol]\nfirst_pressure_kpa = -10\n"),
                   {"case.toml:6:", "protocol.first_pressure_kpa", "-10", "must be > 0"}},
-        Malformed{"zero bonding pressure", with("[protocol]\nbonding_pressure_kpa = 0\n"),
+        Malformed{"zero bonding pressure",
+                  with("[protocol]\nbonding_pressure_kpa = 0\n"),
                   {"case.toml:6:", "protocol.bonding_pressure_kpa", "= 0", "must be > 0"}},
         Malformed{"negative bond strength",
                   "name = \"t\"\ndensity = \"loose\"\nbond_strength = -1.5\nconfining_pressure_kpa = 300\n",
@@ -159,58 +170,81 @@ INSTANTIATE_TEST_SUITE_P(
         Malformed{"infinite bond strength",
                   "name = \"t\"\ndensity = \"loose\"\nbond_strength = inf\nconfining_pressure_kpa = 300\n",
                   {"case.toml:3:", "bond_strength", "inf", "finite"}},
-        Malformed{"Poisson ratio of 0.5", with("[material]\npoisson_ratio = 0.5\n"),
+        Malformed{"Poisson ratio of 0.5",
+                  with("[material]\npoisson_ratio = 0.5\n"),
                   {"case.toml:6:", "material.poisson_ratio", "0.5", "(-1, 0.5)"}},
-        Malformed{"Poisson ratio below -1", with("[material]\npoisson_ratio = -1.2\n"),
+        Malformed{"Poisson ratio below -1",
+                  with("[material]\npoisson_ratio = -1.2\n"),
                   {"case.toml:6:", "material.poisson_ratio", "-1.2", "(-1, 0.5)"}},
-        Malformed{"zero Young's modulus", with("[material]\nyoung_modulus = 0\n"),
+        Malformed{"zero Young's modulus",
+                  with("[material]\nyoung_modulus = 0\n"),
                   {"case.toml:6:", "material.young_modulus", "= 0", "must be > 0"}},
-        Malformed{"negative density", with("[material]\ndensity = -2605.0\n"),
+        Malformed{"negative density",
+                  with("[material]\ndensity = -2605.0\n"),
                   {"case.toml:6:", "material.density", "-2605", "must be > 0"}},
-        Malformed{"negative generation friction", with("[protocol]\ngeneration_friction = -0.1\n"),
+        Malformed{"negative generation friction",
+                  with("[protocol]\ngeneration_friction = -0.1\n"),
                   {"case.toml:6:", "protocol.generation_friction", "-0.1", "must be ≥ 0"}},
-        Malformed{"negative shear friction", with("[protocol]\nshear_friction = -0.3\n"),
+        Malformed{"negative shear friction",
+                  with("[protocol]\nshear_friction = -0.3\n"),
                   {"case.toml:6:", "protocol.shear_friction", "-0.3", "must be ≥ 0"}},
-        Malformed{"too few particles", with("[fidelity]\nparticle_count = 30\n"),
+        Malformed{"too few particles",
+                  with("[fidelity]\nparticle_count = 30\n"),
                   {"case.toml:6:", "fidelity.particle_count", "30", "must be ≥ 50", "twice the interaction range",
-                   "0.74 mm"}},
-        Malformed{"too few particles for the whole shear", with("[fidelity]\nparticle_count = 100\n"),
-                  {"case.toml:6:", "fidelity.particle_count", "100", "use particle_count ≥",
-                   "final_axial_strain ≤"}},
-        Malformed{"time step factor above the stability bound", with("[fidelity]\ntime_step_factor = 0.6\n"),
+                   "0.725 mm"}},
+        Malformed{"too few particles for the whole shear",
+                  with("[fidelity]\nparticle_count = 100\n"),
+                  {"case.toml:6:", "fidelity.particle_count", "100", "use particle_count ≥", "final_axial_strain ≤"}},
+        Malformed{"time step factor above the stability bound",
+                  with("[fidelity]\ntime_step_factor = 0.6\n"),
                   {"case.toml:6:", "fidelity.time_step_factor", "0.6", "(0, 0.5]", "stability"}},
-        Malformed{"zero time step factor", with("[fidelity]\ntime_step_factor = 0\n"),
+        Malformed{"zero time step factor",
+                  with("[fidelity]\ntime_step_factor = 0\n"),
                   {"case.toml:6:", "fidelity.time_step_factor", "= 0", "(0, 0.5]"}},
-        Malformed{"final strain beyond 0.7", with("[fidelity]\nfinal_axial_strain = 0.8\n"),
+        Malformed{"final strain beyond 0.7",
+                  with("[fidelity]\nfinal_axial_strain = 0.8\n"),
                   {"case.toml:6:", "fidelity.final_axial_strain", "0.8", "(0, 0.7]"}},
-        Malformed{"zero final strain", with("[fidelity]\nfinal_axial_strain = 0.0\n"),
+        Malformed{"zero final strain",
+                  with("[fidelity]\nfinal_axial_strain = 0.0\n"),
                   {"case.toml:6:", "fidelity.final_axial_strain", "= 0", "(0, 0.7]"}},
-        Malformed{"shear rate too fast", with("[fidelity]\nshear_strain_rate = 0.2\n"),
+        Malformed{"shear rate too fast",
+                  with("[fidelity]\nshear_strain_rate = 0.2\n"),
                   {"case.toml:6:", "fidelity.shear_strain_rate", "0.2", "(0, 0.1]"}},
-        Malformed{"zero shear rate", with("[fidelity]\nshear_strain_rate = 0\n"),
+        Malformed{"zero shear rate",
+                  with("[fidelity]\nshear_strain_rate = 0\n"),
                   {"case.toml:6:", "fidelity.shear_strain_rate", "= 0", "(0, 0.1]"}},
-        Malformed{"solid fraction too high", with("[protocol]\ninitial_solid_fraction = 0.7\n"),
+        Malformed{"solid fraction too high",
+                  with("[protocol]\ninitial_solid_fraction = 0.7\n"),
                   {"case.toml:6:", "protocol.initial_solid_fraction", "0.7", "(0, 0.6]"}},
-        Malformed{"zero solid fraction", with("[protocol]\ninitial_solid_fraction = 0\n"),
+        Malformed{"zero solid fraction",
+                  with("[protocol]\ninitial_solid_fraction = 0\n"),
                   {"case.toml:6:", "protocol.initial_solid_fraction", "= 0", "(0, 0.6]"}},
-        Malformed{"snapshot beyond the final strain", with("[protocol]\nsnapshot_strains = [0.1, 0.5]\n"),
+        Malformed{"snapshot beyond the final strain",
+                  with("[protocol]\nsnapshot_strains = [0.1, 0.5]\n"),
                   {"case.toml:6:", "protocol.snapshot_strains[1]", "0.5", "[0, 0.46]"}},
-        Malformed{"negative snapshot strain", with("[protocol]\nsnapshot_strains = [-0.1]\n"),
+        Malformed{"negative snapshot strain",
+                  with("[protocol]\nsnapshot_strains = [-0.1]\n"),
                   {"case.toml:6:", "protocol.snapshot_strains[0]", "-0.1", "must be ≥ 0"}},
-        Malformed{"PSD lists of different lengths", with("[psd]\ndiameters_mm = [0.2, 0.3]\ncounts = [5]\n"),
-                  {"case.toml:7:", "psd.counts", "[5]", "psd.diameters_mm has 2"}},
-        Malformed{"non-positive diameter", with("[psd]\ndiameters_mm = [0.2, 0.0]\ncounts = [5, 5]\n"),
+        Malformed{"PSD lists of different lengths",
+                  with("[psd]\ndiameters_mm = [0.2, 0.3]\ncounts = [5]\n"),
+                  {"case.toml:7:", "psd.counts", "[5]", "psd.diameters_mm has 2 entries"}},
+        Malformed{"non-positive diameter",
+                  with("[psd]\ndiameters_mm = [0.2, 0.0]\ncounts = [5, 5]\n"),
                   {"case.toml:6:", "psd.diameters_mm[1]", "= 0", "must be > 0"}},
-        Malformed{"zero count", with("[psd]\ndiameters_mm = [0.2, 0.3]\ncounts = [5, 0]\n"),
+        Malformed{"zero count",
+                  with("[psd]\ndiameters_mm = [0.2, 0.3]\ncounts = [5, 0]\n"),
                   {"case.toml:7:", "psd.counts[1]", "= 0", "must be ≥ 1"}},
-        Malformed{"diameters without counts", with("[psd]\ndiameters_mm = [0.2, 0.3]\n"),
+        Malformed{"diameters without counts",
+                  with("[psd]\ndiameters_mm = [0.2, 0.3]\n"),
                   {"case.toml:5:", "[psd]", "counts"}},
-        Malformed{"unknown preset", with("[fidelity]\npreset = \"quick\"\n"),
+        Malformed{"unknown preset",
+                  with("[fidelity]\npreset = \"quick\"\n"),
                   {"case.toml:6:", "fidelity.preset", "\"quick\"", "\"paper\", \"standard\", \"fast\", \"draft\""}},
         Malformed{"maximum below minimum steps",
                   with("[fidelity]\nfirst_compression_min_steps = 5000\nfirst_compression_max_steps = 100\n"),
                   {"case.toml:7:", "fidelity.first_compression_max_steps = 100", "5000"}},
-        Malformed{"syntax error", "name = \"t\"\ndensity = \"loose\"\nbond_strength = = 20\n",
+        Malformed{"syntax error",
+                  "name = \"t\"\ndensity = \"loose\"\nbond_strength = = 20\n",
                   {"case.toml:3:", "TOML syntax error"}}),
     [](const ::testing::TestParamInfo<Malformed>& info) {
       std::string name;
@@ -238,7 +272,8 @@ TEST(CaseFile, UnreadableFileIsNamed) {
 }
 
 TEST(CaseFile, StudyTablesReuseTheLayoutWithAPrefix) {
-  const toml::table study = toml::parse("[base]\ndensity = \"loose\"\nbond_strenght = 3\n", "study.toml");
+  const toml::table study =
+      toml::parse(std::string_view("[base]\ndensity = \"loose\"\nbond_strenght = 3\n"), std::string_view("study.toml"));
   CaseDescription description;
   try {
     apply_case_table(*study["base"].as_table(), description, "study.toml", "base");
@@ -290,9 +325,9 @@ TEST(CaseFile, PresetAppliesAndExplicitKnobsOverrideIt) {
   EXPECT_EQ(fast.fidelity.equilibration_steps, 2000);
 
   // Knob before the preset in the file: still overrides it.
-  const CaseDescription tuned = parse_case_toml(
-      with("[fidelity]\nparticle_count = 800\nfinal_axial_strain = 0.3\npreset = \"draft\"\nequilibration_steps = 1500\n"),
-      "case.toml");
+  const CaseDescription tuned = parse_case_toml(with("[fidelity]\nparticle_count = 800\nfinal_axial_strain = "
+                                                     "0.3\npreset = \"draft\"\nequilibration_steps = 1500\n"),
+                                                "case.toml");
   EXPECT_EQ(tuned.fidelity.preset, "draft");
   EXPECT_EQ(tuned.fidelity.particle_count, 800);
   EXPECT_EQ(tuned.fidelity.final_axial_strain, 0.3);
@@ -312,7 +347,7 @@ TEST(CaseFile, CellThicknessBoundFollowsTheGeometry) {
     reference_volume += 3.14159265358979 / 6.0 * std::pow(diameter_mm * 1e-3, 3) * count;
   const double edge = std::cbrt(500.0 * reference_volume / 5206.0 / 0.64) * std::exp(-0.46);
   EXPECT_NEAR(smallest_cell_edge(description), edge, 1e-3 * edge);
-  EXPECT_NEAR(minimum_cell_edge(description), 2.0 * (0.355e-3 + 0.015e-3), 1e-12);
+  EXPECT_NEAR(minimum_cell_edge(description), 2.0 * (0.355e-3 + 0.05 * 0.15e-3), 1e-12);
 }
 
 }  // namespace

@@ -1,0 +1,146 @@
+// `triax run CASE.toml [--out DIR]`: one triaxial test end to end, written to one HDF5 file.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+#include <thread>
+#include <unistd.h>
+
+#include <fmt/format.h>
+
+#include "engine/io/case_output.h"
+#include "engine/protocol/triaxial_test.h"
+#include "orchestrator/cli/arguments.h"
+#include "orchestrator/cli/command.h"
+#include "orchestrator/study/case_file.h"
+
+namespace triax::cli {
+namespace {
+
+const std::vector<SeriesColumn>& series_columns() {
+  static const std::vector<SeriesColumn> columns = {
+      {"axial_strain", ""},         {"volumetric_strain", ""}, {"sigma_x", "Pa"},  {"sigma_y", "Pa"},
+      {"sigma_z", "Pa"},            {"p", "Pa"},               {"q", "Pa"},        {"void_ratio", ""},
+      {"bonds_intact", ""},         {"bonded_contacts", ""},   {"contacts", ""},          {"Z", ""},          {"Zm", ""},
+      {"inertial_number", ""},      {"kinetic_energy", "J"},   {"unbalanced_force_ratio", ""}};
+  return columns;
+}
+
+std::string format_duration(double seconds) {
+  if (!(seconds >= 0.0) || seconds > 1e7) return "?";
+  const auto s = static_cast<long long>(seconds + 0.5);
+  return s >= 3600 ? fmt::format("{}h{:02}m", s / 3600, s / 60 % 60) : fmt::format("{}m{:02}s", s / 60, s % 60);
+}
+
+}  // namespace
+
+int run_command(const Arguments& args) {
+  const OptionReader options(args, {"out", "threads"}, {"overwrite", "help", "quiet"});
+  if (options.flag("help") || options.positionals().size() != 1) {
+    fmt::print("usage: triax run CASE.toml [--out DIR] [--threads N] [--overwrite] [--quiet]\n"
+               "  Runs one triaxial test (MODEL.md §6) and writes DIR/<name>.h5 (+ .xdmf), default DIR = results/.\n"
+               "  The case file format is described in docs/case-file.md.\n");
+    if (!options.flag("help")) throw UsageError("expected one case file");
+    return 0;
+  }
+  const std::filesystem::path case_path = options.positionals()[0];
+  CaseDescription d;
+  try {
+    d = read_case_file(case_path);
+  } catch (const CaseFileError& e) {
+    fmt::print(stderr, "{}\n", e.what());
+    return 2;
+  }
+  const int threads = static_cast<int>(options.integer("threads", 1));
+  if (threads < 1) throw UsageError("--threads must be at least 1");
+  const std::filesystem::path out_dir = options.value("out") ? std::filesystem::path(*options.value("out")) : "results";
+  std::filesystem::create_directories(out_dir);
+  const std::string name = d.name.empty() ? case_path.stem().string() : d.name;
+  const std::filesystem::path h5_path = out_dir / (name + ".h5");
+
+  CaseOutputOptions output_options;
+  output_options.creator_version = TRIAX_VERSION;
+  output_options.overwrite = options.flag("overwrite");
+  CaseOutput output = CaseOutput::create(h5_path, output_options);
+  std::istringstream canonical(d.case_canonical_text());
+  for (std::string line; std::getline(canonical, line);) {
+    const auto eq = line.find('=');
+    if (eq != std::string::npos) output.set_parameter(line.substr(0, eq), std::string_view(line).substr(eq + 1));
+  }
+  output.set_parameter("name", name);
+  output.set_parameter("fidelity", d.fidelity.preset);
+  output.series().declare(series_columns());
+
+  const bool quiet = options.flag("quiet");
+  const bool terminal = isatty(fileno(stderr)) != 0;
+  const auto started = std::chrono::steady_clock::now();
+  auto last_print = started - std::chrono::hours(1);
+  RunOptions run;
+  run.threads = threads;
+  run.hooks.record_interval = d.record_interval > 0 ? d.record_interval : 1000;
+  run.hooks.snapshot_strains = d.snapshot_strains;
+  run.hooks.record = [&](const SeriesRow& r) {
+    output.series().append(r.step, r.time, stage_name(static_cast<StageId>(r.stage)),
+                           {r.axial_strain, r.volumetric_strain, r.sigma_x, r.sigma_y, r.sigma_z, r.mean_stress,
+                            r.deviator_stress, r.void_ratio, static_cast<double>(r.bonds_intact),
+                            static_cast<double>(r.bonded_contacts), static_cast<double>(r.contacts), r.coordination, r.mechanical_coordination,
+                            r.inertial_number, r.kinetic_energy, r.unbalanced_force_ratio});
+  };
+  run.hooks.bond_break = [&](const BondBreakEvent& b, double strain) {
+    BondBreak row;
+    row.step = b.step;
+    row.time = static_cast<double>(b.step) * d.time_step();
+    row.axial_strain = strain;
+    row.particle_i = b.particle_i;
+    row.particle_j = b.particle_j;
+    row.normal_force = b.normal_force;
+    row.tangential_force = b.tangential_force;
+    row.overlap = b.overlap;
+    output.append_break(row);
+  };
+  run.hooks.snapshot = [&](const Packing& packing, std::int64_t step, double time) {
+    output.append_snapshot(step, time, packing);
+  };
+  run.hooks.warning = [&](const std::string& message) { fmt::print(stderr, "\nwarning: {}\n", message); };
+  std::int64_t shear_start_step = -1;
+  run.hooks.progress = [&](const Progress& p) {
+    if (quiet || p.last_row == nullptr) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_print < std::chrono::milliseconds(terminal ? 250 : 10000)) return;
+    last_print = now;
+    const SeriesRow& r = *p.last_row;
+    const double elapsed = std::chrono::duration<double>(now - started).count();
+    const double rate = static_cast<double>(r.step) / std::max(elapsed, 1e-9);
+    std::string eta = "?";
+    if (p.stage == StageId::shear) {
+      if (shear_start_step < 0) shear_start_step = r.step - p.stage_steps;
+      const double remaining = (p.final_axial_strain - p.axial_strain) / d.fidelity.shear_strain_rate / d.time_step();
+      eta = format_duration(remaining / std::max(rate, 1e-9));
+    }
+    fmt::print(stderr, "{}{:<26} εa {:6.3f}  q {:9.4g} Pa  p {:9.4g} Pa  e {:.4f}  bonds {:6}  {:8.0f} steps/s  ETA {}{}",
+               terminal ? "\r" : "", stage_name(p.stage), r.axial_strain, r.deviator_stress, r.mean_stress,
+               r.void_ratio, r.bonds_intact, rate, eta, terminal ? "\033[K" : "\n");
+  };
+  run.stage_started = [&](StageId stage) {
+    if (!quiet && !terminal) fmt::print(stderr, "stage {}: {}\n", static_cast<int>(stage), stage_name(stage));
+  };
+  const CaseSummary s = run_triaxial_test(d, run);
+  output.flush();
+  output.close();
+  if (!quiet && terminal) fmt::print(stderr, "\n");
+  fmt::print("case {}  (Γ = {} J/m², σc = {} kPa, {})\n", name, d.bond_strength, d.confining_pressure / 1e3,
+             to_string(d.density));
+  fmt::print("  void ratio at start of shear  {:.4f}\n", s.void_ratio_start_of_shear);
+  fmt::print("  bonds created / broken        {} / {}\n", s.bonds_created, s.bonds_broken);
+  fmt::print("  peak q                        {:.6g} kPa at εa = {:.4f}\n", s.peak_deviator_stress / 1e3,
+             s.peak_axial_strain);
+  fmt::print("  critical state (last 10%)     p' {:.6g} kPa, q {:.6g} kPa, e {:.4f}  (dq/dεa {:.3g} kPa, de/dεa {:.3g})\n",
+             s.critical_mean_stress / 1e3, s.critical_deviator_stress / 1e3, s.critical_void_ratio,
+             s.critical_q_slope / 1e3, s.critical_e_slope);
+  fmt::print("  steps {}, wall time per stage (s):", s.total_steps);
+  for (std::size_t k = 0; k < s.stage_seconds.size(); ++k) fmt::print(" {}={:.1f}", k + 1, s.stage_seconds[k]);
+  fmt::print("\n  output {}\n", h5_path.string());
+  return 0;
+}
+
+}  // namespace triax::cli
