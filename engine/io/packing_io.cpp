@@ -1,6 +1,7 @@
 #include "engine/io/packing_io.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cctype>
 #include <fstream>
 #include <map>
@@ -150,7 +151,14 @@ Packing read_packing_lammps(const std::filesystem::path& path) {
     const std::string text = strip(line);
     if (text.empty()) continue;
     if (text.find("atoms") != std::string::npos && text.find("atom types") == std::string::npos) {
-      atoms = static_cast<std::size_t>(std::stoll(text));
+      std::istringstream header(text);
+      std::string count;
+      header >> count;
+      const double value = parse_number(count, path, line_number);
+      if (!(value >= 1.0) || value != std::floor(value))
+        throw PackingFileError(fmt::format("{}:{}: atom count '{}' must be a positive integer", path.string(),
+                                           line_number, count));
+      atoms = static_cast<std::size_t>(value);
     } else if (text.find("xlo xhi") != std::string::npos || text.find("ylo yhi") != std::string::npos ||
                text.find("zlo zhi") != std::string::npos) {
       const int k = text.find("xlo") != std::string::npos ? 0 : (text.find("ylo") != std::string::npos ? 1 : 2);
@@ -166,10 +174,14 @@ Packing read_packing_lammps(const std::filesystem::path& path) {
         ++line_number;
         const std::string row = strip(line);
         if (row.empty()) continue;
-        const auto v = numbers_in(row);
-        if (v.size() < 7)
+        std::vector<std::string> fields;
+        std::istringstream tokens(row);
+        for (std::string field; tokens >> field;) fields.push_back(field);
+        if (fields.size() < 7)
           throw PackingFileError(fmt::format("{}:{}: atom line needs id type diameter density x y z",
                                              path.string(), line_number));
+        std::vector<double> v;
+        for (std::size_t k = 0; k < 7; ++k) v.push_back(parse_number(fields[k], path, line_number));
         read.push_back({static_cast<long>(v[0]), {v[4] - lo[0], v[5] - lo[1], v[6] - lo[2]}, 0.5 * v[2], {}});
       }
     } else if (text == "Velocities") {
@@ -178,9 +190,13 @@ Packing read_packing_lammps(const std::filesystem::path& path) {
         ++line_number;
         const std::string row = strip(line);
         if (row.empty()) continue;
-        const auto v = numbers_in(row);
-        if (v.size() < 4)
+        std::vector<std::string> fields;
+        std::istringstream tokens(row);
+        for (std::string field; tokens >> field;) fields.push_back(field);
+        if (fields.size() < 4)
           throw PackingFileError(fmt::format("{}:{}: velocity line needs id vx vy vz", path.string(), line_number));
+        std::vector<double> v;
+        for (std::size_t k = 0; k < 4; ++k) v.push_back(parse_number(fields[k], path, line_number));
         velocities[static_cast<long>(v[0])] = {v[1], v[2], v[3]};
         ++count;
       }

@@ -140,7 +140,7 @@ TEST(Checkpoint, WrongTypeOrMissingRecordIsNamed) {
 
 std::vector<char> sample_checkpoint(const fs::path& path) {
   CheckpointWriter writer;
-  writer.put("values", std::vector<double>(64, 1.5));
+  writer.put("values", std::vector<double>(8, 1.5));
   writer.put_string("label", "sample");
   writer.commit(path);
   return slurp(path);
@@ -174,7 +174,7 @@ TEST(Checkpoint, AnyFlippedByteIsDetected) {
 TEST(Checkpoint, TruncatedFileIsRejectedClearly) {
   const fs::path path = scratch("truncated.ckp");
   const std::vector<char> good = sample_checkpoint(path);
-  for (std::size_t size = 1; size < good.size(); size += 7) {
+  for (std::size_t size = 1; size < good.size(); size += 3) {
     spit(path, std::vector<char>(good.begin(), good.begin() + static_cast<std::ptrdiff_t>(size)));
     const std::string error = read_error(path);
     EXPECT_NE(error.find(path.string()), std::string::npos) << size << ": " << error;
