@@ -115,10 +115,23 @@ SeriesRow make_row(const Simulation<Law>& sim, const Material& material, StageId
   return row;
 }
 
+/// Where a stage is: steps done and the steadiness window. Plain data, saved in checkpoints, so
+/// a resumed stage takes exactly the decisions the uninterrupted one would.
+struct StageCursor {
+  struct Sample {
+    double void_ratio;
+    std::int64_t contacts;
+  };
+  std::int64_t steps = 0;
+  std::vector<Sample> window;
+  std::uint64_t next_snapshot = 0;
+  bool snapshots_initialised = false;
+};
+
 struct StageHooks {
   std::function<void(const SeriesRow&)> record;       ///< each recorded row
   std::function<void(const Progress&)> progress;      ///< after each record
-  std::function<void(std::int64_t stage_steps)> checkpoint;  ///< asked every checkpoint_interval steps
+  std::function<void(const StageCursor&)> checkpoint;  ///< asked every checkpoint_interval steps
   std::function<void(const BondBreakEvent&, double axial_strain)> bond_break;  ///< each bond that breaks
   std::function<void(const std::string&)> warning;  ///< something the user should know
   /// Particle snapshots during an axial-strain stage, at these strains (ascending).
@@ -128,24 +141,21 @@ struct StageHooks {
   std::int64_t checkpoint_interval = 0;  ///< 0 = never
 };
 
-/// Runs one stage from `stage_steps_done` (non-zero when resumed) until its stop rule holds.
+/// Runs one stage from `cursor` (fresh, or restored from a checkpoint) until its stop rule holds.
 /// Returns the steps the stage took.
 template <class Law>
 std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& material, StageId stage,
                        const StopRule& rule, const StrainOrigin& origin, const StageHooks& hooks,
-                       std::int64_t stage_steps_done = 0) {
+                       StageCursor& cursor) {
+  using Sample = StageCursor::Sample;
   const std::int64_t check_interval = std::max<std::int64_t>(1, rule.window_steps / 10);
-  struct Sample {
-    double void_ratio;
-    std::int64_t contacts;
-  };
-  std::vector<Sample> window;  // samples over the steadiness window
+  std::vector<Sample>& window = cursor.window;  // samples over the steadiness window
   const std::size_t window_samples = static_cast<std::size_t>(rule.window_steps / check_interval) + 1;
-  std::int64_t steps = stage_steps_done;
-  std::size_t next_snapshot = 0;
-  if (rule.kind == StopRule::Kind::axial_strain && origin.axial_edge > 0.0) {
-    const double strain = -std::log(sim.cell().edges().z / origin.axial_edge);
-    while (next_snapshot < hooks.snapshot_strains.size() && hooks.snapshot_strains[next_snapshot] < strain) ++next_snapshot;
+  std::int64_t& steps = cursor.steps;
+  std::uint64_t& next_snapshot = cursor.next_snapshot;
+  if (!cursor.snapshots_initialised && rule.kind == StopRule::Kind::axial_strain && origin.axial_edge > 0.0) {
+    // Snapshots at strains already passed (e.g. 0 at the start) are taken at the first step.
+    cursor.snapshots_initialised = true;
   }
   const double dt = sim.time_step();
   while (true) {
@@ -229,7 +239,7 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
                                        stage_name(stage), rule.target_pressure, rule.max_steps));
     }
     if (hooks.checkpoint && hooks.checkpoint_interval > 0 && steps % hooks.checkpoint_interval == 0)
-      hooks.checkpoint(steps);
+      hooks.checkpoint(cursor);
   }
 }
 

@@ -1,8 +1,11 @@
 #pragma once
 // One triaxial test end to end (MODEL.md §6): generation, isotropic compression to 10 kPa and to
 // 80 kPa, friction reset and bonding at 80 kPa, compression to σc, shear at a constant axial
-// true strain rate with the lateral stresses held at σc.
+// true strain rate with the lateral stresses held at σc. Resumable: with a checkpoint path the
+// complete state is saved at every stage end and every `checkpoint_interval` steps, and a run
+// started on an existing checkpoint continues it with identical bits.
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <optional>
 #include <string>
@@ -20,12 +23,14 @@ struct CaseSummary {
   double peak_deviator_stress = 0.0;     ///< q at the peak, Pa
   double peak_axial_strain = 0.0;        ///< εa at the peak
   double peak_mean_stress = 0.0;         ///< p' at the peak, Pa
+  double peak_lateral_stress = 0.0;      ///< σ3 at the peak (mean of σx, σy), Pa
   double critical_mean_stress = 0.0;     ///< p' averaged over the last 10% of strain, Pa
   double critical_deviator_stress = 0.0; ///< q, same window, Pa
   double critical_void_ratio = 0.0;      ///< e, same window
   double critical_q_slope = 0.0;         ///< dq/dεa over the window, Pa
   double critical_e_slope = 0.0;         ///< de/dεa over the window
   std::int64_t bonds_broken = 0;
+  std::int64_t bonds_broken_before_peak = 0;
   std::int64_t total_steps = 0;
   std::vector<double> stage_seconds;     ///< wall time per stage (index = StageId − 1)
 };
@@ -34,12 +39,22 @@ struct RunOptions {
   int threads = 1;
   StageHooks hooks;
   std::function<void(StageId)> stage_started;
+  /// Called once before running when the run continues a checkpoint or a prepared sample, with
+  /// the step it continues from: outputs written past it are stale.
+  std::function<void(std::int64_t step)> resumed;
+  std::filesystem::path checkpoint_path;  ///< empty: no checkpoints
+  std::int64_t checkpoint_interval = 0;   ///< steps between checkpoints (0: stage ends only)
+  /// The prepared sample (state at the bonding moment, MODEL.md §6 step 4, before bonds): read
+  /// when it exists, written when it does not. Empty: not used.
+  std::filesystem::path prepared_sample_path;
+  bool stop_after_preparation = false;    ///< end once the prepared sample exists
 };
 
 /// Computes the summary of a recorded shear (rows of stage 6 only are used).
 CaseSummary summarize_shear(const std::vector<SeriesRow>& rows, double final_axial_strain);
 
-/// Runs the case from the gas to the end of the shear. Throws StageFailure on a physics failure.
+/// Runs the case from the gas (or from its checkpoint / prepared sample) to the end of the
+/// shear. Throws StageFailure on a physics failure. `rows` receives every recorded row.
 CaseSummary run_triaxial_test(const CaseDescription& description, const RunOptions& options,
                               std::vector<SeriesRow>* rows = nullptr);
 

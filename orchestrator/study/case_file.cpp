@@ -399,7 +399,8 @@ const toml::source_region& where_of(std::initializer_list<const toml::node*> can
 /// The cell must stay at least twice the interaction range thick for the whole test (a sphere
 /// must never meet two images of another): checked on the densest cube, shortened by the shear.
 void validate_cell_thickness(const CaseDescription& description, Diagnostics& diagnostics, const std::string& key,
-                             const toml::node* count_node, const toml::source_region& where) {
+                             const std::string& final_strain_key, const toml::node* count_node,
+                             const toml::source_region& where) {
   const std::int64_t count = description.fidelity.particle_count;
   const double minimum_edge = minimum_cell_edge(description);
   const double reach = 0.5 * minimum_edge - description.psd.max_diameter() - assumed_neighbour_skin(description);
@@ -425,14 +426,13 @@ void validate_cell_thickness(const CaseDescription& description, Diagnostics& di
   if (smallest_edge >= minimum_edge) return;
   const double longest_shear = std::log(compressed_edge / minimum_edge);
   const std::string shorter_shear =
-      longest_shear > 0.0 ? fmt::format(", or fidelity.final_axial_strain ≤ {:.3f}", longest_shear) : "";
+      longest_shear > 0.0 ? fmt::format(", or {} ≤ {:.3f}", final_strain_key, longest_shear) : "";
   diagnostics.error(
       where,
       fmt::format(
           "{} = {}{}: too few spheres for this case: compressed to solid fraction {:g} they make a cubic cell of "
-          "{:.4g} mm, "
-          "and the shear to final_axial_strain {:g} shortens it to {:.4g} mm, below twice the interaction range, {}; "
-          "use particle_count ≥ {}{}",
+          "{:.4g} mm, and the shear to final_axial_strain {:g} shortens it to {:.4g} mm, below twice the "
+          "interaction range, {}; use particle_count ≥ {}{}",
           key, value, origin, kDensestSolidFraction, compressed_edge / kMetrePerMillimetre,
           description.fidelity.final_axial_strain, smallest_edge / kMetrePerMillimetre, range_text,
           smallest_viable_particle_count(description), shorter_shear));
@@ -615,7 +615,8 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
   if (!description.psd.classes.empty() && particle_count_accepted) {
     const toml::node* psd_node = table.get("psd");
     validate_cell_thickness(
-        description, diagnostics, fidelity.key("particle_count"), particle_count_node,
+        description, diagnostics, fidelity.key("particle_count"), fidelity.key("final_axial_strain"),
+        particle_count_node,
         where_of({particle_count_node, fidelity_nodes.preset, fidelity_nodes.final_axial_strain, psd_node}, table));
   }
 }

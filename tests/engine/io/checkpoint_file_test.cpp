@@ -31,11 +31,21 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path scratch(const std::string& name) {
-  const fs::path directory = fs::path(::testing::TempDir()) / ("checkpoint_test_" + std::to_string(::getpid()));
-  fs::create_directories(directory);
-  return directory / name;
+/// This process's scratch folder, removed when the test program exits.
+const fs::path& scratch_directory() {
+  struct Folder {
+    fs::path path = fs::path(::testing::TempDir()) / ("checkpoint_test_" + std::to_string(::getpid()));
+    Folder() { fs::create_directories(path); }
+    ~Folder() {
+      std::error_code ignored;
+      fs::remove_all(path, ignored);
+    }
+  };
+  static const Folder folder;
+  return folder.path;
 }
+
+fs::path scratch(const std::string& name) { return scratch_directory() / name; }
 
 std::vector<char> slurp(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);

@@ -1,0 +1,173 @@
+#include "orchestrator/store/schema.h"
+
+#include <fmt/format.h>
+
+namespace triax {
+namespace {
+
+// Version 1. Units are in docs/database.md; CHECKs keep the states a scheduler relies on.
+constexpr const char* kSchemaVersion1 = R"sql(
+CREATE TABLE IF NOT EXISTS schema_version (
+  version    INTEGER NOT NULL PRIMARY KEY,
+  applied_at TEXT    NOT NULL
+);
+
+CREATE TABLE IF NOT EXISTS nodes (
+  key             TEXT    NOT NULL PRIMARY KEY,
+  kind            TEXT    NOT NULL CHECK (kind IN ('preparation', 'case', 'analysis')),
+  study           TEXT    NOT NULL,
+  label           TEXT    NOT NULL DEFAULT '',
+  parameters_json TEXT    NOT NULL DEFAULT '{}',
+  -- deferred: a study's nodes can be inserted in any order within its transaction
+  depends_on      TEXT    REFERENCES nodes (key) DEFERRABLE INITIALLY DEFERRED,
+  status          TEXT    NOT NULL DEFAULT 'pending'
+                          CHECK (status IN ('pending', 'running', 'done', 'failed')),
+  attempts        INTEGER NOT NULL DEFAULT 0 CHECK (attempts >= 0),
+  failure         TEXT,
+  lease_owner     TEXT,
+  lease_expires   REAL,
+  started_at      TEXT,
+  finished_at     TEXT,
+  wall_seconds    REAL,
+  output_path     TEXT,
+  checkpoint_path TEXT,
+  -- a running node, and only a running node, has a holder
+  CHECK ((status = 'running') = (lease_owner IS NOT NULL AND lease_expires IS NOT NULL))
+);
+CREATE INDEX IF NOT EXISTS nodes_by_status ON nodes (status);
+
+CREATE TABLE IF NOT EXISTS studies (
+  name            TEXT NOT NULL PRIMARY KEY,
+  definition_path TEXT NOT NULL,
+  definition_text TEXT NOT NULL,
+  created_at      TEXT NOT NULL
+);
+
+CREATE TABLE IF NOT EXISTS study_nodes (
+  study    TEXT    NOT NULL REFERENCES studies (name) ON DELETE CASCADE,
+  key      TEXT    NOT NULL REFERENCES nodes (key),
+  position INTEGER NOT NULL,
+  PRIMARY KEY (study, key)
+);
+CREATE INDEX IF NOT EXISTS study_nodes_by_key ON study_nodes (key);
+
+CREATE TABLE IF NOT EXISTS cases (
+  key                   TEXT    NOT NULL PRIMARY KEY REFERENCES nodes (key),
+  density               TEXT    NOT NULL,
+  confining_pressure_pa REAL    NOT NULL,
+  bond_strength_j_m2    REAL    NOT NULL,
+  seed                  INTEGER NOT NULL,
+  particle_count        INTEGER NOT NULL,
+  fidelity              TEXT    NOT NULL,
+  shear_strain_rate     REAL    NOT NULL,
+  code_version          TEXT    NOT NULL,
+  build_type            TEXT    NOT NULL,
+  host                  TEXT    NOT NULL,
+  started_at            TEXT,
+  finished_at           TEXT
+);
+CREATE INDEX IF NOT EXISTS cases_by_parameters ON cases (density, bond_strength_j_m2, confining_pressure_pa);
+
+CREATE TABLE IF NOT EXISTS case_summaries (
+  key                       TEXT    NOT NULL PRIMARY KEY REFERENCES cases (key) ON DELETE CASCADE,
+  void_ratio_start_of_shear REAL    NOT NULL,
+  bonds_created             INTEGER NOT NULL,
+  bonds_broken              INTEGER NOT NULL,
+  bonds_broken_before_peak  INTEGER NOT NULL,
+  bonds_broken_after_peak   INTEGER NOT NULL,
+  peak_q_pa                 REAL    NOT NULL,
+  peak_sigma1_pa            REAL    NOT NULL,
+  peak_sigma3_pa            REAL    NOT NULL,
+  peak_p_pa                 REAL    NOT NULL,
+  peak_axial_strain         REAL    NOT NULL,
+  critical_p_pa             REAL    NOT NULL,
+  critical_q_pa             REAL    NOT NULL,
+  critical_void_ratio       REAL    NOT NULL,
+  critical_q_slope_pa       REAL    NOT NULL,
+  critical_e_slope          REAL    NOT NULL,
+  total_steps               INTEGER NOT NULL,
+  stage_seconds_json        TEXT    NOT NULL
+);
+
+CREATE TABLE IF NOT EXISTS case_curves (
+  key               TEXT    NOT NULL REFERENCES cases (key) ON DELETE CASCADE,
+  row               INTEGER NOT NULL,
+  axial_strain      REAL    NOT NULL,
+  volumetric_strain REAL    NOT NULL,
+  p_pa              REAL    NOT NULL,
+  q_pa              REAL    NOT NULL,
+  void_ratio        REAL    NOT NULL,
+  bonds_intact      INTEGER NOT NULL,
+  contacts          INTEGER NOT NULL,
+  coordination      REAL    NOT NULL,
+  PRIMARY KEY (key, row)
+);
+
+CREATE TABLE IF NOT EXISTS fits (
+  id             INTEGER NOT NULL PRIMARY KEY,
+  study          TEXT    NOT NULL REFERENCES studies (name) ON DELETE CASCADE,
+  fit_kind       TEXT    NOT NULL,
+  density        TEXT    NOT NULL,
+  bond_strength  REAL,
+  parameter      TEXT    NOT NULL,
+  value          REAL,
+  standard_error REAL,
+  r_squared      REAL,
+  n              INTEGER,
+  details_json   TEXT    NOT NULL DEFAULT '{}'
+);
+CREATE INDEX IF NOT EXISTS fits_by_kind ON fits (study, fit_kind);
+
+CREATE TABLE IF NOT EXISTS correlations (
+  id                INTEGER NOT NULL PRIMARY KEY,
+  study             TEXT    NOT NULL REFERENCES studies (name) ON DELETE CASCADE,
+  kind              TEXT    NOT NULL,
+  density           TEXT    NOT NULL,
+  form              TEXT    NOT NULL,
+  coefficients_json TEXT    NOT NULL DEFAULT '{}',
+  quality_json      TEXT    NOT NULL DEFAULT '{}',
+  chosen            INTEGER NOT NULL DEFAULT 0 CHECK (chosen IN (0, 1))
+);
+CREATE INDEX IF NOT EXISTS correlations_by_kind ON correlations (study, kind);
+)sql";
+
+}  // namespace
+
+int stored_schema_version(const sqlite::Connection& connection) {
+  const bool has_version_table =
+      connection.scalar_text("SELECT 1 FROM sqlite_schema WHERE type = 'table' AND name = 'schema_version'")
+          .has_value();
+  if (!has_version_table) {
+    const std::string tables = connection.scalar_text("SELECT count(*) FROM sqlite_schema WHERE type = 'table'")
+                                   .value_or("0");
+    if (tables != "0")
+      throw StoreError(connection.path(),
+                       "not a triax results database: it has tables but no schema_version table; "
+                       "pick another file name for the results");
+    return 0;
+  }
+  return std::stoi(connection.scalar_text("SELECT coalesce(max(version), 0) FROM schema_version").value_or("0"));
+}
+
+void require_known_schema_version(const sqlite::Connection& connection, int version) {
+  if (version > kSchemaVersion)
+    throw StoreError(connection.path(),
+                     fmt::format("the results database has schema version {}, newer than the version {} this triax "
+                                 "understands; use the triax that wrote it (or a newer one)",
+                                 version, kSchemaVersion));
+}
+
+void create_or_upgrade_schema(sqlite::Connection& connection) {
+  sqlite::Transaction transaction(connection);
+  // Read again under the write lock: another process may have created or upgraded it meanwhile.
+  const int version = stored_schema_version(connection);
+  require_known_schema_version(connection, version);
+  if (version == kSchemaVersion) return;  // the destructor ends the (empty) transaction
+  connection.execute(kSchemaVersion1);
+  connection.execute(fmt::format(
+      "INSERT INTO schema_version (version, applied_at) VALUES ({}, strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
+      kSchemaVersion));
+  transaction.commit();
+}
+
+}  // namespace triax
