@@ -35,11 +35,13 @@ std::string format_duration(double seconds) {
 }  // namespace
 
 int run_command(const Arguments& args) {
-  const OptionReader options(args, {"out", "threads"}, {"overwrite", "help", "quiet"});
+  const OptionReader options(args, {"out", "threads", "checkpoint-interval"}, {"overwrite", "restart", "help", "quiet"});
   if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("usage: triax run CASE.toml [--out DIR] [--threads N] [--overwrite] [--quiet]\n"
+    fmt::print("usage: triax run CASE.toml [--out DIR] [--threads N] [--checkpoint-interval STEPS] [--restart] [--quiet]\n"
                "  Runs one triaxial test (MODEL.md §6) and writes DIR/<name>.h5 (+ .xdmf), default DIR = results/.\n"
-               "  The case file format is described in docs/case-file.md.\n");
+               "  The run checkpoints to DIR/<name>.checkpoint (every stage end and every STEPS steps, default\n"
+               "  50000); run the same command again after an interruption and it continues where it stopped,\n"
+               "  with the same bits. --restart discards an earlier run of the case. Case files: docs/case-file.md.\n");
     if (!options.flag("help")) throw UsageError("expected one case file");
     return 0;
   }
@@ -58,17 +60,27 @@ int run_command(const Arguments& args) {
   const std::string name = d.name.empty() ? case_path.stem().string() : d.name;
   const std::filesystem::path h5_path = out_dir / (name + ".h5");
 
+  const std::filesystem::path checkpoint_path = out_dir / (name + ".checkpoint");
+  const bool restart = options.flag("restart") || options.flag("overwrite");
+  if (restart) std::filesystem::remove(checkpoint_path);
+  const bool resuming = std::filesystem::exists(checkpoint_path) && std::filesystem::exists(h5_path);
+  if (!resuming) std::filesystem::remove(checkpoint_path);
+  if (!resuming && !restart && std::filesystem::exists(h5_path))
+    throw UsageError(fmt::format("{} exists from an earlier finished run; pass --restart to run the case again",
+                                 h5_path.string()));
   CaseOutputOptions output_options;
   output_options.creator_version = TRIAX_VERSION;
-  output_options.overwrite = options.flag("overwrite");
-  CaseOutput output = CaseOutput::create(h5_path, output_options);
-  std::istringstream canonical(d.case_canonical_text());
-  for (std::string line; std::getline(canonical, line);) {
-    const auto eq = line.find('=');
-    if (eq != std::string::npos) output.set_parameter(line.substr(0, eq), std::string_view(line).substr(eq + 1));
+  output_options.overwrite = true;
+  CaseOutput output = resuming ? CaseOutput::open_for_append(h5_path) : CaseOutput::create(h5_path, output_options);
+  if (!resuming) {
+    std::istringstream canonical(d.case_canonical_text());
+    for (std::string line; std::getline(canonical, line);) {
+      const auto eq = line.find('=');
+      if (eq != std::string::npos) output.set_parameter(line.substr(0, eq), std::string_view(line).substr(eq + 1));
+    }
+    output.set_parameter("name", name);
+    output.set_parameter("fidelity", d.fidelity.preset);
   }
-  output.set_parameter("name", name);
-  output.set_parameter("fidelity", d.fidelity.preset);
   output.series().declare(series_columns());
 
   const bool quiet = options.flag("quiet");
@@ -77,6 +89,12 @@ int run_command(const Arguments& args) {
   auto last_print = started - std::chrono::hours(1);
   RunOptions run;
   run.threads = threads;
+  run.checkpoint_path = checkpoint_path;
+  run.checkpoint_interval = options.integer("checkpoint-interval", 50000);
+  run.resumed = [&](std::int64_t step) {
+    output.truncate_after(step);  // rows written after the checkpoint are recomputed
+    if (!quiet) fmt::print(stderr, "continuing {} from its checkpoint at step {}\n", name, step);
+  };
   run.hooks.record_interval = d.record_interval > 0 ? d.record_interval : 1000;
   run.hooks.snapshot_strains = d.snapshot_strains;
   run.hooks.record = [&](const SeriesRow& r) {
@@ -127,6 +145,7 @@ int run_command(const Arguments& args) {
   const CaseSummary s = run_triaxial_test(d, run);
   output.flush();
   output.close();
+  std::filesystem::remove(checkpoint_path);  // the HDF5 file is complete
   if (!quiet && terminal) fmt::print(stderr, "\n");
   fmt::print("case {}  (Γ = {} J/m², σc = {} kPa, {})\n", name, d.bond_strength, d.confining_pressure / 1e3,
              to_string(d.density));

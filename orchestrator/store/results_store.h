@@ -77,7 +77,7 @@ struct FitRecord {
   std::optional<double> value;
   std::optional<double> standard_error;  ///< same unit as value
   std::optional<double> r_squared;
-  std::optional<double> n;               ///< points fitted (stored as INTEGER)
+  std::optional<std::int64_t> n;         ///< points fitted
   std::string details_json;              ///< '' stores '{}'
 };
 
@@ -198,7 +198,7 @@ class ResultsStore {
   [[noreturn]] void throw_lease_lost(std::string_view key, std::string_view owner, std::string_view doing) const;
   std::optional<NodeRecord> claim_in_transaction(std::string_view key, std::string_view owner, double lease_seconds);
 
-  mutable sqlite::Connection connection_;
+  sqlite::Connection connection_;
   StoreOptions options_;
 };
 

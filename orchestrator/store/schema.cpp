@@ -68,23 +68,24 @@ CREATE TABLE IF NOT EXISTS cases (
 );
 CREATE INDEX IF NOT EXISTS cases_by_parameters ON cases (density, bond_strength_j_m2, confining_pressure_pa);
 
+-- Measured reals are nullable: SQLite stores a NaN as NULL, and a NaN must not cost a finished case.
 CREATE TABLE IF NOT EXISTS case_summaries (
   key                       TEXT    NOT NULL PRIMARY KEY REFERENCES cases (key) ON DELETE CASCADE,
-  void_ratio_start_of_shear REAL    NOT NULL,
+  void_ratio_start_of_shear REAL,
   bonds_created             INTEGER NOT NULL,
   bonds_broken              INTEGER NOT NULL,
   bonds_broken_before_peak  INTEGER NOT NULL,
   bonds_broken_after_peak   INTEGER NOT NULL,
-  peak_q_pa                 REAL    NOT NULL,
-  peak_sigma1_pa            REAL    NOT NULL,
-  peak_sigma3_pa            REAL    NOT NULL,
-  peak_p_pa                 REAL    NOT NULL,
-  peak_axial_strain         REAL    NOT NULL,
-  critical_p_pa             REAL    NOT NULL,
-  critical_q_pa             REAL    NOT NULL,
-  critical_void_ratio       REAL    NOT NULL,
-  critical_q_slope_pa       REAL    NOT NULL,
-  critical_e_slope          REAL    NOT NULL,
+  peak_q_pa                 REAL,
+  peak_sigma1_pa            REAL,
+  peak_sigma3_pa            REAL,
+  peak_p_pa                 REAL,
+  peak_axial_strain         REAL,
+  critical_p_pa             REAL,
+  critical_q_pa             REAL,
+  critical_void_ratio       REAL,
+  critical_q_slope_pa       REAL,
+  critical_e_slope          REAL,
   total_steps               INTEGER NOT NULL,
   stage_seconds_json        TEXT    NOT NULL
 );
@@ -92,14 +93,14 @@ CREATE TABLE IF NOT EXISTS case_summaries (
 CREATE TABLE IF NOT EXISTS case_curves (
   key               TEXT    NOT NULL REFERENCES cases (key) ON DELETE CASCADE,
   row               INTEGER NOT NULL,
-  axial_strain      REAL    NOT NULL,
-  volumetric_strain REAL    NOT NULL,
-  p_pa              REAL    NOT NULL,
-  q_pa              REAL    NOT NULL,
-  void_ratio        REAL    NOT NULL,
+  axial_strain      REAL,
+  volumetric_strain REAL,
+  p_pa              REAL,
+  q_pa              REAL,
+  void_ratio        REAL,
   bonds_intact      INTEGER NOT NULL,
   contacts          INTEGER NOT NULL,
-  coordination      REAL    NOT NULL,
+  coordination      REAL,
   PRIMARY KEY (key, row)
 );
 

@@ -1,0 +1,709 @@
+#include "orchestrator/study/study_file.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <sstream>
+#include <utility>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+#include <toml++/toml.h>
+
+#include "orchestrator/study/case_file.h"
+#include "orchestrator/study/content_hash.h"
+
+namespace triax {
+namespace {
+
+// ---- how errors name things (as case_file.cpp does) ---------------------------------------------
+
+struct Position {
+  toml::source_index line = 0, column = 0;  ///< 1-based; line 0: no position
+
+  friend bool operator<(const Position& a, const Position& b) {
+    return std::pair(a.line, a.column) < std::pair(b.line, b.column);
+  }
+  friend bool operator<=(const Position& a, const Position& b) { return !(b < a); }
+};
+
+Position position_of(const toml::source_region& where) { return {where.begin.line, where.begin.column}; }
+
+std::string position_text(std::string_view source_name, Position where) {
+  if (where.line == 0) return std::string(source_name);
+  return fmt::format("{}:{}:{}", source_name, where.line, where.column);
+}
+
+const char* type_name(const toml::node& node) {
+  switch (node.type()) {
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a float";
+    case toml::node_type::boolean:
+      return "a boolean";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::table:
+      return "a table";
+    default:
+      return "a date or time";
+  }
+}
+
+/// The value on one line; numbers in their shortest exact form.
+std::string value_text(const toml::node& node) {
+  if (const auto* text = node.as_string()) return fmt::format("\"{}\"", text->get());
+  if (const auto* integral = node.as_integer()) return fmt::format("{}", integral->get());
+  if (const auto* floating = node.as_floating_point()) return fmt::format("{}", floating->get());
+  if (const auto* boolean = node.as_boolean()) return boolean->get() ? "true" : "false";
+  if (node.is_table()) return "{...}";
+  if (const auto* items = node.as_array()) {
+    std::vector<std::string> elements;
+    for (const toml::node& item : *items) elements.push_back(value_text(item));
+    return fmt::format("[{}]", fmt::join(elements, ", "));
+  }
+  std::ostringstream out;  // dates and times
+  node.visit([&](const auto& value) { out << value; });
+  return out.str();
+}
+
+/// Optimal-string-alignment edit distance (a swap of neighbours counts as one edit).
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::vector<std::size_t>> d(a.size() + 1, std::vector<std::size_t>(b.size() + 1));
+  for (std::size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
+  for (std::size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i)
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+    }
+  return d[a.size()][b.size()];
+}
+
+/// The candidate closest to `word`, if close enough to be a plausible typo.
+std::optional<std::string> closest(std::string_view word, const std::vector<std::string>& candidates) {
+  std::optional<std::string> best;
+  std::size_t best_distance = std::max<std::size_t>(2, word.size() / 3) + 1;
+  for (const std::string& candidate : candidates) {
+    const std::size_t distance = edit_distance(word, candidate);
+    if (distance < best_distance) {
+      best_distance = distance;
+      best = candidate;
+    }
+  }
+  return best;
+}
+
+std::string did_you_mean(std::string_view word, const std::vector<std::string>& candidates) {
+  const std::optional<std::string> suggestion = closest(word, candidates);
+  return suggestion ? fmt::format("; did you mean {}?", *suggestion) : "";
+}
+
+// ---- collecting errors --------------------------------------------------------------------------
+
+/// Errors of the whole study, deduplicated (the same base value is checked in every case) and
+/// raised at once in file order.
+class StudyErrors {
+ public:
+  explicit StudyErrors(std::string_view source_name) : source_name_(source_name) {}
+
+  void error(Position where, std::string_view message) {
+    add(where, fmt::format("{}: {}", position_text(source_name_, where), message));
+  }
+  void error(const toml::source_region& where, std::string_view message) { error(position_of(where), message); }
+  /// "key = value: message" at the value's position.
+  void bad_value(const toml::node& node, std::string_view key, std::string_view message) {
+    error(node.source(), fmt::format("{} = {}: {}", key, value_text(node), message));
+  }
+
+  /// One already formatted line ("file:line:column: ..."), found while validating `case_name`.
+  void add_case_error(Position where, std::string text, const std::string& case_name, bool names_its_case) {
+    const std::size_t index = add(where, std::move(text));
+    Located& located = errors_[index];
+    if (!names_its_case) located.names_its_case = false;
+    if (located.case_count++ == 0) located.first_case = case_name;
+  }
+
+  [[nodiscard]] bool empty() const { return errors_.empty(); }
+
+  /// Throws every error collected, in the order of the file. An error found in some of the
+  /// `case_count` cases only (a check across keys) names the cases it was found in.
+  [[noreturn]] void raise(std::size_t case_count) {
+    std::stable_sort(errors_.begin(), errors_.end(),
+                     [](const Located& a, const Located& b) { return a.where < b.where; });
+    std::vector<std::string> lines;
+    for (Located& error : errors_) {
+      std::string line = std::move(error.text);
+      if (!error.names_its_case && error.case_count > 0 && error.case_count < case_count)
+        line += error.case_count == 1 ? fmt::format(" (in case {})", error.first_case)
+                                      : fmt::format(" (in {} of the {} cases, e.g. {})", error.case_count,
+                                                    case_count, error.first_case);
+      lines.push_back(std::move(line));
+    }
+    throw CaseFileError(std::move(lines));
+  }
+
+ private:
+  struct Located {
+    Position where;
+    std::string text;
+    std::size_t case_count = 0;  ///< cases it was found in (0: not a per-case error)
+    std::string first_case;
+    bool names_its_case = true;  ///< the position alone tells which cases (an axis value)
+  };
+
+  std::size_t add(Position where, std::string text) {
+    const auto [found, inserted] = index_of_text_.emplace(text, errors_.size());
+    if (inserted) errors_.push_back({where, std::move(text)});
+    return found->second;
+  }
+
+  std::string_view source_name_;
+  std::vector<Located> errors_;
+  std::map<std::string, std::size_t> index_of_text_;
+};
+
+/// The position at the start of a line of CaseFileError ("file:line:column: ..."); line 0 when the
+/// line has none.
+Position position_in_error(std::string_view line, std::string_view source_name) {
+  if (!line.starts_with(source_name) || line.substr(source_name.size()).size() < 2 || line[source_name.size()] != ':')
+    return {};
+  std::string_view rest = line.substr(source_name.size() + 1);
+  Position where;
+  const auto [after_line, line_status] = std::from_chars(rest.data(), rest.data() + rest.size(), where.line);
+  if (line_status != std::errc() || after_line == rest.data() + rest.size() || *after_line != ':') return {};
+  const char* column_start = after_line + 1;
+  const auto [after_column, column_status] =
+      std::from_chars(column_start, rest.data() + rest.size(), where.column);
+  if (column_status != std::errc() || after_column == column_start) return {};
+  return where;
+}
+
+// ---- the layout ---------------------------------------------------------------------------------
+
+const std::vector<std::string> kTopLevelKeys{"name", "description", "base", "matrix", "analysis"};
+const std::vector<std::string> kAnalysisKeys{"outputs", "lab_peaks"};
+const std::vector<std::string> kAnalysisOutputNames{"peak", "critical_state"};
+
+/// One axis of [matrix] as the file writes it.
+struct AxisEntry {
+  std::string path;                ///< dotted case key
+  std::string spelled;             ///< as written under [matrix]: `"fidelity.seed"` or fidelity.seed
+  std::vector<std::string> toml_keys;  ///< the keys from [matrix] down to the axis
+  Position key_position;
+  const toml::node* node = nullptr;  ///< the axis' value in the first parse (an array when valid)
+  std::vector<toml::source_region> value_regions;
+  std::vector<std::string> value_texts;
+  bool valid = false;
+};
+
+/// The leaves of [matrix], nested tables (dotted keys, [matrix.fidelity]) flattened, in file order.
+void collect_axes(const toml::table& table, const std::string& path_prefix, const std::string& spelled_prefix,
+                  const std::vector<std::string>& toml_keys, std::vector<AxisEntry>& axes) {
+  for (const auto& [key, node] : table) {
+    const std::string name(key.str());
+    std::vector<std::string> keys_here = toml_keys;
+    keys_here.push_back(name);
+    const bool quoted = name.find('.') != std::string::npos || name.empty();
+    const std::string path = path_prefix.empty() ? name : fmt::format("{}.{}", path_prefix, name);
+    const std::string written = quoted ? fmt::format("\"{}\"", name) : name;
+    const std::string spelled = spelled_prefix.empty() ? written : fmt::format("{}.{}", spelled_prefix, written);
+    if (const toml::table* sub = node.as_table()) {
+      collect_axes(*sub, path, spelled, keys_here, axes);
+      continue;
+    }
+    AxisEntry axis;
+    axis.path = path;
+    axis.spelled = spelled;
+    axis.toml_keys = std::move(keys_here);
+    axis.key_position = key.source().begin.line != 0 ? position_of(key.source()) : position_of(node.source());
+    axis.node = &node;
+    axes.push_back(std::move(axis));
+  }
+}
+
+bool is_case_parameter(std::string_view path) {
+  const auto& keys = case_parameter_keys();
+  return std::find(keys.begin(), keys.end(), path) != keys.end();
+}
+
+/// The case keys inside table `path` ("fidelity" → "fidelity.preset", ...).
+std::vector<std::string> parameters_under(std::string_view path) {
+  std::vector<std::string> inside;
+  for (const std::string& key : case_parameter_keys())
+    if (key.size() > path.size() && key.starts_with(path) && key[path.size()] == '.') inside.push_back(key);
+  return inside;
+}
+
+bool same_value(const toml::node& a, const toml::node& b) {
+  if (a.is_number() && b.is_number()) return a.value<double>() == b.value<double>();
+  return a.type() == b.type() && value_text(a) == value_text(b);
+}
+
+void check_axis(AxisEntry& axis, const toml::table* base, std::string_view source_name, StudyErrors& errors) {
+  const std::string key = fmt::format("matrix.{}", axis.spelled);
+  const auto& outputs_only = case_output_only_keys();
+  if (std::find(outputs_only.begin(), outputs_only.end(), axis.path) != outputs_only.end()) {
+    errors.error(axis.key_position,
+                 fmt::format("{} = {}: {} changes no physics parameter, so an axis over it would run the same test "
+                             "several times; set it in [base]",
+                             key, value_text(*axis.node), axis.path));
+    return;
+  }
+  if (!is_case_parameter(axis.path)) {
+    const std::vector<std::string> inside = parameters_under(axis.path);
+    if (!inside.empty()) {
+      errors.error(axis.key_position,
+                   fmt::format("{} = {}: {} is a table of case parameters, not one; make an axis of one of its keys: "
+                               "\"{}\"",
+                               key, value_text(*axis.node), axis.path, fmt::join(inside, "\", \"")));
+      return;
+    }
+    std::string hint = did_you_mean(axis.path, case_parameter_keys());
+    if (hint.empty()) hint = "; the case parameters are the keys of a case file (docs/case-file.md)";
+    errors.error(axis.key_position,
+                 fmt::format("{} = {}: {} is not a case parameter{}", key, value_text(*axis.node), axis.path, hint));
+    return;
+  }
+  const auto* values = axis.node->as_array();
+  if (!values) {
+    errors.bad_value(*axis.node, key,
+                     fmt::format("an axis is a list of the values the parameter takes, found {}; write {} = [{}], "
+                                 "or set the parameter in [base]",
+                                 type_name(*axis.node), axis.spelled, value_text(*axis.node)));
+    return;
+  }
+  if (values->empty()) {
+    errors.bad_value(*axis.node, key, "an axis must list at least one value (an empty axis makes no cases)");
+    return;
+  }
+  if (base) {
+    if (const toml::node_view<const toml::node> in_base = toml::at_path(*base, axis.path); in_base && in_base.node()) {
+      errors.bad_value(*axis.node, key,
+                       fmt::format("{} is also set in [base] (base.{} = {} at {}); keep one of them", axis.path,
+                                   axis.path, value_text(*in_base.node()),
+                                   position_text(source_name, position_of(in_base.node()->source()))));
+      return;
+    }
+  }
+  bool distinct = true;
+  for (std::size_t k = 0; k < values->size(); ++k)
+    for (std::size_t j = 0; j < k; ++j)
+      if (same_value(*values->get(k), *values->get(j))) {
+        errors.bad_value(*values->get(k), fmt::format("{}[{}]", key, k),
+                         fmt::format("repeats {}[{}]; every value of an axis must be distinct (a repeated value "
+                                     "runs the same test twice)",
+                                     key, j));
+        distinct = false;
+        break;
+      }
+  for (const toml::node& value : *values) {
+    axis.value_regions.push_back(value.source());
+    axis.value_texts.push_back(value_text(value));
+  }
+  axis.valid = distinct;
+}
+
+// ---- case names ---------------------------------------------------------------------------------
+
+/// Short prefixes for the usual axes: "G20" reads as Γ = 20 J/m², "p300" as σc = 300 kPa.
+std::string name_prefix(std::string_view path) {
+  static const std::map<std::string_view, std::string_view> kPrefixes{
+      {"bond_strength", "G"},
+      {"confining_pressure_kpa", "p"},
+      {"confining_pressure", "p"},
+      {"seed", "s"},
+      {"material.young_modulus", "E"},
+      {"fidelity.particle_count", "n"},
+      {"fidelity.shear_strain_rate", "rate"},
+      {"fidelity.time_step_factor", "c"},
+      {"fidelity.final_axial_strain", "ea"},
+  };
+  if (const auto found = kPrefixes.find(path); found != kPrefixes.end()) return std::string(found->second);
+  const std::size_t dot = path.rfind('.');
+  return std::string(dot == std::string_view::npos ? path : path.substr(dot + 1));
+}
+
+/// The part of a case name that one axis value contributes.
+std::string name_part(const AxisEntry& axis, std::size_t value_index) {
+  const toml::node& value = *axis.node->as_array()->get(value_index);
+  if (const auto* text = value.as_string()) return text->get();
+  if (value.is_array() || value.is_table()) return fmt::format("{}_v{}", name_prefix(axis.path), value_index + 1);
+  if (axis.path == "confining_pressure") {  // named in kPa like its sibling confining_pressure_kpa
+    if (const std::optional<double> pascals = value.value<double>()) return fmt::format("p{}", *pascals / 1e3);
+  }
+  return name_prefix(axis.path) + value_text(value);
+}
+
+// ---- one case -----------------------------------------------------------------------------------
+
+/// The [base] table of a fresh parse with the case's axis values moved into it (moving keeps
+/// their source positions, so errors point at the matrix).
+toml::table merged_case_table(std::string_view text, std::string_view source_name,
+                              const std::vector<const AxisEntry*>& axes, const std::vector<std::size_t>& indices) {
+  toml::table document = toml::parse(text, source_name);
+  toml::table merged;
+  if (toml::table* base = document["base"].as_table()) merged = std::move(*base);
+  toml::table* matrix = document["matrix"].as_table();
+  for (std::size_t a = 0; a < axes.size(); ++a) {
+    toml::node* axis_value = matrix;
+    for (const std::string& key : axes[a]->toml_keys) axis_value = axis_value->as_table()->get(key);
+    toml::node* chosen = axis_value->as_array()->get(indices[a]);
+    const std::string& path = axes[a]->path;
+
+    toml::table* target = &merged;
+    std::string_view rest = path;
+    for (std::size_t dot = rest.find('.'); dot != std::string_view::npos; dot = rest.find('.')) {
+      const std::string_view part = rest.substr(0, dot);
+      if (!target->contains(part)) target->insert(part, toml::table{});
+      target = target->get_as<toml::table>(part);
+      rest = rest.substr(dot + 1);
+      if (!target) break;  // [base] has a non-table there; the case validation reports it
+    }
+    if (target) target->insert_or_assign(rest, std::move(*chosen));
+  }
+  return merged;
+}
+
+bool contains_position(const toml::source_region& region, Position where) {
+  return region.begin.line != 0 && Position{region.begin.line, region.begin.column} <= where &&
+         where <= Position{region.end.line, region.end.column};
+}
+
+/// Validates one case of the product; its errors go to `errors`, with keys of axis values renamed
+/// from base.<key> to matrix.<key>[index].
+std::optional<CaseDescription> validate_case(std::string_view text, std::string_view source_name,
+                                             const std::vector<const AxisEntry*>& axes,
+                                             const std::vector<std::size_t>& indices, const std::string& case_name,
+                                             StudyErrors& errors) {
+  const toml::table merged = merged_case_table(text, source_name, axes, indices);
+  CaseDescription description;
+  try {
+    apply_case_table(merged, description, source_name, "base");
+  } catch (const CaseFileError& failure) {
+    for (std::string line : failure.errors()) {
+      const Position where = position_in_error(line, source_name);
+      bool at_axis_value = false;
+      for (std::size_t a = 0; a < axes.size() && !at_axis_value; ++a) {
+        if (!contains_position(axes[a]->value_regions[indices[a]], where)) continue;
+        at_axis_value = true;
+        const std::string prefix = position_text(source_name, where) + ": ";
+        const std::string base_key = "base." + axes[a]->path;
+        if (line.compare(prefix.size(), base_key.size(), base_key) == 0)
+          line.replace(prefix.size(), base_key.size(),
+                       fmt::format("matrix.{}[{}]", axes[a]->spelled, indices[a]));
+      }
+      errors.add_case_error(where, std::move(line), case_name, at_axis_value);
+    }
+    return std::nullopt;
+  }
+  description.name = case_name;
+  return description;
+}
+
+// ---- the analysis -------------------------------------------------------------------------------
+
+StudyAnalysis read_analysis(const toml::node* node, std::string_view source_name, StudyErrors& errors) {
+  StudyAnalysis analysis;
+  if (!node) return analysis;
+  const toml::table* table = node->as_table();
+  if (!table) {
+    errors.bad_value(*node, "analysis", fmt::format("expected a table [analysis], found {}", type_name(*node)));
+    return analysis;
+  }
+  for (const auto& [key, value] : *table)
+    if (std::find(kAnalysisKeys.begin(), kAnalysisKeys.end(), key.str()) == kAnalysisKeys.end())
+      errors.error(key.source(), fmt::format("unknown key analysis.{} = {}{}", key.str(), value_text(value),
+                                             did_you_mean(key.str(), kAnalysisKeys).empty()
+                                                 ? fmt::format("; the keys here are {}", fmt::join(kAnalysisKeys, ", "))
+                                                 : did_you_mean(key.str(), kAnalysisKeys)));
+
+  if (const toml::node* outputs = table->get("outputs")) {
+    const auto* items = outputs->as_array();
+    if (!items) {
+      errors.bad_value(*outputs, "analysis.outputs", fmt::format("expected an array of strings, found {}",
+                                                                 type_name(*outputs)));
+    } else if (items->empty()) {
+      errors.bad_value(*outputs, "analysis.outputs",
+                       fmt::format("must name at least one of \"{}\" (omit the key for all of them)",
+                                   fmt::join(kAnalysisOutputNames, "\", \"")));
+    } else {
+      std::vector<bool> wanted(kAnalysisOutputNames.size(), false);
+      bool all_good = true;
+      for (std::size_t k = 0; k < items->size(); ++k) {
+        const toml::node& item = *items->get(k);
+        const std::string key = fmt::format("analysis.outputs[{}]", k);
+        const auto* text = item.as_string();
+        const auto known = text ? std::find(kAnalysisOutputNames.begin(), kAnalysisOutputNames.end(), text->get())
+                                : kAnalysisOutputNames.end();
+        if (known == kAnalysisOutputNames.end()) {
+          const std::string hint = text ? did_you_mean(text->get(), kAnalysisOutputNames) : "";
+          errors.bad_value(item, key,
+                           fmt::format("must be one of \"{}\"{}", fmt::join(kAnalysisOutputNames, "\", \""), hint));
+          all_good = false;
+          continue;
+        }
+        const auto index = static_cast<std::size_t>(known - kAnalysisOutputNames.begin());
+        if (wanted[index]) {
+          errors.bad_value(item, key, "is listed twice");
+          all_good = false;
+        }
+        wanted[index] = true;
+      }
+      if (all_good) {
+        analysis.outputs.clear();
+        for (std::size_t k = 0; k < wanted.size(); ++k)
+          if (wanted[k]) analysis.outputs.push_back(static_cast<AnalysisOutput>(k));
+      }
+    }
+  }
+
+  if (const toml::node* lab = table->get("lab_peaks")) {
+    const auto* text = lab->as_string();
+    if (!text || text->get().empty()) {
+      errors.bad_value(*lab, "analysis.lab_peaks",
+                       text ? "must name a CSV file" : fmt::format("expected a file name, found {}", type_name(*lab)));
+    } else {
+      std::filesystem::path path(text->get());
+      if (path.is_relative()) path = std::filesystem::path(source_name).parent_path() / path;
+      std::ifstream in(path, std::ios::binary);
+      std::ostringstream bytes;
+      if (in) bytes << in.rdbuf();
+      if (!in || in.bad()) {
+        errors.bad_value(*lab, "analysis.lab_peaks",
+                         fmt::format("cannot read {}{}: the laboratory peaks are part of the fit's key, so the file "
+                                     "must exist when the study is read (a relative path is relative to the study "
+                                     "file's folder)",
+                                     path.string(), errno != 0 ? fmt::format(" ({})", std::strerror(errno)) : ""));
+      } else {
+        analysis.lab_peaks = path.lexically_normal();
+        analysis.lab_peaks_sha256 = sha256_hex(bytes.str());
+      }
+    }
+  }
+  return analysis;
+}
+
+bool is_valid_study_name(std::string_view name) {
+  return !name.empty() && std::all_of(name.begin(), name.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' ||
+           c == '.';
+  });
+}
+
+}  // namespace
+
+const char* to_string(AnalysisOutput output) {
+  return output == AnalysisOutput::peak ? "peak" : "critical_state";
+}
+
+const std::vector<std::string>& case_parameter_keys() {
+  static const std::vector<std::string> keys{
+      "density",
+      "bond_strength",
+      "confining_pressure",
+      "confining_pressure_kpa",
+      "seed",
+      "material.young_modulus",
+      "material.poisson_ratio",
+      "material.density",
+      "psd.diameters_mm",
+      "psd.counts",
+      "protocol.generation_friction",
+      "protocol.shear_friction",
+      "protocol.initial_solid_fraction",
+      "protocol.first_pressure_kpa",
+      "protocol.bonding_pressure_kpa",
+      "protocol.damping_fraction",
+      "protocol.damping_frequency",
+      "fidelity.preset",
+      "fidelity.particle_count",
+      "fidelity.time_step_factor",
+      "fidelity.shear_strain_rate",
+      "fidelity.final_axial_strain",
+      "fidelity.preparation_inertial_number",
+      "fidelity.first_compression_min_steps",
+      "fidelity.first_compression_max_steps",
+      "fidelity.equilibration_steps",
+  };
+  return keys;
+}
+
+const std::vector<std::string>& case_output_only_keys() {
+  static const std::vector<std::string> keys{"name", "protocol.snapshot_strains", "protocol.record_interval"};
+  return keys;
+}
+
+StudyDefinition parse_study_toml(std::string_view text, std::string_view source_name) {
+  toml::table document;
+  try {
+    document = toml::parse(text, source_name);
+  } catch (const toml::parse_error& error) {
+    throw CaseFileError({fmt::format("{}: TOML syntax error: {}", position_text(source_name, position_of(error.source())),
+                                     error.description())});
+  }
+  StudyErrors errors(source_name);
+  StudyDefinition study;
+  study.source_name = std::string(source_name);
+  study.source_text = std::string(text);
+  study.name = std::filesystem::path(source_name).stem().string();
+
+  // Top level.
+  for (const auto& [key, value] : document) {
+    if (std::find(kTopLevelKeys.begin(), kTopLevelKeys.end(), key.str()) != kTopLevelKeys.end()) continue;
+    std::string hint = did_you_mean(key.str(), kTopLevelKeys);
+    const bool case_key = is_case_parameter(key.str()) || !parameters_under(key.str()).empty();
+    if (hint.empty())
+      hint = case_key ? fmt::format("; a case parameter belongs in [base] (one value) or [matrix] (a list of values)")
+                      : fmt::format("; the keys of a study file are {}", fmt::join(kTopLevelKeys, ", "));
+    errors.error(key.source(), fmt::format("unknown key {} = {}{}", key.str(), value_text(value), hint));
+  }
+  if (const toml::node* name = document.get("name")) {
+    const auto* name_text = name->as_string();
+    if (!name_text)
+      errors.bad_value(*name, "name", fmt::format("expected a string, found {}", type_name(*name)));
+    else if (!is_valid_study_name(name_text->get()))
+      errors.bad_value(*name, "name",
+                       "must be non-empty and made of letters, digits, '-', '_' and '.' (it names files)");
+    else
+      study.name = name_text->get();
+  }
+  if (const toml::node* description = document.get("description")) {
+    if (const auto* description_text = description->as_string())
+      study.description = description_text->get();
+    else
+      errors.bad_value(*description, "description", fmt::format("expected a string, found {}", type_name(*description)));
+  }
+  const toml::node* base_node = document.get("base");
+  const toml::table* base = base_node ? base_node->as_table() : nullptr;
+  if (base_node && !base)
+    errors.bad_value(*base_node, "base",
+                     fmt::format("expected a table [base] (the layout of a case file), found {}", type_name(*base_node)));
+  const toml::node* matrix_node = document.get("matrix");
+  const toml::table* matrix = matrix_node ? matrix_node->as_table() : nullptr;
+  if (matrix_node && !matrix)
+    errors.bad_value(*matrix_node, "matrix",
+                     fmt::format("expected a table [matrix] of axes (key = [values]), found {}", type_name(*matrix_node)));
+  study.analysis = read_analysis(document.get("analysis"), source_name, errors);
+
+  // The axes.
+  std::vector<AxisEntry> axes;
+  if (matrix) collect_axes(*matrix, "", "", {}, axes);
+  std::stable_sort(axes.begin(), axes.end(),
+                   [](const AxisEntry& a, const AxisEntry& b) { return a.key_position < b.key_position; });
+  for (std::size_t a = 0; a < axes.size(); ++a) {
+    const auto first = std::find_if(axes.begin(), axes.begin() + static_cast<std::ptrdiff_t>(a),
+                                    [&](const AxisEntry& other) { return other.path == axes[a].path; });
+    if (first != axes.begin() + static_cast<std::ptrdiff_t>(a)) {
+      errors.error(axes[a].key_position,
+                   fmt::format("matrix.{} = {}: a second axis for {} (the first, matrix.{}, is at {}); give each "
+                               "parameter one axis",
+                               axes[a].spelled, value_text(*axes[a].node), axes[a].path, first->spelled,
+                               position_text(source_name, first->key_position)));
+      continue;
+    }
+    check_axis(axes[a], base, source_name, errors);
+  }
+
+  // Keys a case file requires must come from [base] or an axis.
+  const auto provided = [&](std::string_view key) {
+    return (base && base->contains(key)) ||
+           std::any_of(axes.begin(), axes.end(), [&](const AxisEntry& axis) { return axis.path == key; });
+  };
+  const Position study_start = base ? position_of(base->source()) : Position{1, 1};
+  for (const std::string_view required : {"density", "bond_strength"})
+    if (!provided(required))
+      errors.error(study_start, fmt::format("missing key {}: every case needs it; set base.{} or give an axis "
+                                            "matrix.{} = [...]",
+                                            required, required, required));
+  if (!provided("confining_pressure") && !provided("confining_pressure_kpa"))
+    errors.error(study_start,
+                 "missing key confining_pressure_kpa (kPa) or confining_pressure (Pa): every case needs one; set it "
+                 "in [base] or give an axis such as matrix.confining_pressure_kpa = [100, 300]");
+
+  // The product, first axis slowest.
+  std::vector<const AxisEntry*> valid_axes;
+  std::size_t case_count = 1;
+  for (const AxisEntry& axis : axes) {
+    if (!axis.valid) continue;
+    valid_axes.push_back(&axis);
+    case_count *= axis.value_texts.size();
+    if (case_count > kMaximumStudyCases) break;
+  }
+  if (case_count > kMaximumStudyCases) {
+    errors.error(matrix ? position_of(matrix->source()) : Position{1, 1},
+                 fmt::format("the matrix makes more than {} cases; split the study", kMaximumStudyCases));
+    errors.raise(0);
+  }
+  for (const AxisEntry* axis : valid_axes) study.axes.push_back({axis->path, axis->value_texts});
+
+  std::string base_name;
+  if (base)
+    if (const auto* name = base->get_as<std::string>("name")) base_name = name->get();
+  std::map<std::string, std::size_t> case_by_name;
+  std::vector<std::size_t> indices(valid_axes.size(), 0);
+  for (std::size_t c = 0; c < case_count; ++c) {
+    std::vector<std::string> parts;
+    if (!base_name.empty()) parts.push_back(base_name);
+    std::vector<AxisValue> coordinates;
+    for (std::size_t a = 0; a < valid_axes.size(); ++a) {
+      parts.push_back(name_part(*valid_axes[a], indices[a]));
+      coordinates.push_back({valid_axes[a]->path, valid_axes[a]->value_texts[indices[a]]});
+    }
+    const std::string name = parts.empty() ? study.name : fmt::format("{}", fmt::join(parts, "-"));
+    if (std::optional<CaseDescription> description =
+            validate_case(text, source_name, valid_axes, indices, name, errors)) {
+      if (!case_by_name.emplace(name, study.cases.size()).second)
+        errors.error(matrix ? position_of(matrix->source()) : Position{1, 1},
+                     fmt::format("two cases are named {}; change a value so that the names differ", name));
+      study.cases.push_back({name, std::move(*description), std::move(coordinates)});
+    }
+    for (std::size_t a = valid_axes.size(); a-- > 0;) {  // odometer: the last axis varies fastest
+      if (++indices[a] < valid_axes[a]->value_texts.size()) break;
+      indices[a] = 0;
+    }
+  }
+
+  // Two cases that are the same test would be run, and cached, twice.
+  std::map<std::string, std::size_t> case_by_physics;
+  for (std::size_t c = 0; c < study.cases.size(); ++c) {
+    const auto [found, inserted] = case_by_physics.emplace(study.cases[c].description.case_canonical_text(), c);
+    if (inserted) continue;
+    const StudyCase& first = study.cases[found->second];
+    const StudyCase& again = study.cases[c];
+    std::vector<std::string> differences;
+    Position where = matrix ? position_of(matrix->source()) : Position{1, 1};
+    for (std::size_t a = 0; a < again.axis_values.size(); ++a) {
+      if (again.axis_values[a].value == first.axis_values[a].value) continue;
+      differences.push_back(fmt::format("{} = {} against {}", again.axis_values[a].key, again.axis_values[a].value,
+                                        first.axis_values[a].value));
+    }
+    errors.error(where, fmt::format("cases {} and {} are the same test: they differ only in {}, which changes no "
+                                    "physics parameter here (e.g. knobs set in [base] override a fidelity preset); "
+                                    "the test would run twice",
+                                    first.name, again.name, fmt::join(differences, ", ")));
+  }
+
+  if (!errors.empty()) errors.raise(case_count);
+  return study;
+}
+
+StudyDefinition read_study_file(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in)
+    throw CaseFileError({fmt::format("{}: cannot open the study file: {}", path.string(), std::strerror(errno))});
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw CaseFileError({fmt::format("{}: cannot read the study file", path.string())});
+  return parse_study_toml(text.str(), path.string());
+}
+
+}  // namespace triax
