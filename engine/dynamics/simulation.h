@@ -208,6 +208,16 @@ class Simulation {
   [[nodiscard]] const Law& law() const { return law_; }
   [[nodiscard]] double time_step() const { return config_.time_step; }
 
+  /// Worker threads of this scene from now on (≥ 1). The results do not depend on it.
+  void set_threads(int threads) {
+    threads = std::max(1, threads);
+    if (threads == config_.threads) return;
+    config_.threads = threads;
+    arena_.terminate();
+    arena_.initialize(threads);
+  }
+  [[nodiscard]] int threads() const { return config_.threads; }
+
   void run(std::int64_t steps) {
     arena_.execute([&] {
       for (std::int64_t s = 0; s < steps; ++s) advance_one_step();

@@ -4,7 +4,9 @@
 #include <cmath>
 #include <cctype>
 #include <fstream>
+#include <cstdlib>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <vector>
 
@@ -14,18 +16,22 @@
 namespace triax {
 namespace {
 
+/// The number a whole token spells, if it does. strtod, not stod: subnormal values (which the
+/// writers can print) are numbers, not range errors.
+std::optional<double> to_number(const std::string& token) {
+  if (token.empty()) return std::nullopt;
+  char* end = nullptr;
+  const double v = std::strtod(token.c_str(), &end);
+  if (end != token.c_str() + token.size()) return std::nullopt;
+  return v;
+}
+
 std::vector<double> numbers_in(const std::string& text) {
   std::vector<double> out;
   std::string token;
   std::istringstream in(text);
-  while (in >> token) {
-    try {
-      std::size_t used = 0;
-      const double v = std::stod(token, &used);
-      if (used == token.size()) out.push_back(v);
-    } catch (const std::exception&) {
-    }
-  }
+  while (in >> token)
+    if (const auto v = to_number(token)) out.push_back(*v);
   return out;
 }
 
@@ -42,12 +48,7 @@ std::vector<std::string> split_csv(const std::string& line) {
 }
 
 double parse_number(const std::string& field, const std::filesystem::path& path, int line_number) {
-  try {
-    std::size_t used = 0;
-    const double v = std::stod(field, &used);
-    if (used == field.size()) return v;
-  } catch (const std::exception&) {
-  }
+  if (const auto v = to_number(field)) return *v;
   throw PackingFileError(fmt::format("{}:{}: '{}' is not a number", path.string(), line_number, field));
 }
 

@@ -134,6 +134,8 @@ struct StageHooks {
   std::function<void(const StageCursor&)> checkpoint;  ///< asked every checkpoint_interval steps
   std::function<void(const BondBreakEvent&, double axial_strain)> bond_break;  ///< each bond that breaks
   std::function<void(const std::string&)> warning;  ///< something the user should know
+  /// Polled at every record: the threads the scene may use now (e.g. more at a sweep's tail).
+  std::function<int()> thread_budget;
   /// Particle snapshots during an axial-strain stage, at these strains (ascending).
   std::vector<double> snapshot_strains;
   std::function<void(const Packing&, std::int64_t step, double time)> snapshot;
@@ -171,6 +173,7 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
       }
     }
     const bool record_now = hooks.record_interval > 0 && steps % hooks.record_interval == 0;
+    if (record_now && hooks.thread_budget) sim.set_threads(hooks.thread_budget());
     if (rule.kind == StopRule::Kind::axial_strain) {
       const double strain = -std::log(sim.cell().edges().z / origin.axial_edge);
       const bool done = strain >= rule.final_axial_strain;

@@ -28,6 +28,8 @@ const std::vector<Command>& commands();
 int inspect_command(const Arguments& args);
 int bench_command(const Arguments& args);
 int run_command(const Arguments& args);
+int study_command(const Arguments& args);
+int query_command(const Arguments& args);
 int contact_curve_command(const Arguments& args);
 
 }  // namespace triax::cli

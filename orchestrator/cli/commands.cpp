@@ -5,6 +5,8 @@ namespace triax::cli {
 const std::vector<Command>& commands() {
   static const std::vector<Command> all = {
       {"inspect", "print the static state of a packing file (stress, void ratio, contacts, Z, Zm)", inspect_command},
+      {"study", "run a parameter study (run), show its nodes (status), export its database (export)", study_command},
+      {"query", "run read-only SQL on a results database (table or --csv)", query_command},
       {"run", "run one triaxial test from a case file and write its HDF5 output", run_command},
       {"bench", "time the engine on the reference scene (ns per particle-step)", bench_command},
       {"contact-curve", "drive one pair of spheres along a prescribed path through the contact law (CSV, plot)", contact_curve_command},

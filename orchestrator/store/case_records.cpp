@@ -102,8 +102,7 @@ std::vector<SeriesRow> downsample_shear_curve(std::span<const SeriesRow> rows, s
   std::vector<std::size_t> chosen{0, count - 1, peak_index(shear)};
   std::size_t below = 0;  // last row at or below the target; targets only grow
   for (std::size_t k = 1; k + 1 < grid_points; ++k) {
-    const double target =
-        first_strain + strain_span * static_cast<double>(k) / static_cast<double>(grid_points - 1);
+    const double target = first_strain + strain_span * static_cast<double>(k) / static_cast<double>(grid_points - 1);
     while (below + 1 < count && shear[below + 1]->axial_strain <= target) ++below;
     const bool next_is_nearer = below + 1 < count && std::abs(shear[below + 1]->axial_strain - target) <
                                                          std::abs(shear[below]->axial_strain - target);

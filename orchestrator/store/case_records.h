@@ -16,18 +16,18 @@ namespace triax {
 
 /// A row of `cases`: the parameters a query selects cases by, and where the numbers came from.
 struct CaseRecord {
-  std::string density;                  ///< "loose" or "medium_dense"
-  double confining_pressure_pa = 0.0;   ///< σc, Pa
-  double bond_strength_j_m2 = 0.0;      ///< Γ, J/m²
-  std::uint64_t seed = 0;               ///< generation RNG seed (at most 2^63 − 1: SQLite integers are signed)
-  std::int64_t particle_count = 0;      ///< spheres in the cell
-  std::string fidelity;                 ///< name of the fidelity preset
-  double shear_strain_rate = 0.0;       ///< axial true strain rate of the shear, 1/s
-  std::string code_version;             ///< triax version that computed it
-  std::string build_type;               ///< CMake build type of that triax (Release, Debug, ...)
-  std::string host;                     ///< machine it ran on
-  std::string started_at;               ///< ISO-8601 UTC; '' = the node's claim time
-  std::string finished_at;              ///< ISO-8601 UTC; '' = the time of the completion
+  std::string density;                 ///< "loose" or "medium_dense"
+  double confining_pressure_pa = 0.0;  ///< σc, Pa
+  double bond_strength_j_m2 = 0.0;     ///< Γ, J/m²
+  std::uint64_t seed = 0;              ///< generation RNG seed (at most 2^63 − 1: SQLite integers are signed)
+  std::int64_t particle_count = 0;     ///< spheres in the cell
+  std::string fidelity;                ///< name of the fidelity preset
+  double shear_strain_rate = 0.0;      ///< axial true strain rate of the shear, 1/s
+  std::string code_version;            ///< triax version that computed it
+  std::string build_type;              ///< CMake build type of that triax (Release, Debug, ...)
+  std::string host;                    ///< machine it ran on
+  std::string started_at;              ///< ISO-8601 UTC; '' = the node's claim time
+  std::string finished_at;             ///< ISO-8601 UTC; '' = the time of the completion
 };
 
 /// A row of `case_summaries` (MODEL.md §7).

@@ -33,7 +33,7 @@ const char* to_string(NodeStatus status);
 
 /// What a study definition says about one node of the stage graph.
 struct NodeSpec {
-  std::string key;              ///< content hash of everything the node's result depends on
+  std::string key;  ///< content hash of everything the node's result depends on
   NodeKind kind = NodeKind::triaxial_case;
   std::string study;            ///< the study registering it (nodes.study keeps the first one)
   std::string label;            ///< for people, e.g. "loose-G20-p300"
@@ -65,20 +65,20 @@ struct NodeRecord {
 
 /// How an attempt at a node ended well.
 struct NodeOutcome {
-  double wall_seconds = 0.0;    ///< s
-  std::string output_path;      ///< '' keeps the stored one
+  double wall_seconds = 0.0;  ///< s
+  std::string output_path;    ///< '' keeps the stored one
 };
 
 /// A row of `fits` (the analysis stage's; see docs/database.md for the conventions).
 struct FitRecord {
-  std::string density;                   ///< "loose", "medium_dense" or "pooled"
-  std::optional<double> bond_strength;   ///< Γ, J/m²; absent for fits over Γ
-  std::string parameter;                 ///< name with its unit, e.g. "phi_deg", "c_pa", "lambda"
+  std::string density;                  ///< "loose", "medium_dense" or "pooled"
+  std::optional<double> bond_strength;  ///< Γ, J/m²; absent for fits over Γ
+  std::string parameter;                ///< name with its unit, e.g. "phi_deg", "c_pa", "lambda"
   std::optional<double> value;
   std::optional<double> standard_error;  ///< same unit as value
   std::optional<double> r_squared;
-  std::optional<std::int64_t> n;         ///< points fitted
-  std::string details_json;              ///< '' stores '{}'
+  std::optional<std::int64_t> n;  ///< points fitted
+  std::string details_json;       ///< '' stores '{}'
 };
 
 /// A row of `correlations`.
@@ -193,8 +193,8 @@ class ResultsStore {
   [[nodiscard]] double now() const;
   void require_writable(std::string_view doing) const;
   /// Ends the holder's lease on `key` with `status`; throws LeaseLost when `owner` does not hold it.
-  void finish_held_node(std::string_view key, std::string_view owner, std::string_view status,
-                        std::string_view failure, std::optional<double> wall_seconds, std::string_view output_path);
+  void finish_held_node(std::string_view key, std::string_view owner, std::string_view status, std::string_view failure,
+                        std::optional<double> wall_seconds, std::string_view output_path);
   [[noreturn]] void throw_lease_lost(std::string_view key, std::string_view owner, std::string_view doing) const;
   std::optional<NodeRecord> claim_in_transaction(std::string_view key, std::string_view owner, double lease_seconds);
 

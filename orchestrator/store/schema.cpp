@@ -139,8 +139,8 @@ int stored_schema_version(const sqlite::Connection& connection) {
       connection.scalar_text("SELECT 1 FROM sqlite_schema WHERE type = 'table' AND name = 'schema_version'")
           .has_value();
   if (!has_version_table) {
-    const std::string tables = connection.scalar_text("SELECT count(*) FROM sqlite_schema WHERE type = 'table'")
-                                   .value_or("0");
+    const std::string tables =
+        connection.scalar_text("SELECT count(*) FROM sqlite_schema WHERE type = 'table'").value_or("0");
     if (tables != "0")
       throw StoreError(connection.path(),
                        "not a triax results database: it has tables but no schema_version table; "
@@ -165,9 +165,9 @@ void create_or_upgrade_schema(sqlite::Connection& connection) {
   require_known_schema_version(connection, version);
   if (version == kSchemaVersion) return;  // the destructor ends the (empty) transaction
   connection.execute(kSchemaVersion1);
-  connection.execute(fmt::format(
-      "INSERT INTO schema_version (version, applied_at) VALUES ({}, strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
-      kSchemaVersion));
+  connection.execute(
+      fmt::format("INSERT INTO schema_version (version, applied_at) VALUES ({}, strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
+                  kSchemaVersion));
   transaction.commit();
 }
 

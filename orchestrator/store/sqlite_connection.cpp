@@ -2,7 +2,9 @@
 
 #include <sqlite3.h>
 
-#include <cmath>
+#include <algorithm>
+#include <chrono>
+#include <thread>
 #include <utility>
 
 #include <fmt/format.h>
@@ -28,8 +30,7 @@ std::string excerpt(std::string_view sql) {
                               int result_code) {
   const char* message = database ? sqlite3_errmsg(database) : sqlite3_errstr(result_code);
   const char* code_name = sqlite3_errstr(result_code);
-  if (std::string_view(message) == code_name)
-    throw StoreError(path, fmt::format("{}: {}", doing, message));
+  if (std::string_view(message) == code_name) throw StoreError(path, fmt::format("{}: {}", doing, message));
   throw StoreError(path, fmt::format("{}: {} ({})", doing, message, code_name));
 }
 
@@ -88,8 +89,7 @@ Statement& Statement::bind(int index, std::int64_t value) {
 }
 
 Statement& Statement::bind(int index, std::string_view text) {
-  const int result =
-      sqlite3_bind_text64(statement_, index, text.data(), text.size(), SQLITE_TRANSIENT, SQLITE_UTF8);
+  const int result = sqlite3_bind_text64(statement_, index, text.data(), text.size(), SQLITE_TRANSIENT, SQLITE_UTF8);
   if (result != SQLITE_OK) fail(fmt::format("cannot bind parameter {} of", index), result);
   return *this;
 }
@@ -173,8 +173,27 @@ bool Statement::is_read_only() const { return sqlite3_stmt_readonly(statement_) 
 
 // ---- Connection ----------------------------------------------------------------------------------
 
+/// How a connection waits for another's lock. SQLite's own busy_timeout sleeps in steps of up to
+/// 100 ms; locks here are held for well under a millisecond, so retry soon and often instead.
+struct Connection::BusyWait {
+  std::chrono::duration<double> timeout;
+  std::chrono::steady_clock::time_point first_try;
+
+  static int retry(void* self, int retries_so_far) {
+    auto& wait = *static_cast<BusyWait*>(self);
+    const auto now = std::chrono::steady_clock::now();
+    if (retries_so_far == 0) wait.first_try = now;
+    if (now - wait.first_try >= wait.timeout) return 0;  // give up: the statement fails with SQLITE_BUSY
+    const auto pause = std::chrono::microseconds(std::min(20 << std::min(retries_so_far, 8), 2000));
+    std::this_thread::sleep_for(pause);  // 20 µs doubling up to 2 ms
+    return 1;
+  }
+};
+
 Connection::Connection(const std::filesystem::path& path, Mode mode, double busy_timeout_seconds)
-    : path_(path), mode_(mode) {
+    : path_(path),
+      mode_(mode),
+      busy_wait_(std::make_unique<BusyWait>(BusyWait{std::chrono::duration<double>(busy_timeout_seconds), {}})) {
   const int flags = mode == Mode::read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
   const int result = sqlite3_open_v2(path.c_str(), &database_, flags | SQLITE_OPEN_NOMUTEX, nullptr);
   if (result != SQLITE_OK) {
@@ -184,13 +203,16 @@ Connection::Connection(const std::filesystem::path& path, Mode mode, double busy
     throw StoreError(path, fmt::format("cannot open the results database: {}", message));
   }
   sqlite3_extended_result_codes(database_, 1);
-  sqlite3_busy_timeout(database_, static_cast<int>(std::lround(busy_timeout_seconds * 1000.0)));
+  sqlite3_busy_handler(database_, &BusyWait::retry, busy_wait_.get());
 }
 
 Connection::~Connection() { sqlite3_close_v2(database_); }
 
 Connection::Connection(Connection&& other) noexcept
-    : database_(std::exchange(other.database_, nullptr)), path_(std::move(other.path_)), mode_(other.mode_) {}
+    : database_(std::exchange(other.database_, nullptr)),
+      path_(std::move(other.path_)),
+      mode_(other.mode_),
+      busy_wait_(std::move(other.busy_wait_)) {}
 
 Connection& Connection::operator=(Connection&& other) noexcept {
   if (this != &other) {
@@ -198,6 +220,7 @@ Connection& Connection::operator=(Connection&& other) noexcept {
     database_ = std::exchange(other.database_, nullptr);
     path_ = std::move(other.path_);
     mode_ = other.mode_;
+    busy_wait_ = std::move(other.busy_wait_);
   }
   return *this;
 }

@@ -5,6 +5,7 @@
 // several calls, so sharing a connection would interleave them).
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -73,7 +74,8 @@ class Connection {
  public:
   enum class Mode { read_write_create, read_only };
 
-  /// Opens (read_write_create: creating the file if absent) and sets the busy timeout.
+  /// Opens (read_write_create: creating the file if absent). A statement that finds the database
+  /// locked by another connection retries for up to busy_timeout_seconds before failing.
   Connection(const std::filesystem::path& path, Mode mode, double busy_timeout_seconds);
   ~Connection();
   Connection(Connection&& other) noexcept;
@@ -97,9 +99,11 @@ class Connection {
   [[noreturn]] void fail(std::string_view doing, int result_code) const;
 
  private:
+  struct BusyWait;
   sqlite3* database_ = nullptr;
   std::filesystem::path path_;
   Mode mode_ = Mode::read_only;
+  std::unique_ptr<BusyWait> busy_wait_;  // on the heap: SQLite keeps its address
 };
 
 /// How hard a commit insists on reaching the disk (PRAGMA synchronous in WAL mode).

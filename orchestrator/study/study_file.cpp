@@ -1,6 +1,7 @@
 #include "orchestrator/study/study_file.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <charconv>
 #include <cstring>
@@ -162,7 +163,7 @@ class StudyErrors {
 
   std::size_t add(Position where, std::string text) {
     const auto [found, inserted] = index_of_text_.emplace(text, errors_.size());
-    if (inserted) errors_.push_back({where, std::move(text)});
+    if (inserted) errors_.push_back(Located{where, std::move(text), 0, {}, true});
     return found->second;
   }
 
@@ -345,25 +346,36 @@ std::string name_part(const AxisEntry& axis, std::size_t value_index) {
 
 // ---- one case -----------------------------------------------------------------------------------
 
+struct MergedCase {
+  toml::table table;  ///< [base] with the case's axis values in it
+  /// Tables [base] lacked and an axis value created ("psd" → index of the axis): they have no
+  /// position of their own, so errors about them point at the axis.
+  std::map<std::string, std::size_t> created_tables;
+};
+
 /// The [base] table of a fresh parse with the case's axis values moved into it (moving keeps
 /// their source positions, so errors point at the matrix).
-toml::table merged_case_table(std::string_view text, std::string_view source_name,
-                              const std::vector<const AxisEntry*>& axes, const std::vector<std::size_t>& indices) {
+MergedCase merged_case_table(std::string_view text, std::string_view source_name,
+                             const std::vector<const AxisEntry*>& axes, const std::vector<std::size_t>& indices) {
   toml::table document = toml::parse(text, source_name);
-  toml::table merged;
-  if (toml::table* base = document["base"].as_table()) merged = std::move(*base);
+  MergedCase merged;
+  if (toml::table* base = document["base"].as_table()) merged.table = std::move(*base);
   toml::table* matrix = document["matrix"].as_table();
   for (std::size_t a = 0; a < axes.size(); ++a) {
     toml::node* axis_value = matrix;
     for (const std::string& key : axes[a]->toml_keys) axis_value = axis_value->as_table()->get(key);
     toml::node* chosen = axis_value->as_array()->get(indices[a]);
-    const std::string& path = axes[a]->path;
 
-    toml::table* target = &merged;
-    std::string_view rest = path;
+    toml::table* target = &merged.table;
+    std::string_view rest = axes[a]->path;
+    std::string table_path;
     for (std::size_t dot = rest.find('.'); dot != std::string_view::npos; dot = rest.find('.')) {
       const std::string_view part = rest.substr(0, dot);
-      if (!target->contains(part)) target->insert(part, toml::table{});
+      table_path += table_path.empty() ? std::string(part) : fmt::format(".{}", part);
+      if (!target->contains(part)) {
+        target->insert(part, toml::table{});
+        merged.created_tables.emplace(table_path, a);
+      }
       target = target->get_as<toml::table>(part);
       rest = rest.substr(dot + 1);
       if (!target) break;  // [base] has a non-table there; the case validation reports it
@@ -371,6 +383,24 @@ toml::table merged_case_table(std::string_view text, std::string_view source_nam
     if (target) target->insert_or_assign(rest, std::move(*chosen));
   }
   return merged;
+}
+
+/// Replaces every occurrence of the dotted key `from` in `text` that is a whole key (not followed
+/// by more of a key, as "base.confining_pressure" is in "base.confining_pressure_kpa").
+void replace_whole_key(std::string& text, const std::string& from, const std::string& to) {
+  const auto continues_key = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '.'; };
+  for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at)) {
+    const bool starts_key = at == 0 || !continues_key(text[at - 1]);
+    const bool ends_key = at + from.size() == text.size() || !continues_key(text[at + from.size()]) ||
+                          (text[at + from.size()] == '.' && (at + from.size() + 1 == text.size() ||
+                                                             !continues_key(text[at + from.size() + 1])));
+    if (starts_key && ends_key) {
+      text.replace(at, from.size(), to);
+      at += to.size();
+    } else {
+      at += from.size();
+    }
+  }
 }
 
 bool contains_position(const toml::source_region& region, Position where) {
@@ -384,13 +414,13 @@ std::optional<CaseDescription> validate_case(std::string_view text, std::string_
                                              const std::vector<const AxisEntry*>& axes,
                                              const std::vector<std::size_t>& indices, const std::string& case_name,
                                              StudyErrors& errors) {
-  const toml::table merged = merged_case_table(text, source_name, axes, indices);
+  const MergedCase merged = merged_case_table(text, source_name, axes, indices);
   CaseDescription description;
   try {
-    apply_case_table(merged, description, source_name, "base");
+    apply_case_table(merged.table, description, source_name, "base");
   } catch (const CaseFileError& failure) {
     for (std::string line : failure.errors()) {
-      const Position where = position_in_error(line, source_name);
+      Position where = position_in_error(line, source_name);
       bool at_axis_value = false;
       for (std::size_t a = 0; a < axes.size() && !at_axis_value; ++a) {
         if (!contains_position(axes[a]->value_regions[indices[a]], where)) continue;
@@ -398,9 +428,28 @@ std::optional<CaseDescription> validate_case(std::string_view text, std::string_
         const std::string prefix = position_text(source_name, where) + ": ";
         const std::string base_key = "base." + axes[a]->path;
         if (line.compare(prefix.size(), base_key.size(), base_key) == 0)
-          line.replace(prefix.size(), base_key.size(),
-                       fmt::format("matrix.{}[{}]", axes[a]->spelled, indices[a]));
+          line.replace(prefix.size(), base_key.size(), fmt::format("matrix.{}[{}]", axes[a]->spelled, indices[a]));
       }
+      const std::string positionless_prefix = fmt::format("{}: [base.", source_name);
+      if (where.line == 0 && line.starts_with(positionless_prefix)) {
+        const std::size_t table_end = line.find(']', positionless_prefix.size());
+        const auto created = table_end == std::string::npos
+                                 ? merged.created_tables.end()
+                                 : merged.created_tables.find(line.substr(
+                                       positionless_prefix.size(), table_end - positionless_prefix.size()));
+        if (created != merged.created_tables.end()) {
+          const AxisEntry& axis = *axes[created->second];
+          const std::size_t index = indices[created->second];
+          where = position_of(axis.value_regions[index]);
+          at_axis_value = true;
+          line = fmt::format("{}: matrix.{}[{}] = {}: {}", position_text(source_name, where), axis.spelled, index,
+                             axis.value_texts[index], line.substr(source_name.size() + 2));
+        }
+      }
+      // Elsewhere in the message (a suggestion such as "or base.fidelity.final_axial_strain ≤ 0.3"),
+      // a key that is an axis is named as the axis.
+      for (const AxisEntry* axis : axes)
+        replace_whole_key(line, "base." + axis->path, fmt::format("matrix.{}", axis->spelled));
       errors.add_case_error(where, std::move(line), case_name, at_axis_value);
     }
     return std::nullopt;
@@ -655,8 +704,9 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
     if (!base_name.empty()) parts.push_back(base_name);
     std::vector<AxisValue> coordinates;
     for (std::size_t a = 0; a < valid_axes.size(); ++a) {
-      parts.push_back(name_part(*valid_axes[a], indices[a]));
-      coordinates.push_back({valid_axes[a]->path, valid_axes[a]->value_texts[indices[a]]});
+      coordinates.push_back({valid_axes[a]->path, valid_axes[a]->value_texts[indices[a]],
+                             name_part(*valid_axes[a], indices[a])});
+      parts.push_back(coordinates.back().name_part);
     }
     const std::string name = parts.empty() ? study.name : fmt::format("{}", fmt::join(parts, "-"));
     if (std::optional<CaseDescription> description =

@@ -29,6 +29,7 @@ struct StudyAxis {
 struct AxisValue {
   std::string key;    ///< dotted case key of the axis
   std::string value;  ///< the value as TOML text
+  std::string name_part;  ///< what it adds to the case name: "loose", "p300", "G20"
 };
 
 struct StudyCase {

@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <numbers>
 #include <random>
 #include <stdexcept>
 #include <utility>
@@ -45,7 +46,7 @@ inline double hertz_energy(double effective_modulus, double effective_radius, do
 }
 /// m = ρ (4/3) π R³, kg
 inline double sphere_mass_of(double density, double radius) {
-  return density * 4.0 / 3.0 * 3.14159265358979323846 * radius * radius * radius;
+  return density * 4.0 / 3.0 * std::numbers::pi * radius * radius * radius;
 }
 
 // ---- periodic geometry --------------------------------------------------------------------------
@@ -104,7 +105,7 @@ inline Packing random_packing(std::vector<double> radii, double solid_fraction, 
                               bool allow_overlap) {
   Packing packing;
   double solid = 0.0;
-  for (double r : radii) solid += 4.0 / 3.0 * 3.14159265358979323846 * r * r * r;
+  for (double r : radii) solid += 4.0 / 3.0 * std::numbers::pi * r * r * r;
   const double edge = std::cbrt(solid / solid_fraction);
   packing.cell_edges = {edge, edge, edge};
   std::mt19937_64 rng(seed);

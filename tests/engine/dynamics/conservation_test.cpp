@@ -3,9 +3,11 @@
 // positions with Hertz's potential (MODEL.md eq. 3.1 integrated).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
+#include <vector>
 
 #include "engine/contact/hertz_mindlin.h"
 #include "engine/dynamics/simulation.h"

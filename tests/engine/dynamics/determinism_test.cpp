@@ -2,6 +2,7 @@
 // 1, 2 or 4 threads — positions, velocities, forces, tangential histories and the list itself.
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <cstring>
 #include <vector>
 

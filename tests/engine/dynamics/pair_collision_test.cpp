@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <numbers>
 
 #include "engine/contact/hertz_mindlin.h"
 #include "engine/dynamics/simulation.h"
@@ -178,7 +179,7 @@ TEST_P(DampedCollision, RestitutionMatchesIndependentIntegration) {
 }
 
 // β of MODEL.md §3.3 (0.05 / (2π · 0.5) ≈ 0.0159) and a strongly damped case.
-INSTANTIATE_TEST_SUITE_P(ModelAndStrong, DampedCollision, ::testing::Values(0.05 / (2.0 * 3.14159265358979323846 * 0.5), 0.2));
+INSTANTIATE_TEST_SUITE_P(ModelAndStrong, DampedCollision, ::testing::Values(0.05 / (2.0 * std::numbers::pi * 0.5), 0.2));
 
 }  // namespace
 }  // namespace triax

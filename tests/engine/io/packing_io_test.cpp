@@ -7,9 +7,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -88,6 +90,25 @@ TEST(PackingIo, LammpsRoundTripIsBitExact) {
   }
 }
 
+// %.17g writes subnormal numbers too (a velocity damped towards zero can become one); reading
+// must give them back. Fails while the readers parse with std::stod, which throws out_of_range
+// for them.
+TEST(PackingIo, RoundTripKeepsSubnormalNumbers) {
+  Packing original = awkward_packing(true);
+  original.velocities[1] = {std::numeric_limits<double>::denorm_min(), -1e-310, 0.0};
+  const ScratchFile csv("subnormal.csv"), data("subnormal.data");
+  write_packing_csv(original, csv.path());
+  write_packing_lammps(original, 2.605e15, data.path());
+  for (const auto& path : {csv.path(), data.path()}) {
+    SCOPED_TRACE(path.string());
+    try {
+      expect_same_bits(original, read_packing(path));
+    } catch (const PackingFileError& e) {
+      ADD_FAILURE() << e.what();
+    }
+  }
+}
+
 // The two files of the reference scene hold one packing; the LAMMPS atoms are in another order.
 TEST(PackingIo, ReferenceSceneCsvAndLammpsHoldTheSamePacking) {
   const Packing csv = read_packing(kReferenceCsv);
@@ -145,6 +166,35 @@ TEST(PackingIo, ReferenceSceneMatchesItsReadme) {
   const Packing packing = read_packing(kReferenceCsv);
   EXPECT_NEAR(o.void_ratio, std::pow(0.003995, 3) / solid_volume(packing) - 1.0, 1e-12);
 }
+
+#ifdef TRIAX_EXECUTABLE
+/// The number after `"key": ` in a flat JSON object.
+double json_number(const std::string& json, const std::string& key) {
+  const auto at = json.find("\"" + key + "\": ");
+  if (at == std::string::npos) {
+    ADD_FAILURE() << "no " << key << " in " << json;
+    return 0.0;
+  }
+  return std::stod(json.substr(at + key.size() + 4));
+}
+
+// The same figures through the command line, `triax inspect --json`.
+TEST(PackingIo, InspectCommandMatchesReadmeOfReferenceScene) {
+  const std::string command = std::string(TRIAX_EXECUTABLE) + " inspect '" + kReferenceData.string() + "' --json";
+  std::FILE* pipe = ::popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string json;
+  char buffer[4096];
+  while (std::size_t got = std::fread(buffer, 1, sizeof buffer, pipe)) json.append(buffer, got);
+  ASSERT_EQ(::pclose(pipe), 0) << command << "\n" << json;
+  EXPECT_EQ(json_number(json, "particles"), 5206.0);
+  EXPECT_NEAR(json_number(json, "contacts"), 7726.0, 0.01 * 7726.0);
+  EXPECT_NEAR(json_number(json, "void_ratio"), 0.84, 0.005);
+  EXPECT_NEAR(json_number(json, "coordination"), 2.97, 0.01 * 2.97);
+  EXPECT_NEAR(json_number(json, "mechanical_coordination"), 4.03, 0.01 * 4.03);
+  EXPECT_NEAR(json_number(json, "mean_stress_pa"), 1.55e6, 0.01 * 1.55e6);
+}
+#endif
 
 /// The message of the PackingFileError thrown while reading `text` as `name`.
 std::string read_error(const std::string& name, const std::string& text) {

@@ -1,0 +1,149 @@
+// `triax study run|status|export`: the product's main job, a whole parameter study.
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <fmt/format.h>
+
+#include "orchestrator/cli/arguments.h"
+#include "orchestrator/cli/command.h"
+#include "orchestrator/cli/table.h"
+#include "orchestrator/scheduling/study_runner.h"
+#include "orchestrator/store/results_store.h"
+#include "orchestrator/study/case_file.h"
+#include "orchestrator/study/study_file.h"
+
+namespace triax::cli {
+namespace {
+
+constexpr const char* kStudyUsage =
+    "usage: triax study run FILE [--threads N] [--db PATH] [--results DIR] [--retry-failed]\n"
+    "       triax study status FILE|DB [--db PATH] [--csv]\n"
+    "       triax study export DB DIR     (one CSV per table)\n"
+    "  run     runs or continues the study: finished nodes are cache hits, interrupted ones continue\n"
+    "          from their checkpoint, failed ones run again only with --retry-failed.\n"
+    "  status  a table of the study's nodes: state, attempts, wall time, failure.\n";
+
+std::filesystem::path database_for(const std::string& file_or_db, const OptionReader& options) {
+  if (options.value("db")) return *options.value("db");
+  const std::filesystem::path path(file_or_db);
+  if (path.extension() == ".sqlite" || path.extension() == ".db") return path;
+  const std::filesystem::path results = options.value("results") ? *options.value("results") : "results";
+  return default_database_path(path, results);
+}
+
+int study_run(const Arguments& args) {
+  const OptionReader options(args, {"threads", "db", "results", "checkpoint-interval"}, {"retry-failed", "help"});
+  if (options.flag("help") || options.positionals().size() != 1) {
+    fmt::print("{}", kStudyUsage);
+    if (!options.flag("help")) throw UsageError("expected one study file");
+    return 0;
+  }
+  StudyRunOptions run;
+  run.study_path = options.positionals()[0];
+  run.results_dir = options.value("results") ? *options.value("results") : "results";
+  if (options.value("db")) run.database_path = *options.value("db");
+  run.threads = static_cast<int>(options.integer("threads", 0));
+  if (run.threads < 0) throw UsageError("--threads must be at least 1 (0 = all cores)");
+  run.retry_failed = options.flag("retry-failed");
+  run.checkpoint_interval = options.integer("checkpoint-interval", 50000);
+  const bool terminal = isatty(fileno(stderr)) != 0;
+  auto last = std::chrono::steady_clock::now() - std::chrono::hours(1);
+  run.report = [&](const std::string& line, bool transient) {
+    const auto now = std::chrono::steady_clock::now();
+    if (transient && now - last < std::chrono::seconds(terminal ? 1 : 30)) return;
+    if (transient) last = now;
+    if (terminal) fmt::print(stderr, "\r\033[K{}{}", line, transient ? "" : "\n");
+    else fmt::print(stderr, "{}\n", line);
+  };
+  StudyRunReport report;
+  try {
+    report = run_study(run);
+  } catch (const CaseFileError& e) {
+    fmt::print(stderr, "{}\n", e.what());
+    return 2;
+  }
+  if (terminal) fmt::print(stderr, "\n");
+  fmt::print("study {}: {} nodes, {} done before, {} completed now, {} failed, {} left\n",
+             run.study_path.stem().string(), report.nodes, report.already_done, report.completed, report.failed,
+             report.left);
+  fmt::print("wall {:.1f} s on {} threads; preparations {:.1f} core·s, cases {:.1f} core·s; CPU {:.1f} s "
+             "({:.0f}% of the cores' time); busy until the last node started: {:.0f}%\n",
+             report.wall_seconds, report.threads, report.preparation_core_seconds, report.case_core_seconds,
+             report.cpu_seconds, 100.0 * report.cpu_seconds / std::max(1e-9, report.wall_seconds * report.threads),
+             100.0 * report.busy_until_last_start);
+  return report.failed > 0 ? 1 : 0;
+}
+
+int study_status(const Arguments& args) {
+  const OptionReader options(args, {"db", "results"}, {"csv", "help"});
+  if (options.flag("help") || options.positionals().size() != 1) {
+    fmt::print("{}", kStudyUsage);
+    if (!options.flag("help")) throw UsageError("expected a study file or a database");
+    return 0;
+  }
+  const std::filesystem::path db = database_for(options.positionals()[0], options);
+  if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {} (run the study first)", db.string()));
+  const ResultsStore store = ResultsStore::open_read_only(db);
+  const QueryResult result = store.query(
+      "SELECT s.study, n.label, n.kind, n.status, n.attempts, CASE WHEN n.wall_seconds IS NULL THEN '' ELSE printf('%.1f', n.wall_seconds) END AS wall_s, n.started_at, "
+      "n.finished_at, n.failure FROM nodes n JOIN study_nodes s ON s.key = n.key "
+      "ORDER BY s.study, s.position");
+  print_table(result, options.flag("csv"));
+  return 0;
+}
+
+int study_export(const Arguments& args) {
+  const OptionReader options(args, {}, {"help"});
+  if (options.flag("help") || options.positionals().size() != 2) {
+    fmt::print("{}", kStudyUsage);
+    if (!options.flag("help")) throw UsageError("expected a database and a folder");
+    return 0;
+  }
+  const ResultsStore store = ResultsStore::open_read_only(options.positionals()[0]);
+  const std::filesystem::path dir = options.positionals()[1];
+  std::filesystem::create_directories(dir);
+  const QueryResult tables = store.query("SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name");
+  for (const auto& row : tables.rows) {
+    const QueryResult table = store.query(fmt::format("SELECT * FROM \"{}\"", row[0]));
+    std::ofstream out(dir / (row[0] + ".csv"));
+    write_csv(table, out);
+    fmt::print("{}/{}.csv ({} rows)\n", dir.string(), row[0], table.rows.size());
+  }
+  return 0;
+}
+
+}  // namespace
+
+int study_command(const Arguments& args) {
+  if (args.empty() || args[0] == "--help") {
+    fmt::print("{}", kStudyUsage);
+    if (args.empty()) throw UsageError("expected run, status or export");
+    return 0;
+  }
+  const Arguments rest(args.begin() + 1, args.end());
+  if (args[0] == "run") return study_run(rest);
+  if (args[0] == "status") return study_status(rest);
+  if (args[0] == "export") return study_export(rest);
+  throw UsageError(fmt::format("unknown study command '{}' (run, status, export)", args[0]));
+}
+
+int query_command(const Arguments& args) {
+  const OptionReader options(args, {}, {"csv", "help"});
+  if (options.flag("help") || options.positionals().size() != 2) {
+    fmt::print("usage: triax query DB \"SQL\" [--csv]\n"
+               "  Runs one SQL statement on a read-only connection and prints a table (or CSV).\n"
+               "  The tables are described in docs/database.md.\n");
+    if (!options.flag("help")) throw UsageError("expected a database and one SQL statement");
+    return 0;
+  }
+  const std::filesystem::path db = options.positionals()[0];
+  if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {}", db.string()));
+  const ResultsStore store = ResultsStore::open_read_only(db);
+  print_table(store.query(options.positionals()[1]), options.flag("csv"));
+  return 0;
+}
+
+}  // namespace triax::cli

@@ -1,0 +1,369 @@
+#include "orchestrator/scheduling/study_runner.h"
+
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <map>
+#include <sstream>
+#include <chrono>
+#include <mutex>
+#include <thread>
+
+#include <fmt/format.h>
+#include <tbb/task_arena.h>
+#include <tbb/task_group.h>
+
+#include "engine/io/case_output.h"
+#include "engine/protocol/triaxial_test.h"
+#include "orchestrator/store/case_records.h"
+#include "orchestrator/store/results_store.h"
+#include "orchestrator/store/store_error.h"
+#include "orchestrator/study/stage_graph.h"
+#include "orchestrator/study/study_file.h"
+
+namespace triax {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// Columns of the case HDF5 time series (docs/output-format.md).
+const std::vector<SeriesColumn>& series_columns() {
+  static const std::vector<SeriesColumn> columns = {
+      {"axial_strain", ""},    {"volumetric_strain", ""}, {"sigma_x", "Pa"},        {"sigma_y", "Pa"},
+      {"sigma_z", "Pa"},       {"p", "Pa"},               {"q", "Pa"},              {"void_ratio", ""},
+      {"bonds_intact", ""},    {"bonded_contacts", ""},   {"contacts", ""},         {"Z", ""},
+      {"Zm", ""},              {"inertial_number", ""},   {"kinetic_energy", "J"},  {"unbalanced_force_ratio", ""}};
+  return columns;
+}
+
+std::string short_key(const std::string& key) { return key.substr(0, 12); }
+
+struct Paths {
+  std::filesystem::path preparations, cases;
+  std::filesystem::path prepared_sample(const std::string& key) const {
+    return preparations / (short_key(key) + ".prepared");
+  }
+  std::filesystem::path checkpoint(const std::string& label, const std::string& key) const {
+    return cases / (label + "-" + short_key(key) + ".checkpoint");
+  }
+  std::filesystem::path output(const std::string& label, const std::string& key) const {
+    return cases / (label + "-" + short_key(key) + ".h5");
+  }
+};
+
+std::string owner_name() {
+  char host[256] = {0};
+  gethostname(host, sizeof host - 1);
+  return fmt::format("{}:{}:{}", host, ::getpid(), std::chrono::system_clock::now().time_since_epoch().count());
+}
+
+/// Shared by the workers of one run.
+struct Shared {
+  const StudyRunOptions& options;
+  const StageGraph& graph;
+  const StudyDefinition& study;
+  Paths paths;
+  std::string owner;
+  int threads;
+  std::atomic<int> active{0};  ///< nodes running in this process
+  std::mutex report_mutex;
+  std::atomic<std::int64_t> completed{0}, failed_now{0};
+  double preparation_core_seconds = 0.0, case_core_seconds = 0.0;
+  Clock::time_point started = Clock::now();
+  Clock::time_point last_start = Clock::now();
+  double busy_core_seconds_at_last_start = 0.0;
+  std::atomic<bool> stop{false};
+
+  struct Running {
+    std::string label;
+    StageId stage = StageId::generation;
+    double strain = 0.0, final_strain = 0.0;
+  };
+  std::map<std::string, Running> running;  // by key, under report_mutex
+  std::int64_t total = 0, done_before = 0;
+
+  void say(const std::string& line, bool transient) {
+    if (options.report) options.report(line, transient);
+  }
+};
+
+/// Runs one node (claimed by `owner`) to its end; returns its wall time.
+void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
+  const StageNode* stage_node = shared.graph.find(node.key);
+  if (!stage_node || !stage_node->description)
+    throw std::runtime_error(fmt::format("node {} is not part of this study's graph", node.key));
+  const CaseDescription& d = *stage_node->description;
+  const auto started = Clock::now();
+  auto last_renew = started;
+  RunOptions run;
+  run.threads = 1;
+  run.hooks.record_interval = d.record_interval > 0 ? d.record_interval : 1000;
+  run.checkpoint_interval = shared.options.checkpoint_interval;
+  // The tail of a sweep: when fewer nodes run than there are cores, a node takes the spare ones.
+  run.hooks.thread_budget = [&] { return std::max(1, shared.threads / std::max(1, shared.active.load())); };
+  const double renew_every = shared.options.lease_seconds / 5.0;
+  auto keep_lease = [&] {
+    const auto now = Clock::now();
+    if (std::chrono::duration<double>(now - last_renew).count() < renew_every) return;
+    last_renew = now;
+    if (!store.renew_lease(node.key, shared.owner, shared.options.lease_seconds))
+      throw LeaseLost(store.path(), fmt::format("lost the lease on {} ({})", node.label, node.key));
+  };
+  run.hooks.progress = [&](const Progress& p) {
+    keep_lease();
+    std::lock_guard lock(shared.report_mutex);
+    auto& r = shared.running[node.key];
+    r.stage = p.stage;
+    r.strain = p.axial_strain;
+    r.final_strain = p.final_axial_strain;
+  };
+  run.stage_started = [&](StageId stage) {
+    keep_lease();
+    std::lock_guard lock(shared.report_mutex);
+    shared.running[node.key].stage = stage;
+  };
+  run.hooks.warning = [&](const std::string& message) { shared.say(fmt::format("{}: warning: {}", node.label, message), false); };
+
+  if (stage_node->kind == StageKind::preparation) {
+    run.prepared_sample_path = shared.paths.prepared_sample(node.key);
+    run.checkpoint_path = shared.paths.preparations / (short_key(node.key) + ".checkpoint");
+    run.stop_after_preparation = true;
+    run_triaxial_test(d, run);
+    std::filesystem::remove(run.checkpoint_path);
+    const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+    store.complete_node(node.key, shared.owner, {wall, run.prepared_sample_path.string()});
+    return;
+  }
+
+  const std::string preparation_key = stage_node->depends_on.empty() ? std::string() : stage_node->depends_on.front();
+  run.prepared_sample_path = shared.paths.prepared_sample(preparation_key);
+  run.checkpoint_path = shared.paths.checkpoint(node.label, node.key);
+  const std::filesystem::path h5_path = shared.paths.output(node.label, node.key);
+  const bool resuming = std::filesystem::exists(run.checkpoint_path) && std::filesystem::exists(h5_path);
+  if (!resuming) std::filesystem::remove(run.checkpoint_path);
+  CaseOutputOptions output_options;
+  output_options.creator_version = TRIAX_VERSION;
+  output_options.overwrite = true;
+  CaseOutput output = resuming ? CaseOutput::open_for_append(h5_path) : CaseOutput::create(h5_path, output_options);
+  if (!resuming) {
+    std::istringstream canonical(d.case_canonical_text());
+    for (std::string line; std::getline(canonical, line);) {
+      const auto eq = line.find('=');
+      if (eq != std::string::npos) output.set_parameter(line.substr(0, eq), std::string_view(line).substr(eq + 1));
+    }
+    output.set_parameter("name", node.label);
+    output.set_parameter("study", shared.study.name);
+    output.set_parameter("key", node.key);
+  }
+  output.series().declare(series_columns());
+  run.resumed = [&](std::int64_t step) { output.truncate_after(step); };
+  run.hooks.record = [&](const SeriesRow& r) {
+    output.series().append(r.step, r.time, stage_name(static_cast<StageId>(r.stage)),
+                           {r.axial_strain, r.volumetric_strain, r.sigma_x, r.sigma_y, r.sigma_z, r.mean_stress,
+                            r.deviator_stress, r.void_ratio, static_cast<double>(r.bonds_intact),
+                            static_cast<double>(r.bonded_contacts), static_cast<double>(r.contacts), r.coordination,
+                            r.mechanical_coordination, r.inertial_number, r.kinetic_energy, r.unbalanced_force_ratio});
+  };
+  run.hooks.bond_break = [&](const BondBreakEvent& b, double strain) {
+    BondBreak row;
+    row.step = b.step;
+    row.time = static_cast<double>(b.step) * d.time_step();
+    row.axial_strain = strain;
+    row.particle_i = b.particle_i;
+    row.particle_j = b.particle_j;
+    row.normal_force = b.normal_force;
+    row.tangential_force = b.tangential_force;
+    row.overlap = b.overlap;
+    output.append_break(row);
+  };
+  run.hooks.snapshot_strains = d.snapshot_strains;
+  run.hooks.snapshot = [&](const Packing& packing, std::int64_t step, double time) {
+    output.append_snapshot(step, time, packing);
+  };
+  std::vector<SeriesRow> rows;
+  const CaseSummary summary = run_triaxial_test(d, run, &rows);
+  output.close();  // the HDF5 file is complete before the database says the case is done
+  const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+  store.complete_case(node.key, shared.owner, make_case_record(d), make_summary_record(summary, rows),
+                      downsample_shear_curve(rows), {wall, h5_path.string()});
+  std::filesystem::remove(run.checkpoint_path);
+}
+
+void status_line(Shared& shared) {
+  std::lock_guard lock(shared.report_mutex);
+  const double elapsed = std::chrono::duration<double>(Clock::now() - shared.started).count();
+  const std::int64_t done = shared.done_before + shared.completed.load();
+  const std::int64_t remaining = shared.total - done - shared.failed_now.load();
+  std::string eta = "?";
+  if (shared.completed > 0 && remaining > 0) {
+    const double per_node = elapsed / static_cast<double>(shared.completed);
+    const double seconds = per_node * static_cast<double>(remaining);
+    const auto s = static_cast<long long>(seconds);
+    eta = s >= 3600 ? fmt::format("{}h{:02}m", s / 3600, s / 60 % 60) : fmt::format("{}m{:02}s", s / 60, s % 60);
+  }
+  std::string running;
+  for (const auto& [key, r] : shared.running) {
+    running += fmt::format("  [{} {}", r.label, stage_name(r.stage));
+    if (r.stage == StageId::shear) running += fmt::format(" εa {:.3f}/{:.2f}", r.strain, r.final_strain);
+    running += "]";
+  }
+  shared.say(fmt::format("{}/{} nodes done, {} failed, elapsed {:.0f}s, ETA {}{}", done, shared.total,
+                         shared.failed_now.load(), elapsed, eta, running),
+             true);
+}
+
+void worker(Shared& shared) {
+  ResultsStore store = ResultsStore::open(shared.options.database_path);
+  while (!shared.stop) {
+    std::optional<NodeRecord> node = store.claim_next(shared.study.name, shared.owner, shared.options.lease_seconds);
+    if (!node) {
+      // Nothing claimable: the study is finished, or waits on nodes other workers (or another
+      // runner, or an expired lease) hold.
+      store.reset_interrupted();
+      bool waiting = false;
+      const std::vector<NodeRecord> nodes = store.nodes(shared.study.name);
+      std::map<std::string, NodeStatus> status;
+      for (const NodeRecord& n : nodes) status[n.key] = n.status;
+      for (const NodeRecord& n : nodes) {
+        if (n.status == NodeStatus::pending && !n.depends_on.empty() && status[n.depends_on] == NodeStatus::failed) {
+          // Its preparation failed: the case cannot run; say so instead of waiting for ever.
+          if (store.claim_node(n.key, shared.owner, shared.options.lease_seconds)) {
+            store.release_failed(n.key, shared.owner, "its preparation failed (see that node's failure)");
+            ++shared.failed_now;
+          }
+          continue;
+        }
+        if (n.status == NodeStatus::pending || n.status == NodeStatus::running) waiting = true;
+      }
+      if (!waiting) return;
+      status_line(shared);
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      continue;
+    }
+    {
+      std::lock_guard lock(shared.report_mutex);
+      shared.running[node->key] = {node->label, StageId::generation, 0.0, 0.0};
+      const auto now = Clock::now();
+      shared.busy_core_seconds_at_last_start =
+          shared.preparation_core_seconds + shared.case_core_seconds;
+      shared.last_start = now;
+    }
+    ++shared.active;
+    const auto started = Clock::now();
+    try {
+      run_node(shared, store, *node);
+      ++shared.completed;
+      shared.say(fmt::format("done {} ({:.1f} s)", node->label,
+                             std::chrono::duration<double>(Clock::now() - started).count()),
+                 false);
+    } catch (const LeaseLost& e) {
+      shared.say(fmt::format("{}: {}", node->label, e.what()), false);
+    } catch (const std::exception& e) {
+      ++shared.failed_now;
+      const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+      shared.say(fmt::format("failed {}: {}", node->label, e.what()), false);
+      try {
+        store.release_failed(node->key, shared.owner, e.what(), wall);
+      } catch (const std::exception& inner) {
+        shared.say(fmt::format("{}: could not record the failure: {}", node->label, inner.what()), false);
+      }
+    }
+    --shared.active;
+    const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+    std::lock_guard lock(shared.report_mutex);
+    shared.running.erase(node->key);
+    (node->kind == NodeKind::preparation ? shared.preparation_core_seconds : shared.case_core_seconds) += wall;
+  }
+}
+
+double process_cpu_seconds() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+}
+
+}  // namespace
+
+std::filesystem::path default_database_path(const std::filesystem::path& study_path,
+                                            const std::filesystem::path& results_dir) {
+  return results_dir / (read_study_file(study_path).name + ".sqlite");
+}
+
+StudyRunReport run_study(const StudyRunOptions& options_in) {
+  StudyRunOptions options = options_in;
+  const StudyDefinition study = read_study_file(options.study_path);  // validates before anything runs
+  const StageGraph graph = expand(study);
+  if (options.database_path.empty()) options.database_path = options.results_dir / (study.name + ".sqlite");
+  const int threads = options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+
+  Shared shared{options, graph, study};
+  shared.paths = {options.results_dir / "preparations", options.results_dir / "cases"};
+  std::filesystem::create_directories(shared.paths.preparations);
+  std::filesystem::create_directories(shared.paths.cases);
+  shared.owner = owner_name();
+  shared.threads = threads;
+
+  std::vector<NodeSpec> specs;
+  for (const StageNode& n : graph.nodes) {
+    if (n.kind == StageKind::fit) continue;  // the analysis stage is run by `triax fit`
+    NodeSpec spec;
+    spec.key = n.key;
+    spec.kind = n.kind == StageKind::preparation ? NodeKind::preparation : NodeKind::triaxial_case;
+    spec.study = study.name;
+    spec.label = n.label;
+    spec.parameters_json = fmt::format("{{\"canonical\": \"{}\"}}", [&] {
+      std::string escaped;
+      for (char c : n.canonical_text) escaped += c == '\n' ? std::string("\\n") : c == '"' ? std::string("\\\"") : std::string(1, c);
+      return escaped;
+    }());
+    spec.depends_on = n.depends_on.empty() ? std::string() : n.depends_on.front();
+    spec.output_path = n.kind == StageKind::preparation ? shared.paths.prepared_sample(n.key).string()
+                                                         : shared.paths.output(n.label, n.key).string();
+    specs.push_back(spec);
+  }
+  {
+    ResultsStore store = ResultsStore::open(options.database_path);
+    store.register_study(study.name, options.study_path, study.source_text, specs);
+    if (options.retry_failed) store.reset_failed(study.name);
+    store.reset_interrupted();
+    for (const NodeRecord& n : store.nodes(study.name)) {
+      ++shared.total;
+      if (n.status == NodeStatus::done) ++shared.done_before;
+    }
+  }
+  shared.say(fmt::format("study {}: {} nodes ({} done before), {} threads, database {}", study.name, shared.total,
+                         shared.done_before, threads, options.database_path.string()),
+             false);
+
+  const auto started = Clock::now();
+  const double cpu_before = process_cpu_seconds();
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    tbb::task_group workers;
+    for (int w = 0; w < threads; ++w) workers.run([&] { worker(shared); });
+    workers.wait();
+  });
+
+  StudyRunReport report;
+  report.threads = threads;
+  report.wall_seconds = std::chrono::duration<double>(Clock::now() - started).count();
+  report.cpu_seconds = process_cpu_seconds() - cpu_before;
+  report.preparation_core_seconds = shared.preparation_core_seconds;
+  report.case_core_seconds = shared.case_core_seconds;
+  const double until_last_start = std::chrono::duration<double>(shared.last_start - started).count();
+  report.busy_until_last_start =
+      until_last_start > 0 ? shared.busy_core_seconds_at_last_start / (until_last_start * threads) : 1.0;
+  ResultsStore store = ResultsStore::open(options.database_path);
+  for (const NodeRecord& n : store.nodes(study.name)) {
+    ++report.nodes;
+    if (n.status == NodeStatus::failed) ++report.failed;
+    if (n.status == NodeStatus::pending || n.status == NodeStatus::running) ++report.left;
+  }
+  report.already_done = shared.done_before;
+  report.completed = shared.completed;
+  return report;
+}
+
+}  // namespace triax

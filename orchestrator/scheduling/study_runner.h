@@ -1,0 +1,48 @@
+#pragma once
+// Runs a study: expands it into its stage graph, records the graph in the results database, and
+// works through the runnable nodes on a TBB thread pool — preparations first, then the cases
+// that start from them — claiming each node under a lease so that several runners can share one
+// database, checkpointing so that a killed run resumes, and committing each finished case in one
+// transaction after its HDF5 file is complete.
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+
+namespace triax {
+
+struct StudyRunOptions {
+  std::filesystem::path study_path;
+  std::filesystem::path database_path;  ///< empty: <results_dir>/<study>.sqlite
+  std::filesystem::path results_dir = "results";
+  int threads = 0;                      ///< cores to use (0: all)
+  bool retry_failed = false;            ///< failed nodes run again
+  double lease_seconds = 30.0;          ///< a worker renews its lease at a fifth of this, s
+  std::int64_t checkpoint_interval = 50000;  ///< steps between checkpoints within a stage
+  /// Progress lines for people; `interactive` = a terminal (rewrite one line) or a log.
+  std::function<void(const std::string& line, bool transient)> report;
+};
+
+struct StudyRunReport {
+  std::int64_t nodes = 0;        ///< in the study's graph (preparations + cases)
+  std::int64_t already_done = 0; ///< cache hits: done before this run started
+  std::int64_t completed = 0;    ///< finished by this run
+  std::int64_t failed = 0;       ///< failed during this run or earlier (not retried)
+  std::int64_t left = 0;         ///< neither done nor failed at the end (held by another runner)
+  double wall_seconds = 0.0;
+  double preparation_core_seconds = 0.0;  ///< wall time × threads spent in preparations
+  double case_core_seconds = 0.0;         ///< wall time × threads spent in cases
+  double cpu_seconds = 0.0;               ///< process CPU time (user + system)
+  double busy_until_last_start = 0.0;     ///< core utilisation until the last node started, 0–1
+  int threads = 0;
+};
+
+/// Runs (or continues) the study. Throws CaseFileError for an invalid study file (before any
+/// database is touched) and StoreError for database failures.
+StudyRunReport run_study(const StudyRunOptions& options);
+
+/// Default database path of a study file: <results_dir>/<study name>.sqlite.
+std::filesystem::path default_database_path(const std::filesystem::path& study_path,
+                                            const std::filesystem::path& results_dir);
+
+}  // namespace triax
