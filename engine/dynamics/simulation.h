@@ -400,6 +400,7 @@ class Simulation {
                         {pair_shift_[0].data(), pair_shift_[1].data(), pair_shift_[2].data()},
                         pair_effective_radius_.data(),
                         pair_effective_mass_.data(),
+                        pair_sum_radii_.data(),
                         history_.data(),
                         pair_force_.data(),
                         cell_.edges(),
@@ -409,8 +410,13 @@ class Simulation {
     const std::size_t pairs = list_.pair_count();
     const std::size_t batches = (pairs + kLanes - 1) / kLanes;
     parallel_blocks(batches, [&](std::size_t begin, std::size_t end, BlockSums& sums) {
+      LaneSums lanes;
       for (std::size_t b = begin; b < end; ++b)
-        evaluate_lanes(b * kLanes, static_cast<int>(std::min<std::size_t>(kLanes, pairs - b * kLanes)), law, in, sums);
+        evaluate_lanes(b * kLanes, static_cast<int>(std::min<std::size_t>(kLanes, pairs - b * kLanes)), law, in, lanes);
+      for (int d = 0; d < 3; ++d) {
+        sums.stress[d] = stdx::reduce(lanes.stress[d]);
+        sums.stiffness[d] = stdx::reduce(lanes.stiffness[d]);
+      }
     });
   }
 
@@ -422,6 +428,7 @@ class Simulation {
     const double* shift[3];       ///< image shift per axis, padded
     const double* effective_radius;  ///< padded
     const double* effective_mass;    ///< padded
+    const double* sum_radii;         ///< Ri + Rj, padded
     History* history;
     Vec3* pair_force;
     Vec3 edges;
@@ -452,10 +459,97 @@ class Simulation {
     return LaneReal([&](auto k) { return base[kStride * std::min(static_cast<int>(k), count - 1) + offset]; });
   }
 
+  /// The histories of pairs p0 + k as lanes. A full batch of 32-byte records is read with four
+  /// contiguous loads and a transpose (AVX-512), a partial one lane by lane.
+  [[gnu::always_inline]] static void load_history(const History* history, std::size_t p0, int count,
+                                                  Vec3Of<LaneReal>& tangential, LaneReal& stiffness) {
+#if defined(__AVX512F__)
+    if constexpr (kLanes == 8 && sizeof(History) == 4 * sizeof(double)) {
+      if (count == kLanes) {
+        const double* base = reinterpret_cast<const double*>(history + p0);
+        const __m512d r0 = _mm512_loadu_pd(base), r1 = _mm512_loadu_pd(base + 8);
+        const __m512d r2 = _mm512_loadu_pd(base + 16), r3 = _mm512_loadu_pd(base + 24);
+        const __m512i xy = _mm512_setr_epi64(0, 4, 8, 12, 1, 5, 9, 13);
+        const __m512i zk = _mm512_setr_epi64(2, 6, 10, 14, 3, 7, 11, 15);
+        const __m512d xy01 = _mm512_permutex2var_pd(r0, xy, r1), xy23 = _mm512_permutex2var_pd(r2, xy, r3);
+        const __m512d zk01 = _mm512_permutex2var_pd(r0, zk, r1), zk23 = _mm512_permutex2var_pd(r2, zk, r3);
+        tangential.x = LaneReal(_mm512_shuffle_f64x2(xy01, xy23, _MM_SHUFFLE(1, 0, 1, 0)));
+        tangential.y = LaneReal(_mm512_shuffle_f64x2(xy01, xy23, _MM_SHUFFLE(3, 2, 3, 2)));
+        tangential.z = LaneReal(_mm512_shuffle_f64x2(zk01, zk23, _MM_SHUFFLE(1, 0, 1, 0)));
+        stiffness = LaneReal(_mm512_shuffle_f64x2(zk01, zk23, _MM_SHUFFLE(3, 2, 3, 2)));
+        return;
+      }
+    }
+#endif
+    tangential = {gather_history(history, p0, count, 0), gather_history(history, p0, count, 1),
+                  gather_history(history, p0, count, 2)};
+    stiffness = gather_history(history, p0, count, 3);
+  }
+
+  /// Writes a full batch of histories back with the inverse transpose; false when the batch is
+  /// partial or the target has no AVX-512 (the caller stores lane by lane).
+  [[gnu::always_inline]] static bool store_history([[maybe_unused]] History* history, [[maybe_unused]] std::size_t p0,
+                                                   [[maybe_unused]] int count, [[maybe_unused]] const LaneReal& x,
+                                                   [[maybe_unused]] const LaneReal& y, [[maybe_unused]] const LaneReal& z,
+                                                   [[maybe_unused]] const LaneReal& k) {
+#if defined(__AVX512F__)
+    if constexpr (kLanes == 8 && sizeof(History) == 4 * sizeof(double)) {
+      if (count == kLanes) {
+        const __m512d vx = static_cast<__m512d>(x), vy = static_cast<__m512d>(y);
+        const __m512d vz = static_cast<__m512d>(z), vk = static_cast<__m512d>(k);
+        // Inverse of load_history: [x0 y0 z0 k0 x1 y1 z1 k1] per pair of records.
+        const __m512d xy_low = _mm512_shuffle_f64x2(vx, vy, _MM_SHUFFLE(1, 0, 1, 0));   // x0..3 y0..3
+        const __m512d xy_high = _mm512_shuffle_f64x2(vx, vy, _MM_SHUFFLE(3, 2, 3, 2));  // x4..7 y4..7
+        const __m512d zk_low = _mm512_shuffle_f64x2(vz, vk, _MM_SHUFFLE(1, 0, 1, 0));
+        const __m512d zk_high = _mm512_shuffle_f64x2(vz, vk, _MM_SHUFFLE(3, 2, 3, 2));
+        const __m512i first = _mm512_setr_epi64(0, 4, 8, 12, 1, 5, 9, 13);
+        const __m512i second = _mm512_setr_epi64(2, 6, 10, 14, 3, 7, 11, 15);
+        double* base = reinterpret_cast<double*>(history + p0);
+        _mm512_storeu_pd(base, _mm512_permutex2var_pd(xy_low, first, zk_low));
+        _mm512_storeu_pd(base + 8, _mm512_permutex2var_pd(xy_low, second, zk_low));
+        _mm512_storeu_pd(base + 16, _mm512_permutex2var_pd(xy_high, first, zk_high));
+        _mm512_storeu_pd(base + 24, _mm512_permutex2var_pd(xy_high, second, zk_high));
+        return true;
+      }
+    }
+#endif
+    return false;
+  }
+
+  /// Writes a full batch of pair forces (8 × Vec3, 24 contiguous doubles) from lanes; false when
+  /// the batch is partial or the target has no AVX-512.
+  [[gnu::always_inline]] static bool store_forces([[maybe_unused]] Vec3* pair_force, [[maybe_unused]] std::size_t p0,
+                                                  [[maybe_unused]] int count, [[maybe_unused]] const LaneReal& x,
+                                                  [[maybe_unused]] const LaneReal& y, [[maybe_unused]] const LaneReal& z) {
+#if defined(__AVX512F__)
+    if constexpr (kLanes == 8 && sizeof(Vec3) == 3 * sizeof(double)) {
+      if (count == kLanes) {
+        const __m512d vx = static_cast<__m512d>(x), vy = static_cast<__m512d>(y), vz = static_cast<__m512d>(z);
+        // [x0 y0 z0 x1 y1 z1 x2 y2] [z2 x3 y3 z3 x4 y4 z4 x5] [y5 z5 x6 y6 z6 x7 y7 z7]
+        const __m512d xy0 = _mm512_permutex2var_pd(vx, _mm512_setr_epi64(0, 8, 0, 1, 9, 0, 2, 10), vy);
+        const __m512d xy1 = _mm512_permutex2var_pd(vx, _mm512_setr_epi64(0, 3, 11, 0, 4, 12, 0, 5), vy);
+        const __m512d xy2 = _mm512_permutex2var_pd(vx, _mm512_setr_epi64(13, 0, 6, 14, 0, 7, 15, 0), vy);
+        double* base = reinterpret_cast<double*>(pair_force + p0);
+        _mm512_storeu_pd(base, _mm512_permutex2var_pd(xy0, _mm512_setr_epi64(0, 1, 8, 3, 4, 9, 6, 7), vz));
+        _mm512_storeu_pd(base + 8, _mm512_permutex2var_pd(xy1, _mm512_setr_epi64(10, 1, 2, 11, 4, 5, 12, 7), vz));
+        _mm512_storeu_pd(base + 16, _mm512_permutex2var_pd(xy2, _mm512_setr_epi64(0, 13, 2, 3, 14, 5, 6, 15), vz));
+        return true;
+      }
+    }
+#endif
+    return false;
+  }
+
   /// One SIMD batch of consecutive pairs [p0, p0 + count). Flattened: the SIMD library's small
   /// functions must all be inlined to stay in registers.
+  /// Per-lane running sums of a block (reduced across lanes once, at the block's end).
+  struct LaneSums {
+    LaneReal stress[3] = {LaneReal(0.0), LaneReal(0.0), LaneReal(0.0)};
+    LaneReal stiffness[3] = {LaneReal(0.0), LaneReal(0.0), LaneReal(0.0)};
+  };
+
   [[gnu::flatten]] static void evaluate_lanes(std::size_t p0, int count, const Law& law, const LaneInputs& in,
-                                              BlockSums& sums) {
+                                              LaneSums& sums) {
     static_assert(sizeof(PositionRadius) == 4 * sizeof(double) && sizeof(VelocityMass) == 4 * sizeof(double));
     static_assert(sizeof(History) % sizeof(double) == 0 && offsetof(History, tangential_stiffness) == 3 * sizeof(double));
     const double* pos = reinterpret_cast<const double*>(in.pos);
@@ -467,7 +561,7 @@ class Simulation {
         (gather_records(pos, second, 0) - gather_records(pos, first, 0) + contiguous(in.shift[0])) * LaneReal(in.edges.x),
         (gather_records(pos, second, 1) - gather_records(pos, first, 1) + contiguous(in.shift[1])) * LaneReal(in.edges.y),
         (gather_records(pos, second, 2) - gather_records(pos, first, 2) + contiguous(in.shift[2])) * LaneReal(in.edges.z)};
-    const LaneReal sum_radii = gather_records(pos, first, 3) + gather_records(pos, second, 3);
+    const LaneReal sum_radii = contiguous(in.sum_radii);
     const LaneReal distance = square_root(dot(branch, branch));
     const LaneReal overlap = sum_radii - distance;
     const Vec3Of<LaneReal> normal = branch * (LaneReal(1.0) / distance);
@@ -475,9 +569,9 @@ class Simulation {
         gather_records(vel, second, 0) - gather_records(vel, first, 0) + LaneReal(in.rate.x) * branch.x,
         gather_records(vel, second, 1) - gather_records(vel, first, 1) + LaneReal(in.rate.y) * branch.y,
         gather_records(vel, second, 2) - gather_records(vel, first, 2) + LaneReal(in.rate.z) * branch.z};
-    Vec3Of<LaneReal> tangential{gather_history(in.history, p0, count, 0), gather_history(in.history, p0, count, 1),
-                                gather_history(in.history, p0, count, 2)};
-    LaneReal stiffness = gather_history(in.history, p0, count, 3);
+    Vec3Of<LaneReal> tangential;
+    LaneReal stiffness;
+    load_history(in.history, p0, count, tangential, stiffness);
     const ContactForce<LaneReal> result =
         law.template force_kernel<LaneReal>(overlap, normal, velocity, contiguous(in.effective_radius),
                                             contiguous(in.effective_mass), tangential, stiffness, in.dt);
@@ -485,19 +579,24 @@ class Simulation {
     const LaneReal zero(0.0);
     const Vec3Of<LaneReal> elastic_on_j = normal * result.normal_force - tangential;  // −(elastic force on i)
     const LaneReal axial[3] = {normal.x * branch.x, normal.y * branch.y, normal.z * branch.z};
-    sums.stress[0] += stdx::reduce(select(touching, elastic_on_j.x * branch.x, zero));
-    sums.stress[1] += stdx::reduce(select(touching, elastic_on_j.y * branch.y, zero));
-    sums.stress[2] += stdx::reduce(select(touching, elastic_on_j.z * branch.z, zero));
-    for (int d = 0; d < 3; ++d)
-      sums.stiffness[d] += stdx::reduce(select(touching, result.normal_stiffness * axial[d] * axial[d], zero));
+    sums.stress[0] += select(touching, elastic_on_j.x * branch.x, zero);
+    sums.stress[1] += select(touching, elastic_on_j.y * branch.y, zero);
+    sums.stress[2] += select(touching, elastic_on_j.z * branch.z, zero);
+    for (int d = 0; d < 3; ++d) sums.stiffness[d] += select(touching, result.normal_stiffness * axial[d] * axial[d], zero);
+    const LaneReal tx = select(touching, tangential.x, zero), ty = select(touching, tangential.y, zero);
+    const LaneReal tz = select(touching, tangential.z, zero), tk = select(touching, stiffness, zero);
+    const LaneReal fx = select(touching, result.total.x, zero), fy = select(touching, result.total.y, zero);
+    const LaneReal fz = select(touching, result.total.z, zero);
+    if (store_history(in.history, p0, count, tx, ty, tz, tk) && store_forces(in.pair_force, p0, count, fx, fy, fz))
+      return;
     alignas(64) double out[7][kLanes];
-    select(touching, tangential.x, zero).copy_to(out[0], stdx::vector_aligned);
-    select(touching, tangential.y, zero).copy_to(out[1], stdx::vector_aligned);
-    select(touching, tangential.z, zero).copy_to(out[2], stdx::vector_aligned);
-    select(touching, stiffness, zero).copy_to(out[3], stdx::vector_aligned);
-    select(touching, result.total.x, zero).copy_to(out[4], stdx::vector_aligned);
-    select(touching, result.total.y, zero).copy_to(out[5], stdx::vector_aligned);
-    select(touching, result.total.z, zero).copy_to(out[6], stdx::vector_aligned);
+    tx.copy_to(out[0], stdx::vector_aligned);
+    ty.copy_to(out[1], stdx::vector_aligned);
+    tz.copy_to(out[2], stdx::vector_aligned);
+    tk.copy_to(out[3], stdx::vector_aligned);
+    fx.copy_to(out[4], stdx::vector_aligned);
+    fy.copy_to(out[5], stdx::vector_aligned);
+    fz.copy_to(out[6], stdx::vector_aligned);
     for (int k = 0; k < count; ++k) {
       in.history[p0 + k] = History{{out[0][k], out[1][k], out[2][k]}, out[3][k]};
       in.pair_force[p0 + k] = {out[4][k], out[5][k], out[6][k]};
@@ -652,13 +751,13 @@ class Simulation {
     double reach = 0.0;
     for (const History& h : history_) reach = std::max(reach, Law::reach(h));
     list_range_ = 2.0 * max_radius_ + reach;
-    VerletList next;
-    next.build(scaled_positions, radii, cell_.edges(), config_.skin + reach);
-    const std::vector<std::int64_t> from = next.match(list_);
-    std::vector<History> next_history(next.pair_count(), History{});
+    // Build into the spare list (reusing its buffers), then swap: the old list becomes the spare.
+    spare_list_.build(scaled_positions, radii, cell_.edges(), config_.skin + reach);
+    const std::vector<std::int64_t> from = spare_list_.match(list_);
+    std::vector<History> next_history(spare_list_.pair_count(), History{});
     for (std::size_t p = 0; p < from.size(); ++p)
       if (from[p] >= 0) next_history[p] = history_[static_cast<std::size_t>(from[p])];
-    list_ = std::move(next);
+    std::swap(list_, spare_list_);
     history_ = std::move(next_history);
     prepare_pairs();
     reference_position_ = std::move(scaled_positions);
@@ -680,6 +779,7 @@ class Simulation {
     for (auto& axis : pair_shift_) axis.resize(padded);
     pair_effective_radius_.resize(padded);
     pair_effective_mass_.resize(padded);
+    pair_sum_radii_.resize(padded);
     for (std::size_t i = 0; i < n; ++i) {
       for (std::uint32_t p = list_.row_begin(i); p < list_.row_begin(i + 1); ++p) {
         const std::uint32_t j = list_.second(p);
@@ -691,6 +791,7 @@ class Simulation {
         pair_shift_[2][p] = shift.z;
         pair_effective_radius_[p] = effective_radius(position_[i].radius, position_[j].radius);
         pair_effective_mass_[p] = effective_mass(velocity_[i].mass, velocity_[j].mass);
+        pair_sum_radii_[p] = position_[i].radius + position_[j].radius;
       }
     }
     for (std::size_t p = pairs; p < padded; ++p) {
@@ -700,6 +801,7 @@ class Simulation {
       for (auto& axis : pair_shift_) axis[p] = pairs > 0 ? axis[last] : 0.0;
       pair_effective_radius_[p] = pairs > 0 ? pair_effective_radius_[last] : 1.0;
       pair_effective_mass_[p] = pairs > 0 ? pair_effective_mass_[last] : 1.0;
+      pair_sum_radii_[p] = pairs > 0 ? pair_sum_radii_[last] : 0.0;
     }
   }
 
@@ -772,6 +874,7 @@ class Simulation {
 
   // pairs
   VerletList list_;
+  VerletList spare_list_;
   std::vector<History> history_;
   std::vector<Vec3> pair_force_;
   std::vector<std::uint32_t> pair_first_;
@@ -779,6 +882,7 @@ class Simulation {
   std::vector<double> pair_shift_[3];
   std::vector<double> pair_effective_radius_;
   std::vector<double> pair_effective_mass_;
+  std::vector<double> pair_sum_radii_;
 
   // neighbour-list upkeep
   std::vector<Vec3> reference_position_;

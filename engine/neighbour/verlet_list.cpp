@@ -43,13 +43,21 @@ BinGrid bin_particles(const std::vector<Vec3>& scaled, const Vec3& edges, double
 }
 
 /// The distinct bins at offsets −1, 0, +1 along one axis (fewer when the axis has < 3 bins).
-std::vector<int> neighbour_bins(int bin, int count) {
-  std::vector<int> out;
-  for (int d = -1; d <= 1; ++d) {
-    const int b = ((bin + d) % count + count) % count;
-    if (std::find(out.begin(), out.end(), b) == out.end()) out.push_back(b);
+struct NeighbourBins {
+  std::array<int, 3> bins{};
+  int count = 0;
+};
+std::vector<NeighbourBins> neighbour_bins(int count) {
+  std::vector<NeighbourBins> table(static_cast<std::size_t>(count));
+  for (int bin = 0; bin < count; ++bin) {
+    NeighbourBins& out = table[static_cast<std::size_t>(bin)];
+    for (int d = -1; d <= 1; ++d) {
+      const int b = ((bin + d) % count + count) % count;
+      if (std::find(out.bins.begin(), out.bins.begin() + out.count, b) == out.bins.begin() + out.count)
+        out.bins[static_cast<std::size_t>(out.count++)] = b;
+    }
   }
-  return out;
+  return table;
 }
 
 }  // namespace
@@ -61,23 +69,22 @@ void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double
   const double bin_size = 2.0 * max_radius + range_padding;
   const BinGrid grid = bin_particles(scaled, edges, bin_size);
 
-  struct Candidate {
-    std::uint32_t j;
-    ImageShift shift;
-  };
-  std::vector<std::vector<Candidate>> rows(n);
+  const std::array<std::vector<NeighbourBins>, 3> stencil{neighbour_bins(grid.count[0]), neighbour_bins(grid.count[1]),
+                                                          neighbour_bins(grid.count[2])};
+  auto& rows = candidate_rows_;
+  rows.resize(n);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const Vec3& si = scaled[i];
       auto& row = rows[i];
       row.clear();
-      const auto xs = neighbour_bins(grid.bin_of(si, 0), grid.count[0]);
-      const auto ys = neighbour_bins(grid.bin_of(si, 1), grid.count[1]);
-      const auto zs = neighbour_bins(grid.bin_of(si, 2), grid.count[2]);
-      for (int bz : zs)
-        for (int by : ys)
-          for (int bx : xs) {
-            const int bin = grid.linear(bx, by, bz);
+      const NeighbourBins& xs = stencil[0][static_cast<std::size_t>(grid.bin_of(si, 0))];
+      const NeighbourBins& ys = stencil[1][static_cast<std::size_t>(grid.bin_of(si, 1))];
+      const NeighbourBins& zs = stencil[2][static_cast<std::size_t>(grid.bin_of(si, 2))];
+      for (int cz = 0; cz < zs.count; ++cz)
+        for (int cy = 0; cy < ys.count; ++cy)
+          for (int cx = 0; cx < xs.count; ++cx) {
+            const int bin = grid.linear(xs.bins[cx], ys.bins[cy], zs.bins[cz]);
             for (std::uint32_t m = grid.bin_begin[bin]; m < grid.bin_begin[bin + 1]; ++m) {
               const std::uint32_t j = grid.members[m];
               if (j <= i) continue;

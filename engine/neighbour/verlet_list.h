@@ -50,6 +50,13 @@ class VerletList {
  private:
   void build_columns();
 
+  /// Per-particle candidate buffers of the last build, kept to reuse their memory.
+  struct Candidate {
+    std::uint32_t j;
+    ImageShift shift;
+  };
+  std::vector<std::vector<Candidate>> candidate_rows_;
+
   std::vector<std::uint32_t> row_begin_;
   std::vector<std::uint32_t> second_;
   std::vector<ImageShift> shift_;
