@@ -1,0 +1,72 @@
+#pragma once
+// The analysis stage of a study (docs/analysis.md): reads the finished cases of a study from its
+// results database, runs the fits of fits.h over them, and turns the results into `fits` and
+// `correlations` rows. `triax fit` stores them, `triax calibrate` reads the c'(Γ) back.
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "orchestrator/fitting/fits.h"
+#include "orchestrator/store/results_store.h"
+
+namespace triax::fitting {
+
+/// What the analysis needs of one finished case (cases ⨝ case_summaries).
+struct CaseResult {
+  std::string label;                   ///< nodes.label, for messages
+  std::string density;                 ///< "loose" or "medium_dense"
+  double bond_strength_j_m2 = 0.0;     ///< Γ, J/m²
+  double confining_pressure_pa = 0.0;  ///< σc, Pa
+  double peak_sigma1_pa = 0.0;         ///< Pa (NaN when NULL)
+  double peak_sigma3_pa = 0.0;         ///< Pa (NaN when NULL)
+  double critical_p_pa = 0.0;          ///< Pa (NaN when NULL)
+  double critical_void_ratio = 0.0;    ///< NaN when NULL
+};
+
+/// The studies of the database, by name.
+std::vector<std::string> studies_in(const ResultsStore& store);
+/// The finished cases of `study` (through study_nodes).
+std::vector<CaseResult> read_case_results(const ResultsStore& store, const std::string& study);
+
+/// The fit kinds and correlation kinds the analysis writes.
+inline constexpr const char* kMohrCoulomb = "mohr_coulomb";
+inline constexpr const char* kMohrCoulombFixedPhi = "mohr_coulomb_fixed_phi";
+inline constexpr const char* kCriticalStateLine = "critical_state_line";
+inline constexpr const char* kCohesionOfGamma = "c_prime_vs_gamma";
+inline constexpr const char* kLambdaOfGamma = "lambda_vs_gamma";
+inline constexpr const char* kE1OfGamma = "e1_vs_gamma";
+
+struct StudyAnalysis {
+  std::map<std::string, std::vector<FitRecord>> fits;                  ///< by fit kind (every kind present)
+  std::map<std::string, std::vector<CorrelationRecord>> correlations;  ///< by kind (every kind present)
+  std::vector<std::string> notes;  ///< for people: what was skipped or is exact, and why
+};
+
+/// Every fit of MODEL.md §7 over `cases`. Never throws for degenerate groups: it leaves them out
+/// and says why in `notes`.
+StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases);
+
+/// Replaces the study's rows of every kind of `analysis` (kinds with no row are emptied), so that
+/// running the analysis twice gives the same rows.
+void store_analysis(ResultsStore& store, const std::string& study, const StudyAnalysis& analysis);
+
+/// A c'(Γ) (or any correlation) rebuilt from its stored row.
+CorrelationFit correlation_from_record(const std::string& form, const std::string& coefficients_json,
+                                       const std::string& quality_json);
+
+/// The stored chosen c'(Γ) of `density` and that density's φ, for calibration.
+struct CohesionModel {
+  std::string study;
+  std::string density;
+  double phi_deg = 0.0;  ///< the density's average φ, degrees
+  CorrelationFit cohesion;
+};
+/// Throws FitError when the database holds no chosen c'(Γ) for the density (run `triax fit`).
+CohesionModel read_cohesion_model(const ResultsStore& store, const std::string& density,
+                                  const std::optional<std::string>& study = std::nullopt);
+
+/// The number of a flat JSON object's key ("key": 1.5), NaN when absent or null.
+double json_number(const std::string& json, const std::string& key);
+
+}  // namespace triax::fitting
