@@ -1,0 +1,285 @@
+#include "orchestrator/fitting/study_analysis.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <set>
+
+#include <fmt/format.h>
+
+namespace triax::fitting {
+namespace {
+
+constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+
+std::string quoted_sql(const std::string& text) {
+  std::string out = "'";
+  for (const char c : text) out += c == '\'' ? std::string("''") : std::string(1, c);
+  return out + "'";
+}
+
+double number_or_nan(const std::string& text) { return text.empty() ? nan : std::strtod(text.c_str(), nullptr); }
+
+/// A JSON number, or null for NaN and infinities (JSON has neither).
+std::string json(double value) { return std::isfinite(value) ? fmt::format("{}", value) : "null"; }
+
+std::optional<double> stored(double value) {
+  return std::isfinite(value) ? std::optional<double>(value) : std::nullopt;
+}
+
+std::string gamma_text(double gamma) { return fmt::format("Γ = {:g} J/m²", gamma); }
+
+std::string correlation_coefficients_json(const CorrelationFit& fit, const std::string& value_unit) {
+  std::string out = fmt::format("{{\"value_unit\": \"{}\"", value_unit);
+  for (std::size_t i = 0; i < fit.coefficients.size(); ++i)
+    out += fmt::format(", \"{0}\": {1}, \"{0}_standard_error\": {2}", fit.coefficient_names[i],
+                       json(fit.coefficients[i]), json(fit.standard_errors[i]));
+  return out + "}";
+}
+
+std::string correlation_quality_json(const CorrelationFit& fit) {
+  return fmt::format("{{\"criterion\": \"AICc\", \"aicc\": {}, \"sse\": {}, \"r_squared\": {}, \"residual_sd\": {}, "
+                     "\"n\": {}, \"gamma_min_j_m2\": {}, \"gamma_max_j_m2\": {}}}",
+                     json(fit.aicc), json(fit.sse), json(fit.r_squared), json(fit.residual_standard_deviation), fit.n,
+                     json(fit.gamma_min), json(fit.gamma_max));
+}
+
+/// Fits every candidate form of `kind` for one density and appends the rows (the best by AICc chosen).
+void add_correlations(StudyAnalysis& analysis, const std::string& kind, const std::string& density,
+                      const std::vector<double>& gamma, const std::vector<double>& value,
+                      const std::vector<CorrelationForm>& forms, const std::string& value_unit) {
+  try {
+    const std::vector<CorrelationFit> fits = fit_correlation_candidates(gamma, value, forms);
+    for (std::size_t i = 0; i < fits.size(); ++i)
+      analysis.correlations[kind].push_back({density, to_string(fits[i].form),
+                                             correlation_coefficients_json(fits[i], value_unit),
+                                             correlation_quality_json(fits[i]), i == 0});
+    if (!std::isfinite(fits[0].aicc))
+      analysis.notes.push_back(fmt::format("{} {}: {} points are too few for AICc; kept the simplest form ({}), "
+                                           "which passes exactly through them",
+                                           kind, density, gamma.size(), to_string(fits[0].form)));
+  } catch (const FitError& e) {
+    analysis.notes.push_back(fmt::format("{} {}: not fitted: {}", kind, density, e.what()));
+  }
+}
+
+}  // namespace
+
+std::vector<std::string> studies_in(const ResultsStore& store) {
+  std::vector<std::string> names;
+  for (const auto& row : store.query("SELECT name FROM studies ORDER BY name").rows) names.push_back(row[0]);
+  return names;
+}
+
+std::vector<CaseResult> read_case_results(const ResultsStore& store, const std::string& study) {
+  const QueryResult result = store.query(
+      "SELECT n.label, c.density, c.bond_strength_j_m2, c.confining_pressure_pa, s.peak_sigma1_pa, "
+      "s.peak_sigma3_pa, s.critical_p_pa, s.critical_void_ratio "
+      "FROM study_nodes m JOIN nodes n ON n.key = m.key JOIN cases c ON c.key = m.key "
+      "JOIN case_summaries s ON s.key = m.key WHERE m.study = " +
+      quoted_sql(study) + " ORDER BY c.density, c.bond_strength_j_m2, c.confining_pressure_pa");
+  std::vector<CaseResult> cases;
+  for (const auto& row : result.rows)
+    cases.push_back({row[0], row[1], number_or_nan(row[2]), number_or_nan(row[3]), number_or_nan(row[4]),
+                     number_or_nan(row[5]), number_or_nan(row[6]), number_or_nan(row[7])});
+  return cases;
+}
+
+StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
+  StudyAnalysis analysis;
+  for (const char* kind : {kMohrCoulomb, kMohrCoulombFixedPhi, kCriticalStateLine}) analysis.fits[kind];
+  for (const char* kind : {kCohesionOfGamma, kLambdaOfGamma, kE1OfGamma}) analysis.correlations[kind];
+
+  std::map<std::string, std::map<double, std::vector<CaseResult>>> by_density;
+  std::set<double> all_gammas;
+  for (const CaseResult& c : cases) by_density[c.density][c.bond_strength_j_m2].push_back(c), all_gammas.insert(c.bond_strength_j_m2);
+
+  // Mohr–Coulomb per density and Γ, then c' with the density's φ, then c'(Γ).
+  for (const auto& [density, by_gamma] : by_density) {
+    std::vector<MohrCoulombFit> envelopes;
+    std::map<double, std::vector<PeakState>> peaks_by_gamma;
+    for (const auto& [gamma, group] : by_gamma) {
+      std::vector<PeakState>& peaks = peaks_by_gamma[gamma];
+      for (const CaseResult& c : group) peaks.push_back({c.peak_sigma1_pa, c.peak_sigma3_pa});
+      try {
+        const MohrCoulombFit fit = fit_mohr_coulomb(peaks);
+        envelopes.push_back(fit);
+        const bool exact = fit.n == 2;
+        const std::string details =
+            fmt::format("{{\"exact\": {}, \"confining_pressures_pa\": [{}]}}", exact ? "true" : "false",
+                        [&] {
+                          std::string list;
+                          for (const CaseResult& c : group) list += (list.empty() ? "" : ", ") + json(c.confining_pressure_pa);
+                          return list;
+                        }());
+        const auto r_squared = exact ? std::nullopt : stored(fit.r_squared);
+        analysis.fits[kMohrCoulomb].push_back(
+            {density, gamma, "phi_deg", fit.phi_deg, stored(fit.phi_standard_error_deg), r_squared, fit.n, details});
+        analysis.fits[kMohrCoulomb].push_back(
+            {density, gamma, "c_pa", fit.c_pa, stored(fit.c_standard_error_pa), r_squared, fit.n, details});
+        if (exact)
+          analysis.notes.push_back(fmt::format("mohr_coulomb {} {}: only 2 pressures: the line is exact (R² = 1 by "
+                                               "construction), stored without standard errors or R²",
+                                               density, gamma_text(gamma)));
+      } catch (const FitError& e) {
+        analysis.notes.push_back(fmt::format("mohr_coulomb {} {}: not fitted: {}", density, gamma_text(gamma), e.what()));
+      }
+    }
+    if (envelopes.empty()) continue;
+    const Average phi = average_friction_angle(envelopes);
+    analysis.fits[kMohrCoulombFixedPhi].push_back(
+        {density, std::nullopt, "phi_deg", phi.value, stored(phi.standard_error), std::nullopt, phi.n,
+         fmt::format("{{\"averaged_over\": \"bond strengths\", \"count\": {}}}", phi.n)});
+    std::vector<double> gammas, cohesions;
+    for (const auto& [gamma, peaks] : peaks_by_gamma) {
+      try {
+        const Average cohesion = mean_cohesion_with_fixed_friction(peaks, phi.value);
+        analysis.fits[kMohrCoulombFixedPhi].push_back(
+            {density, gamma, "c_prime_pa", cohesion.value, stored(cohesion.standard_error), std::nullopt, cohesion.n,
+             fmt::format("{{\"phi_deg\": {}}}", json(phi.value))});
+        gammas.push_back(gamma);
+        cohesions.push_back(cohesion.value);
+      } catch (const FitError& e) {
+        analysis.notes.push_back(fmt::format("mohr_coulomb_fixed_phi {} {}: not computed: {}", density, gamma_text(gamma), e.what()));
+      }
+    }
+    add_correlations(analysis, kCohesionOfGamma, density, gammas, cohesions, cohesion_forms(), "Pa");
+  }
+
+  // Critical state lines per Γ: both densities pooled and each alone, with the F-test of one line.
+  std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> lambda_of, e1_of;  // density → (Γ, value)
+  for (const double gamma : all_gammas) {
+    std::vector<CriticalState> pooled_states;
+    std::vector<CriticalStateLine> separate;
+    const auto record = [&](const std::string& density, const std::vector<CriticalState>& states,
+                            const std::string& extra_details) -> std::optional<CriticalStateLine> {
+      try {
+        const CriticalStateLine line = fit_critical_state_line(states);
+        const bool exact = line.n == 2;
+        const std::string details = fmt::format("{{\"exact\": {}{}}}", exact ? "true" : "false", extra_details);
+        const auto r_squared = exact ? std::nullopt : stored(line.r_squared);
+        analysis.fits[kCriticalStateLine].push_back(
+            {density, gamma, "e1", line.e1, stored(line.e1_standard_error), r_squared, line.n, details});
+        analysis.fits[kCriticalStateLine].push_back(
+            {density, gamma, "lambda", line.lambda, stored(line.lambda_standard_error), r_squared, line.n, details});
+        lambda_of[density].first.push_back(gamma), lambda_of[density].second.push_back(line.lambda);
+        e1_of[density].first.push_back(gamma), e1_of[density].second.push_back(line.e1);
+        if (exact)
+          analysis.notes.push_back(fmt::format("critical_state_line {} {}: 2 points only: exact, no standard errors",
+                                               density, gamma_text(gamma)));
+        return line;
+      } catch (const FitError& e) {
+        analysis.notes.push_back(fmt::format("critical_state_line {} {}: not fitted: {}", density, gamma_text(gamma), e.what()));
+        return std::nullopt;
+      }
+    };
+    bool every_density_fitted = true;
+    for (const auto& [density, by_gamma] : by_density) {
+      const auto found = by_gamma.find(gamma);
+      if (found == by_gamma.end()) continue;
+      std::vector<CriticalState> states;
+      for (const CaseResult& c : found->second) states.push_back({c.critical_p_pa, c.critical_void_ratio});
+      pooled_states.insert(pooled_states.end(), states.begin(), states.end());
+      const auto line = record(density, states, "");
+      if (line) separate.push_back(*line);
+      else every_density_fitted = false;
+    }
+    if (by_density.size() < 2) continue;
+    std::string test_details;
+    if (!every_density_fitted) {
+      test_details = ", \"one_line_test\": \"not computed: a density has no line of its own\"";
+    } else {
+      try {
+        const CriticalStateLine pooled = fit_critical_state_line(pooled_states);
+        const PooledLineTest test = test_pooled_line(pooled, separate);
+        test_details = fmt::format(", \"one_line_test\": {{\"f\": {}, \"dof1\": {}, \"dof2\": {}, \"p_value\": {}}}",
+                                   json(test.f_statistic), test.numerator_dof, test.denominator_dof, json(test.p_value));
+      } catch (const FitError& e) {
+        test_details = fmt::format(", \"one_line_test\": \"not computed: {}\"", e.what());
+        analysis.notes.push_back(fmt::format("critical_state_line {}: one-line F-test not computed: {}", gamma_text(gamma), e.what()));
+      }
+    }
+    record("pooled", pooled_states, test_details);
+  }
+  for (const auto& [density, points] : lambda_of)
+    add_correlations(analysis, kLambdaOfGamma, density, points.first, points.second, critical_state_forms(), "1");
+  for (const auto& [density, points] : e1_of)
+    add_correlations(analysis, kE1OfGamma, density, points.first, points.second, critical_state_forms(), "1");
+  return analysis;
+}
+
+void store_analysis(ResultsStore& store, const std::string& study, const StudyAnalysis& analysis) {
+  for (const auto& [kind, rows] : analysis.fits) store.replace_fits(study, kind, rows);
+  for (const auto& [kind, rows] : analysis.correlations) store.replace_correlations(study, kind, rows);
+}
+
+double json_number(const std::string& json_text, const std::string& key) {
+  const std::string pattern = "\"" + key + "\":";
+  const std::size_t at = json_text.find(pattern);
+  if (at == std::string::npos) return nan;
+  const char* start = json_text.c_str() + at + pattern.size();
+  char* end = nullptr;
+  const double value = std::strtod(start, &end);
+  return end == start ? nan : value;
+}
+
+CorrelationFit correlation_from_record(const std::string& form, const std::string& coefficients_json,
+                                       const std::string& quality_json) {
+  CorrelationFit fit;
+  bool known = false;
+  for (const CorrelationForm candidate : cohesion_forms())
+    if (form == to_string(candidate)) fit.form = candidate, known = true;
+  if (!known) throw FitError(fmt::format("stored correlation has an unknown form '{}'", form));
+  const std::vector<std::string> names =
+      fit.form == CorrelationForm::linear      ? std::vector<std::string>{"a", "b"}
+      : fit.form == CorrelationForm::quadratic ? std::vector<std::string>{"a", "b", "c"}
+      : fit.form == CorrelationForm::power     ? std::vector<std::string>{"a", "b", "k"}
+                                               : std::vector<std::string>{"a", "b", "gamma0_j_m2"};
+  for (const std::string& name : names) {
+    const double value = json_number(coefficients_json, name);
+    if (!std::isfinite(value))
+      throw FitError(fmt::format("stored {} correlation lacks coefficient '{}': {}", form, name, coefficients_json));
+    fit.coefficient_names.push_back(name);
+    fit.coefficients.push_back(value);
+    fit.standard_errors.push_back(json_number(coefficients_json, name + "_standard_error"));
+  }
+  fit.sse = json_number(quality_json, "sse");
+  fit.r_squared = json_number(quality_json, "r_squared");
+  fit.aicc = json_number(quality_json, "aicc");
+  fit.residual_standard_deviation = json_number(quality_json, "residual_sd");
+  fit.n = static_cast<int>(json_number(quality_json, "n"));
+  fit.gamma_min = json_number(quality_json, "gamma_min_j_m2");
+  fit.gamma_max = json_number(quality_json, "gamma_max_j_m2");
+  return fit;
+}
+
+CohesionModel read_cohesion_model(const ResultsStore& store, const std::string& density,
+                                  const std::optional<std::string>& study) {
+  const QueryResult found = store.query(fmt::format(
+      "SELECT study, form, coefficients_json, quality_json FROM correlations WHERE kind = '{}' AND density = {} "
+      "AND chosen = 1{} ORDER BY study",
+      kCohesionOfGamma, quoted_sql(density), study ? " AND study = " + quoted_sql(*study) : std::string()));
+  if (found.rows.empty())
+    throw FitError(fmt::format("{} holds no c'(Γ) correlation for density '{}'{} (run `triax fit` first; "
+                               "densities are loose, medium_dense)",
+                               store.path().string(), density, study ? " in study " + *study : std::string()));
+  if (found.rows.size() > 1) {
+    std::string names;
+    for (const auto& row : found.rows) names += (names.empty() ? "" : ", ") + row[0];
+    throw FitError(fmt::format("several studies have a c'(Γ) for {}: {}; choose one with --study", density, names));
+  }
+  CohesionModel model;
+  model.study = found.rows[0][0];
+  model.density = density;
+  model.cohesion = correlation_from_record(found.rows[0][1], found.rows[0][2], found.rows[0][3]);
+  const QueryResult phi = store.query(fmt::format(
+      "SELECT value FROM fits WHERE study = {} AND fit_kind = '{}' AND density = {} AND parameter = 'phi_deg' "
+      "AND bond_strength IS NULL",
+      quoted_sql(model.study), kMohrCoulombFixedPhi, quoted_sql(density)));
+  if (phi.rows.empty() || phi.rows[0][0].empty())
+    throw FitError(fmt::format("study {} has no friction angle for {} (run `triax fit` again)", model.study, density));
+  model.phi_deg = number_or_nan(phi.rows[0][0]);
+  return model;
+}
+
+}  // namespace triax::fitting
