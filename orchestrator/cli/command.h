@@ -31,5 +31,7 @@ int run_command(const Arguments& args);
 int study_command(const Arguments& args);
 int query_command(const Arguments& args);
 int contact_curve_command(const Arguments& args);
+int fit_command(const Arguments& args);
+int calibrate_command(const Arguments& args);
 
 }  // namespace triax::cli

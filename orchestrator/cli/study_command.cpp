@@ -20,10 +20,13 @@ namespace {
 
 constexpr const char* kStudyUsage =
     "usage: triax study run FILE [--threads N] [--db PATH] [--results DIR] [--retry-failed]\n"
+    "                            [--checkpoint-interval STEPS] [--lease SECONDS]\n"
     "       triax study status FILE|DB [--db PATH] [--csv]\n"
     "       triax study export DB DIR     (one CSV per table)\n"
     "  run     runs or continues the study: finished nodes are cache hits, interrupted ones continue\n"
     "          from their checkpoint, failed ones run again only with --retry-failed.\n"
+    "          A node being run is held under a lease (default 30 s, renewed while it runs); after a\n"
+    "          crash its node is taken up again once the lease has expired.\n"
     "  status  a table of the study's nodes: state, attempts, wall time, failure.\n";
 
 std::filesystem::path database_for(const std::string& file_or_db, const OptionReader& options) {
@@ -35,7 +38,7 @@ std::filesystem::path database_for(const std::string& file_or_db, const OptionRe
 }
 
 int study_run(const Arguments& args) {
-  const OptionReader options(args, {"threads", "db", "results", "checkpoint-interval"}, {"retry-failed", "help"});
+  const OptionReader options(args, {"threads", "db", "results", "checkpoint-interval", "lease"}, {"retry-failed", "help"});
   if (options.flag("help") || options.positionals().size() != 1) {
     fmt::print("{}", kStudyUsage);
     if (!options.flag("help")) throw UsageError("expected one study file");
@@ -49,6 +52,8 @@ int study_run(const Arguments& args) {
   if (run.threads < 0) throw UsageError("--threads must be at least 1 (0 = all cores)");
   run.retry_failed = options.flag("retry-failed");
   run.checkpoint_interval = options.integer("checkpoint-interval", 50000);
+  run.lease_seconds = options.number("lease", 30.0);
+  if (!(run.lease_seconds >= 1.0)) throw UsageError("--lease must be at least 1 s");
   const bool terminal = isatty(fileno(stderr)) != 0;
   auto last = std::chrono::steady_clock::now() - std::chrono::hours(1);
   run.report = [&](const std::string& line, bool transient) {

@@ -1,0 +1,179 @@
+// The analysis stage on a small synthetic database built through the store API: a reference-like
+// study (2 densities × 4 pressures × 5 Γ) whose peaks follow a known Mohr–Coulomb law and whose
+// critical states follow one known line. `triax fit` recovers them, is idempotent, and every SQL
+// query documented in docs/analysis.md runs and answers.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "orchestrator/fitting/study_analysis.h"
+#include "orchestrator/store/results_store.h"
+
+namespace triax::fitting {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr double true_phi_deg = 30.0;
+double true_cohesion_pa(double gamma) { return 4e3 + 1500.0 * std::pow(gamma, 0.8); }
+double true_critical_void_ratio(double gamma, double p_pa) {
+  return 0.85 + 0.002 * gamma - (0.03 + 0.0002 * gamma) * std::log(p_pa / 1e3);
+}
+
+/// A deterministic, zero-mean wobble so that the fits are not exact (relative amplitude `size`).
+double wobble(int index, double size) { return size * std::sin(1.7 * index + 0.3); }
+
+class AnalysisDatabase : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
+    folder_ = fs::temp_directory_path() / fmt::format("triax-analysis-{}-{}", getpid(), test->name());
+    fs::remove_all(folder_);
+    fs::create_directories(folder_);
+    database_ = folder_ / "reference.sqlite";
+    ResultsStore store = ResultsStore::open(database_);
+    struct Case {
+      std::string key;
+      CaseRecord record;
+    };
+    std::vector<Case> cases;
+    std::vector<NodeSpec> nodes;
+    for (const std::string density : {"loose", "medium_dense"})
+      for (const double gamma : {0.0, 10.0, 20.0, 30.0, 40.0})
+        for (const double pressure : {100e3, 300e3, 500e3, 1000e3}) {
+          Case c;
+          c.key = fmt::format("{}-G{:g}-p{:g}", density, gamma, pressure / 1e3);
+          c.record.density = density;
+          c.record.bond_strength_j_m2 = gamma;
+          c.record.confining_pressure_pa = pressure;
+          c.record.fidelity = "synthetic";
+          c.record.code_version = "test";
+          cases.push_back(c);
+          nodes.push_back({.key = c.key, .kind = NodeKind::triaxial_case, .study = "reference", .label = c.key});
+        }
+    store.register_study("reference", "studies/reference.toml", "synthetic", nodes);
+    const double sin_phi = std::sin(true_phi_deg * std::numbers::pi / 180.0);
+    const double cos_phi = std::cos(true_phi_deg * std::numbers::pi / 180.0);
+    int index = 0;
+    for (const Case& c : cases) {
+      ASSERT_TRUE(store.claim_node(c.key, "test", 60.0));
+      const double sigma3 = c.record.confining_pressure_pa, gamma = c.record.bond_strength_j_m2;
+      SummaryRecord summary;
+      summary.peak_sigma3_pa = sigma3;
+      summary.peak_sigma1_pa = (sigma3 * (1.0 + sin_phi) + 2.0 * true_cohesion_pa(gamma) * cos_phi) / (1.0 - sin_phi) *
+                               (1.0 + wobble(index, 0.01));
+      summary.peak_q_pa = summary.peak_sigma1_pa - sigma3;
+      summary.critical_p_pa = 2.0 * sigma3;
+      summary.critical_void_ratio = true_critical_void_ratio(gamma, summary.critical_p_pa) + wobble(index, 0.002);
+      std::vector<SeriesRow> curve(3);
+      for (int row = 0; row < 3; ++row) {
+        curve[row].stage = static_cast<int>(StageId::shear);
+        curve[row].axial_strain = 0.1 * row;
+        curve[row].deviator_stress = summary.peak_q_pa * row / 2.0;
+      }
+      store.complete_case(c.key, "test", c.record, summary, curve, {.wall_seconds = 1.0});
+      ++index;
+    }
+  }
+  void TearDown() override { fs::remove_all(folder_); }
+
+  fs::path folder_;
+  fs::path database_;
+};
+
+StudyAnalysis fit_study(const fs::path& database) {
+  ResultsStore store = ResultsStore::open(database);
+  const StudyAnalysis analysis = analyse_cases(read_case_results(store, "reference"));
+  store_analysis(store, "reference", analysis);
+  return analysis;
+}
+
+/// The ```sql blocks of docs/analysis.md.
+std::vector<std::string> documented_queries() {
+  std::ifstream in(fs::path(TRIAX_SOURCE_DIR) / "docs" / "analysis.md");
+  std::vector<std::string> queries;
+  std::string current;
+  bool inside = false;
+  for (std::string line; std::getline(in, line);) {
+    if (!inside && line == "```sql") inside = true, current.clear();
+    else if (inside && line == "```") inside = false, queries.push_back(current);
+    else if (inside) current += line + "\n";
+  }
+  return queries;
+}
+
+TEST_F(AnalysisDatabase, FitRecoversTheLawsAndIsIdempotent) {
+  const StudyAnalysis analysis = fit_study(database_);
+  const ResultsStore store = ResultsStore::open_read_only(database_);
+  const QueryResult phi = store.query(
+      "SELECT value, standard_error FROM fits WHERE fit_kind = 'mohr_coulomb_fixed_phi' AND parameter = 'phi_deg' "
+      "AND density = 'loose'");
+  ASSERT_EQ(phi.rows.size(), 1u);
+  EXPECT_NEAR(std::stod(phi.rows[0][0]), true_phi_deg, 1.0);
+  const std::string all_rows = "SELECT fit_kind, density, bond_strength, parameter, value, standard_error, r_squared, "
+                               "n, details_json FROM fits ORDER BY 1, 2, 3, 4";
+  const std::string all_correlations =
+      "SELECT kind, density, form, coefficients_json, quality_json, chosen FROM correlations ORDER BY 1, 2, 3";
+  const QueryResult first_fits = store.query(all_rows), first_correlations = store.query(all_correlations);
+  EXPECT_EQ(first_fits.rows.size(), 2u * 5u * 2u + 2u * (1u + 5u) + 3u * 5u * 2u);
+  fit_study(database_);
+  EXPECT_EQ(store.query(all_rows).rows, first_fits.rows);
+  EXPECT_EQ(store.query(all_correlations).rows, first_correlations.rows);
+
+  // One line serves both densities here: the F-test must not reject it.
+  const QueryResult p_values = store.query(
+      "SELECT json_extract(details_json, '$.one_line_test.p_value') FROM fits WHERE fit_kind = 'critical_state_line' "
+      "AND density = 'pooled' AND parameter = 'lambda'");
+  ASSERT_EQ(p_values.rows.size(), 5u);
+  for (const auto& row : p_values.rows) EXPECT_GT(std::stod(row[0]), 0.001);
+}
+
+TEST_F(AnalysisDatabase, CalibrationFindsTheGammaOfAPeakOfTheLaw) {
+  fit_study(database_);
+  const ResultsStore store = ResultsStore::open_read_only(database_);
+  const CohesionModel model = read_cohesion_model(store, "loose");
+  const double sin_phi = std::sin(model.phi_deg * std::numbers::pi / 180.0);
+  const double cos_phi = std::cos(model.phi_deg * std::numbers::pi / 180.0);
+  const double sigma3 = 250e3, gamma = 25.0;
+  const double sigma1 = (sigma3 * (1.0 + sin_phi) + 2.0 * model.cohesion.evaluate(gamma) * cos_phi) / (1.0 - sin_phi);
+  const Calibration calibration =
+      invert_correlation(model.cohesion, cohesion_of_lab_peak(sigma3, sigma1 - sigma3, model.phi_deg));
+  EXPECT_NEAR(calibration.gamma, gamma, 1e-6);
+  EXPECT_THROW(read_cohesion_model(store, "very_dense"), FitError);
+}
+
+TEST_F(AnalysisDatabase, EveryDocumentedQueryAnswers) {
+  fit_study(database_);
+  const ResultsStore store = ResultsStore::open_read_only(database_);
+  const std::vector<std::string> queries = documented_queries();
+  ASSERT_GE(queries.size(), 5u);
+  for (const std::string& sql : queries) {
+    QueryResult result;
+    ASSERT_NO_THROW(result = store.query(sql)) << sql;
+    EXPECT_FALSE(result.rows.empty()) << sql;
+  }
+}
+
+TEST_F(AnalysisDatabase, TheCommandsRun) {
+  const std::string triax = std::string("'") + TRIAX_EXECUTABLE + "'";
+  const std::string quiet = " > '" + (folder_ / "out.txt").string() + "' 2>&1";
+  EXPECT_EQ(std::system((triax + " fit '" + database_.string() + "'" + quiet).c_str()), 0);
+  EXPECT_EQ(std::system((triax + " calibrate '" + database_.string() + "' --csv '" + TRIAX_SOURCE_DIR +
+                         "/studies/example-lab-peaks.csv'" + quiet)
+                            .c_str()),
+            0);
+  EXPECT_NE(std::system((triax + " calibrate '" + database_.string() + "' --density loose" + quiet).c_str()), 0);
+}
+
+}  // namespace
+}  // namespace triax::fitting
