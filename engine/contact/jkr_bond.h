@@ -45,6 +45,17 @@ class JkrBond {
         critical_contact_radius_(std::cbrt(0.75 * effective_radius * critical_force_ / effective_modulus)),
         overlap_scale_(critical_contact_radius_ * critical_contact_radius_ / effective_radius) {}
 
+  /// The relations of a pair bonded with `break_overlap` α_break = −α_c/3 (m, as bond() stored
+  /// it): a_c = sqrt(α_c R*) instead of a cube root, for the force loop.
+  static JkrBond of_bond(double effective_modulus, double effective_radius, double bond_strength, double break_overlap) {
+    JkrBond relations;
+    relations.critical_force_ = 1.5 * std::numbers::pi * bond_strength * effective_radius;
+    relations.overlap_scale_ = -3.0 * break_overlap;
+    relations.critical_contact_radius_ = std::sqrt(relations.overlap_scale_ * effective_radius);
+    (void)effective_modulus;
+    return relations;
+  }
+
   /// Fnc = 1.5 π Γ R*, magnitude of the largest tensile force, N (MODEL.md eq. 3.4c)
   [[nodiscard]] double critical_force() const { return critical_force_; }
   /// a_c, contact radius at the maximum tension: a_c³ = 3 R* Fnc / (4 E*), m
@@ -81,6 +92,8 @@ class JkrBond {
   [[nodiscard]] double normal_force(double overlap) const { return at_overlap(overlap).normal_force; }
 
  private:
+  JkrBond() = default;
+
   double critical_force_;           ///< Fnc, N
   double critical_contact_radius_;  ///< a_c, m
   double overlap_scale_;            ///< α_c = a_c²/R*, m
@@ -146,14 +159,20 @@ struct BondedHertzMindlin {
   }
 
   Params params;
+  /// The unbonded law of these parameters (set with them: the law is a value, never mutated).
+  HertzMindlin unbonded{{params.effective_modulus, params.effective_shear_modulus, params.friction, params.damping}};
+  /// sqrt(kt/kn) = sqrt(4 G*/E*)
+  double tangential_damping_ratio = unbonded.tangential_damping_ratio;
 
   /// The unbonded law these parameters give.
-  [[nodiscard]] HertzMindlin hertz() const {
-    return HertzMindlin{{params.effective_modulus, params.effective_shear_modulus, params.friction, params.damping}};
-  }
+  [[nodiscard]] const HertzMindlin& hertz() const { return unbonded; }
   /// The JKR relations of a pair of effective radius R* (m).
   [[nodiscard]] JkrBond jkr(double effective_radius) const {
     return JkrBond(params.effective_modulus, effective_radius, params.bond_strength);
+  }
+  /// The JKR relations of a bonded pair, from what bond() stored in its history.
+  [[nodiscard]] JkrBond jkr(double effective_radius, const History& history) const {
+    return JkrBond::of_bond(params.effective_modulus, effective_radius, params.bond_strength, history.break_overlap);
   }
 
   /// The bonding event (MODEL.md §6 step 4): a touching Hertz pair (α > 0, m) becomes bonded; the new
@@ -169,7 +188,7 @@ struct BondedHertzMindlin {
   /// Elastic normal force Fn (N, positive repulsive) at `overlap` (m) for the pair's state.
   [[nodiscard]] double normal_force(double overlap, double effective_radius, const History& history) const {
     if (history.state == BondState::bonded) {
-      return interacts(overlap, history) ? jkr(effective_radius).normal_force(overlap) : 0.0;
+      return interacts(overlap, history) ? jkr(effective_radius, history).normal_force(overlap) : 0.0;
     }
     return hertz().normal_force(overlap, effective_radius);
   }
@@ -181,7 +200,7 @@ struct BondedHertzMindlin {
       separate(history);  // the bond breaks; the pair is apart (α < 0): no Hertz force
       return Vec3{};
     }
-    const JkrBond relations = jkr(contact.effective_radius);
+    const JkrBond relations = jkr(contact.effective_radius, history);
     const JkrBond::State jkr_state = relations.at_overlap(contact.overlap);
     // MODEL.md §3.2–3.3 with the JKR contact radius: kt = 8 G* a, kn = 2 E* a (damping only).
     const double normal_stiffness = 2.0 * params.effective_modulus * jkr_state.contact_radius;
@@ -191,8 +210,7 @@ struct BondedHertzMindlin {
         history.tangential_force, history.tangential_stiffness, tangential_stiffness, sliding_limit, contact, time_step);
     const double normal_speed = dot(contact.relative_velocity, contact.normal);
     const double normal_damping = 2.0 * params.damping * std::sqrt(contact.effective_mass * normal_stiffness);
-    const double tangential_damping =
-        normal_damping * std::sqrt(4.0 * params.effective_shear_modulus / params.effective_modulus);
+    const double tangential_damping = normal_damping * tangential_damping_ratio;
     return contact.normal * (normal_damping * normal_speed - jkr_state.normal_force) + history.tangential_force +
            tangential_velocity * tangential_damping;
   }

@@ -3,6 +3,7 @@
 // critical states follow one known line. `triax fit` recovers them, is idempotent, and every SQL
 // query documented in docs/analysis.md runs and answers.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -168,10 +169,16 @@ TEST_F(AnalysisDatabase, TheCommandsRun) {
   const std::string triax = std::string("'") + TRIAX_EXECUTABLE + "'";
   const std::string quiet = " > '" + (folder_ / "out.txt").string() + "' 2>&1";
   EXPECT_EQ(std::system((triax + " fit '" + database_.string() + "'" + quiet).c_str()), 0);
-  EXPECT_EQ(std::system((triax + " calibrate '" + database_.string() + "' --csv '" + TRIAX_SOURCE_DIR +
-                         "/studies/example-lab-peaks.csv'" + quiet)
+  // A peak of the synthetic law at Γ ≈ 20 J/m²: σ3 = 250 kPa, q ≈ 571 kPa.
+  EXPECT_EQ(std::system((triax + " calibrate '" + database_.string() + "' --density loose --sigma3 250000 --q 571000" +
+                         quiet)
                             .c_str()),
             0);
+  // The example file reads (its invented peaks may fall outside this law: exit code 1, not a usage error 2).
+  const int example = std::system((triax + " calibrate '" + database_.string() + "' --csv '" + TRIAX_SOURCE_DIR +
+                                   "/studies/example-lab-peaks.csv'" + quiet)
+                                      .c_str());
+  EXPECT_TRUE(WIFEXITED(example) && WEXITSTATUS(example) <= 1);
   EXPECT_NE(std::system((triax + " calibrate '" + database_.string() + "' --density loose" + quiet).c_str()), 0);
 }
 
