@@ -8,7 +8,7 @@
 
 #include <fmt/format.h>
 
-#include "engine/io/case_output.h"
+#include "orchestrator/scheduling/case_recording.h"
 #include "engine/protocol/triaxial_test.h"
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
@@ -16,15 +16,6 @@
 
 namespace triax::cli {
 namespace {
-
-const std::vector<SeriesColumn>& series_columns() {
-  static const std::vector<SeriesColumn> columns = {
-      {"axial_strain", ""},         {"volumetric_strain", ""}, {"sigma_x", "Pa"},  {"sigma_y", "Pa"},
-      {"sigma_z", "Pa"},            {"p", "Pa"},               {"q", "Pa"},        {"void_ratio", ""},
-      {"bonds_intact", ""},         {"bonded_contacts", ""},   {"contacts", ""},          {"Z", ""},          {"Zm", ""},
-      {"inertial_number", ""},      {"kinetic_energy", "J"},   {"unbalanced_force_ratio", ""}};
-  return columns;
-}
 
 std::string format_duration(double seconds) {
   if (!(seconds >= 0.0) || seconds > 1e7) return "?";
@@ -68,20 +59,7 @@ int run_command(const Arguments& args) {
   if (!resuming && !restart && std::filesystem::exists(h5_path))
     throw UsageError(fmt::format("{} exists from an earlier finished run; pass --restart to run the case again",
                                  h5_path.string()));
-  CaseOutputOptions output_options;
-  output_options.creator_version = TRIAX_VERSION;
-  output_options.overwrite = true;
-  CaseOutput output = resuming ? CaseOutput::open_for_append(h5_path) : CaseOutput::create(h5_path, output_options);
-  if (!resuming) {
-    std::istringstream canonical(d.case_canonical_text());
-    for (std::string line; std::getline(canonical, line);) {
-      const auto eq = line.find('=');
-      if (eq != std::string::npos) output.set_parameter(line.substr(0, eq), std::string_view(line).substr(eq + 1));
-    }
-    output.set_parameter("name", name);
-    output.set_parameter("fidelity", d.fidelity.preset);
-  }
-  output.series().declare(series_columns());
+  CaseOutput output = open_case_output(h5_path, resuming, d, {{"name", name}});
 
   const bool quiet = options.flag("quiet");
   const bool terminal = isatty(fileno(stderr)) != 0;
@@ -92,35 +70,10 @@ int run_command(const Arguments& args) {
   run.checkpoint_path = checkpoint_path;
   run.checkpoint_interval = options.integer("checkpoint-interval", 50000);
   run.resumed = [&](std::int64_t step) {
-    output.truncate_after(step);  // rows written after the checkpoint are recomputed
     if (!quiet) fmt::print(stderr, "continuing {} from its checkpoint at step {}\n", name, step);
   };
-  run.hooks.record_interval = d.record_interval > 0 ? d.record_interval : 1000;
-  run.hooks.snapshot_strains = d.snapshot_strains;
-  run.hooks.record = [&](const SeriesRow& r) {
-    output.series().append(r.step, r.time, stage_name(static_cast<StageId>(r.stage)),
-                           {r.axial_strain, r.volumetric_strain, r.sigma_x, r.sigma_y, r.sigma_z, r.mean_stress,
-                            r.deviator_stress, r.void_ratio, static_cast<double>(r.bonds_intact),
-                            static_cast<double>(r.bonded_contacts), static_cast<double>(r.contacts), r.coordination, r.mechanical_coordination,
-                            r.inertial_number, r.kinetic_energy, r.unbalanced_force_ratio});
-  };
-  run.hooks.bond_break = [&](const BondBreakEvent& b, double strain) {
-    BondBreak row;
-    row.step = b.step;
-    row.time = static_cast<double>(b.step) * d.time_step();
-    row.axial_strain = strain;
-    row.particle_i = b.particle_i;
-    row.particle_j = b.particle_j;
-    row.normal_force = b.normal_force;
-    row.tangential_force = b.tangential_force;
-    row.overlap = b.overlap;
-    output.append_break(row);
-  };
-  run.hooks.snapshot = [&](const Packing& packing, std::int64_t step, double time) {
-    output.append_snapshot(step, time, packing);
-  };
+  record_into(output, d, run);
   run.hooks.warning = [&](const std::string& message) { fmt::print(stderr, "\nwarning: {}\n", message); };
-  std::int64_t shear_start_step = -1;
   run.hooks.progress = [&](const Progress& p) {
     if (quiet || p.last_row == nullptr) return;
     const auto now = std::chrono::steady_clock::now();
@@ -129,11 +82,16 @@ int run_command(const Arguments& args) {
     const SeriesRow& r = *p.last_row;
     const double elapsed = std::chrono::duration<double>(now - started).count();
     const double rate = static_cast<double>(r.step) / std::max(elapsed, 1e-9);
-    std::string eta = "?";
+    // The shear's length is known; a preparation stage ends at its steady state, at the latest at
+    // its step budget: before the shear the ETA is an upper bound.
+    const double shear_steps = d.fidelity.final_axial_strain / d.fidelity.shear_strain_rate / d.time_step();
+    std::string eta;
     if (p.stage == StageId::shear) {
-      if (shear_start_step < 0) shear_start_step = r.step - p.stage_steps;
       const double remaining = (p.final_axial_strain - p.axial_strain) / d.fidelity.shear_strain_rate / d.time_step();
       eta = format_duration(remaining / std::max(rate, 1e-9));
+    } else {
+      const double budget = static_cast<double>(std::max<std::int64_t>(0, d.fidelity.first_compression_max_steps - p.stage_steps));
+      eta = "≤ " + format_duration((budget + shear_steps) / std::max(rate, 1e-9));
     }
     fmt::print(stderr, "{}{:<26} εa {:6.3f}  q {:9.4g} Pa  p {:9.4g} Pa  e {:.4f}  bonds {:6}  {:8.0f} steps/s  ETA {}{}",
                terminal ? "\r" : "", stage_name(p.stage), r.axial_strain, r.deviator_stress, r.mean_stress,

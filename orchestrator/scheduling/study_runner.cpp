@@ -14,7 +14,7 @@
 #include <tbb/task_arena.h>
 #include <tbb/task_group.h>
 
-#include "engine/io/case_output.h"
+#include "orchestrator/scheduling/case_recording.h"
 #include "engine/protocol/triaxial_test.h"
 #include "orchestrator/store/case_records.h"
 #include "orchestrator/store/results_store.h"
@@ -26,16 +26,6 @@ namespace triax {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-/// Columns of the case HDF5 time series (docs/output-format.md).
-const std::vector<SeriesColumn>& series_columns() {
-  static const std::vector<SeriesColumn> columns = {
-      {"axial_strain", ""},    {"volumetric_strain", ""}, {"sigma_x", "Pa"},        {"sigma_y", "Pa"},
-      {"sigma_z", "Pa"},       {"p", "Pa"},               {"q", "Pa"},              {"void_ratio", ""},
-      {"bonds_intact", ""},    {"bonded_contacts", ""},   {"contacts", ""},         {"Z", ""},
-      {"Zm", ""},              {"inertial_number", ""},   {"kinetic_energy", "J"},  {"unbalanced_force_ratio", ""}};
-  return columns;
-}
 
 std::string short_key(const std::string& key) { return key.substr(0, 12); }
 
@@ -142,45 +132,9 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
   const std::filesystem::path h5_path = shared.paths.output(node.label, node.key);
   const bool resuming = std::filesystem::exists(run.checkpoint_path) && std::filesystem::exists(h5_path);
   if (!resuming) std::filesystem::remove(run.checkpoint_path);
-  CaseOutputOptions output_options;
-  output_options.creator_version = TRIAX_VERSION;
-  output_options.overwrite = true;
-  CaseOutput output = resuming ? CaseOutput::open_for_append(h5_path) : CaseOutput::create(h5_path, output_options);
-  if (!resuming) {
-    std::istringstream canonical(d.case_canonical_text());
-    for (std::string line; std::getline(canonical, line);) {
-      const auto eq = line.find('=');
-      if (eq != std::string::npos) output.set_parameter(line.substr(0, eq), std::string_view(line).substr(eq + 1));
-    }
-    output.set_parameter("name", node.label);
-    output.set_parameter("study", shared.study.name);
-    output.set_parameter("key", node.key);
-  }
-  output.series().declare(series_columns());
-  run.resumed = [&](std::int64_t step) { output.truncate_after(step); };
-  run.hooks.record = [&](const SeriesRow& r) {
-    output.series().append(r.step, r.time, stage_name(static_cast<StageId>(r.stage)),
-                           {r.axial_strain, r.volumetric_strain, r.sigma_x, r.sigma_y, r.sigma_z, r.mean_stress,
-                            r.deviator_stress, r.void_ratio, static_cast<double>(r.bonds_intact),
-                            static_cast<double>(r.bonded_contacts), static_cast<double>(r.contacts), r.coordination,
-                            r.mechanical_coordination, r.inertial_number, r.kinetic_energy, r.unbalanced_force_ratio});
-  };
-  run.hooks.bond_break = [&](const BondBreakEvent& b, double strain) {
-    BondBreak row;
-    row.step = b.step;
-    row.time = static_cast<double>(b.step) * d.time_step();
-    row.axial_strain = strain;
-    row.particle_i = b.particle_i;
-    row.particle_j = b.particle_j;
-    row.normal_force = b.normal_force;
-    row.tangential_force = b.tangential_force;
-    row.overlap = b.overlap;
-    output.append_break(row);
-  };
-  run.hooks.snapshot_strains = d.snapshot_strains;
-  run.hooks.snapshot = [&](const Packing& packing, std::int64_t step, double time) {
-    output.append_snapshot(step, time, packing);
-  };
+  CaseOutput output = open_case_output(h5_path, resuming, d,
+                                       {{"name", node.label}, {"study", shared.study.name}, {"key", node.key}});
+  record_into(output, d, run);
   std::vector<SeriesRow> rows;
   const CaseSummary summary = run_triaxial_test(d, run, &rows);
   output.close();  // the HDF5 file is complete before the database says the case is done

@@ -1,0 +1,69 @@
+#include "orchestrator/scheduling/case_recording.h"
+
+#include <sstream>
+
+namespace triax {
+namespace {
+
+const std::vector<SeriesColumn>& series_columns() {
+  static const std::vector<SeriesColumn> columns = {
+      {"axial_strain", ""},    {"volumetric_strain", ""}, {"sigma_x", "Pa"},        {"sigma_y", "Pa"},
+      {"sigma_z", "Pa"},       {"p", "Pa"},               {"q", "Pa"},              {"void_ratio", ""},
+      {"bonds_intact", ""},    {"bonded_contacts", ""},   {"contacts", ""},         {"Z", ""},
+      {"Zm", ""},              {"inertial_number", ""},   {"kinetic_energy", "J"},  {"unbalanced_force_ratio", ""}};
+  return columns;
+}
+
+}  // namespace
+
+CaseOutput open_case_output(const std::filesystem::path& path, bool resuming, const CaseDescription& d,
+                            const std::vector<std::pair<std::string, std::string>>& extra) {
+  CaseOutputOptions options;
+  options.creator_version = TRIAX_VERSION;
+  options.overwrite = true;
+  CaseOutput output = resuming ? CaseOutput::open_for_append(path) : CaseOutput::create(path, options);
+  if (!resuming) {
+    std::istringstream canonical(d.case_canonical_text());
+    for (std::string line; std::getline(canonical, line);) {
+      const auto eq = line.find('=');
+      if (eq != std::string::npos) output.set_parameter(line.substr(0, eq), std::string_view(line).substr(eq + 1));
+    }
+    output.set_parameter("fidelity", d.fidelity.preset);
+    for (const auto& [key, value] : extra) output.set_parameter(key, value);
+  }
+  output.series().declare(series_columns());
+  return output;
+}
+
+void record_into(CaseOutput& output, const CaseDescription& d, RunOptions& run) {
+  run.hooks.record = [&output](const SeriesRow& r) {
+    output.series().append(r.step, r.time, stage_name(static_cast<StageId>(r.stage)),
+                           {r.axial_strain, r.volumetric_strain, r.sigma_x, r.sigma_y, r.sigma_z, r.mean_stress,
+                            r.deviator_stress, r.void_ratio, static_cast<double>(r.bonds_intact),
+                            static_cast<double>(r.bonded_contacts), static_cast<double>(r.contacts), r.coordination,
+                            r.mechanical_coordination, r.inertial_number, r.kinetic_energy, r.unbalanced_force_ratio});
+  };
+  const double time_step = d.time_step();
+  run.hooks.bond_break = [&output, time_step](const BondBreakEvent& b, double strain) {
+    BondBreak row;
+    row.step = b.step;
+    row.time = static_cast<double>(b.step) * time_step;
+    row.axial_strain = strain;
+    row.particle_i = b.particle_i;
+    row.particle_j = b.particle_j;
+    row.normal_force = b.normal_force;
+    row.tangential_force = b.tangential_force;
+    row.overlap = b.overlap;
+    output.append_break(row);
+  };
+  run.hooks.snapshot_strains = d.snapshot_strains;
+  run.hooks.snapshot = [&output](const Packing& packing, std::int64_t step, double time) {
+    output.append_snapshot(step, time, packing);
+  };
+  run.resumed = [&output, user = run.resumed](std::int64_t step) {
+    output.truncate_after(step);  // rows written after the checkpoint are recomputed
+    if (user) user(step);
+  };
+}
+
+}  // namespace triax
