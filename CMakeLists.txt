@@ -30,7 +30,10 @@ endif()
 add_library(triax_flags INTERFACE)
 target_compile_options(triax_flags INTERFACE -Wall -Wextra -Wpedantic
   # sqrt never sets errno here: lets the compiler emit the bare instruction in the contact kernels.
-  -fno-math-errno)
+  -fno-math-errno
+  # GCC 12 reports its own AVX-512 intrinsics (_mm512_undefined_*) as maybe uninitialized when they
+  # are inlined into the SIMD kernels (GCC bug 105593, fixed in GCC 13).
+  $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-maybe-uninitialized>)
 if(TRIAX_NATIVE)
   target_compile_options(triax_flags INTERFACE -march=native)
 endif()

@@ -50,6 +50,11 @@ std::string owner_name() {
 
 /// Shared by the workers of one run.
 struct Shared {
+  Shared(const StudyRunOptions& run_options, const StageGraph& stage_graph, const StudyDefinition& definition,
+         Paths folders, std::string worker, int cores)
+      : options(run_options), graph(stage_graph), study(definition), paths(std::move(folders)),
+        owner(std::move(worker)), threads(cores) {}
+
   const StudyRunOptions& options;
   const StageGraph& graph;
   const StudyDefinition& study;
@@ -252,12 +257,10 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
   if (options.database_path.empty()) options.database_path = options.results_dir / (study.name + ".sqlite");
   const int threads = options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 
-  Shared shared{options, graph, study};
-  shared.paths = {options.results_dir / "preparations", options.results_dir / "cases"};
+  Shared shared(options, graph, study, {options.results_dir / "preparations", options.results_dir / "cases"},
+                owner_name(), threads);
   std::filesystem::create_directories(shared.paths.preparations);
   std::filesystem::create_directories(shared.paths.cases);
-  shared.owner = owner_name();
-  shared.threads = threads;
 
   std::vector<NodeSpec> specs;
   for (const StageNode& n : graph.nodes) {

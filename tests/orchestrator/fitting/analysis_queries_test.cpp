@@ -60,7 +60,12 @@ class AnalysisDatabase : public ::testing::Test {
           c.record.fidelity = "synthetic";
           c.record.code_version = "test";
           cases.push_back(c);
-          nodes.push_back({.key = c.key, .kind = NodeKind::triaxial_case, .study = "reference", .label = c.key});
+          NodeSpec spec;
+          spec.key = c.key;
+          spec.kind = NodeKind::triaxial_case;
+          spec.study = "reference";
+          spec.label = c.key;
+          nodes.push_back(spec);
         }
     store.register_study("reference", "studies/reference.toml", "synthetic", nodes);
     const double sin_phi = std::sin(true_phi_deg * std::numbers::pi / 180.0);
@@ -82,7 +87,9 @@ class AnalysisDatabase : public ::testing::Test {
         curve[row].axial_strain = 0.1 * row;
         curve[row].deviator_stress = summary.peak_q_pa * row / 2.0;
       }
-      store.complete_case(c.key, "test", c.record, summary, curve, {.wall_seconds = 1.0});
+      NodeOutcome outcome;
+      outcome.wall_seconds = 1.0;
+      store.complete_case(c.key, "test", c.record, summary, curve, outcome);
       ++index;
     }
   }
