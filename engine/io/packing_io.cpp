@@ -52,6 +52,19 @@ double parse_number(const std::string& field, const std::filesystem::path& path,
   throw PackingFileError(fmt::format("{}:{}: '{}' is not a number", path.string(), line_number, field));
 }
 
+/// The first `count` whitespace-separated fields of a data-file line, each a number.
+std::vector<double> leading_numbers(const std::string& row, std::size_t count, const char* layout,
+                                    const std::filesystem::path& path, int line_number) {
+  std::vector<std::string> fields;
+  std::istringstream tokens(row);
+  for (std::string field; fields.size() < count && tokens >> field;) fields.push_back(field);
+  if (fields.size() < count)
+    throw PackingFileError(fmt::format("{}:{}: the line needs {} ('{}')", path.string(), line_number, layout, row));
+  std::vector<double> numbers;
+  for (const std::string& field : fields) numbers.push_back(parse_number(field, path, line_number));
+  return numbers;
+}
+
 void check_packing(const Packing& p, const std::filesystem::path& path) {
   for (int k = 0; k < 3; ++k)
     if (!(p.cell_edges[k] > 0.0))
@@ -175,14 +188,7 @@ Packing read_packing_lammps(const std::filesystem::path& path) {
         ++line_number;
         const std::string row = strip(line);
         if (row.empty()) continue;
-        std::vector<std::string> fields;
-        std::istringstream tokens(row);
-        for (std::string field; tokens >> field;) fields.push_back(field);
-        if (fields.size() < 7)
-          throw PackingFileError(fmt::format("{}:{}: atom line needs id type diameter density x y z",
-                                             path.string(), line_number));
-        std::vector<double> v;
-        for (std::size_t k = 0; k < 7; ++k) v.push_back(parse_number(fields[k], path, line_number));
+        const auto v = leading_numbers(row, 7, "id type diameter density x y z", path, line_number);
         read.push_back({static_cast<long>(v[0]), {v[4] - lo[0], v[5] - lo[1], v[6] - lo[2]}, 0.5 * v[2], {}});
       }
     } else if (text == "Velocities") {
@@ -191,13 +197,7 @@ Packing read_packing_lammps(const std::filesystem::path& path) {
         ++line_number;
         const std::string row = strip(line);
         if (row.empty()) continue;
-        std::vector<std::string> fields;
-        std::istringstream tokens(row);
-        for (std::string field; tokens >> field;) fields.push_back(field);
-        if (fields.size() < 4)
-          throw PackingFileError(fmt::format("{}:{}: velocity line needs id vx vy vz", path.string(), line_number));
-        std::vector<double> v;
-        for (std::size_t k = 0; k < 4; ++k) v.push_back(parse_number(fields[k], path, line_number));
+        const auto v = leading_numbers(row, 4, "id vx vy vz", path, line_number);
         velocities[static_cast<long>(v[0])] = {v[1], v[2], v[3]};
         ++count;
       }
