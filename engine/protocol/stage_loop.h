@@ -126,7 +126,11 @@ struct StageCursor {
   std::vector<Sample> window;
   std::uint64_t next_snapshot = 0;
   bool snapshots_initialised = false;
+  bool warned_inertial = false;  ///< the quasi-static warning was given in this stage
 };
+
+/// Inertial number above which a shear is not quasi-static (MODEL.md §5).
+inline constexpr double kQuasiStaticInertialNumber = 1e-3;
 
 struct StageHooks {
   std::function<void(const SeriesRow&)> record;       ///< each recorded row
@@ -185,6 +189,13 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
       if (record_now || done) {
         const SeriesRow row = make_row(sim, material, stage, origin);
         if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
+        // MODEL.md §5: quasi-static while I ≲ 1e-3; say so once per stage when the shear leaves it.
+        if (row.inertial_number > kQuasiStaticInertialNumber && !cursor.warned_inertial && hooks.warning) {
+          cursor.warned_inertial = true;
+          hooks.warning(fmt::format("{}: inertial number {:.2g} at εa = {:.3f} is above {:g}: the shear is no "
+                                    "longer quasi-static (lower the strain rate)",
+                                    stage_name(stage), row.inertial_number, strain, kQuasiStaticInertialNumber));
+        }
         if (hooks.record) hooks.record(row);
         if (hooks.progress) hooks.progress({stage, steps, strain, rule.final_axial_strain, &row});
       }

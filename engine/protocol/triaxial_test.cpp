@@ -130,6 +130,7 @@ struct Run {
     writer.put("cursor.window", cursor.window);
     writer.put_value("cursor.next_snapshot", cursor.next_snapshot);
     writer.put_value("cursor.snapshots_initialised", static_cast<std::uint8_t>(cursor.snapshots_initialised));
+    writer.put_value("cursor.warned_inertial", static_cast<std::uint8_t>(cursor.warned_inertial));
     writer.put("rows", rows);
     put_state(writer, "scene", sim.state());
     writer.commit(path);
@@ -198,6 +199,8 @@ SimulationState<History> load(const CheckpointReader& reader, Run& run, std::str
   run.cursor.window = reader.get<StageCursor::Sample>("cursor.window");
   run.cursor.next_snapshot = reader.get_value<std::uint64_t>("cursor.next_snapshot");
   run.cursor.snapshots_initialised = reader.get_value<std::uint8_t>("cursor.snapshots_initialised") != 0;
+  run.cursor.warned_inertial =
+      reader.has("cursor.warned_inertial") && reader.get_value<std::uint8_t>("cursor.warned_inertial") != 0;
   run.rows = reader.get<SeriesRow>("rows");
   return get_state<History>(reader, "scene");
 }
