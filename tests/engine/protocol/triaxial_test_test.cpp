@@ -50,7 +50,19 @@ void expect_same_rows(const std::vector<SeriesRow>& a, const std::vector<SeriesR
     EXPECT_EQ(std::memcmp(&a[k], &b[k], sizeof(SeriesRow)), 0) << "row " << k << " at step " << a[k].step;
 }
 
-class Resume : public ::testing::TestWithParam<std::int64_t> {};
+/// Where to cut the run: in the middle of these stages of the uninterrupted run (so the test does
+/// not depend on how many steps a build's rounding makes the stages take).
+class Resume : public ::testing::TestWithParam<std::pair<int, int>> {};
+
+std::int64_t middle_of_stages(const std::vector<SeriesRow>& rows, int first_stage, int last_stage) {
+  std::int64_t begin = -1, end = -1;
+  for (const SeriesRow& r : rows) {
+    if (r.stage < first_stage || r.stage > last_stage) continue;
+    if (begin < 0) begin = r.step;
+    end = r.step;
+  }
+  return (begin + end) / 2;
+}
 
 TEST_P(Resume, CutAndResumedRunEqualsTheUninterruptedOneBitForBit) {
   const CaseDescription d = small_case(20.0);
@@ -64,7 +76,8 @@ TEST_P(Resume, CutAndResumedRunEqualsTheUninterruptedOneBitForBit) {
   RunOptions cut = plain;
   cut.checkpoint_path = checkpoint;
   cut.checkpoint_interval = 3000;
-  const std::int64_t stop_at = GetParam();
+  const std::int64_t stop_at = middle_of_stages(reference, GetParam().first, GetParam().second);
+  ASSERT_GT(stop_at, 0);
   cut.hooks.record = [&](const SeriesRow& row) {
     if (row.step >= stop_at) throw Interrupt{};
   };
@@ -93,7 +106,12 @@ TEST_P(Resume, CutAndResumedRunEqualsTheUninterruptedOneBitForBit) {
 }
 
 // Cut in the first compression, in the later compressions, and in the shear.
-INSTANTIATE_TEST_SUITE_P(Cuts, Resume, ::testing::Values(20000, 45000, 77000));
+INSTANTIATE_TEST_SUITE_P(Cuts, Resume,
+                         ::testing::Values(std::pair{static_cast<int>(StageId::first_compression),
+                                                     static_cast<int>(StageId::first_compression)},
+                                           std::pair{static_cast<int>(StageId::compression_to_bonding),
+                                                     static_cast<int>(StageId::compression_to_confinement)},
+                                           std::pair{static_cast<int>(StageId::shear), static_cast<int>(StageId::shear)}));
 
 TEST(TriaxialTest, CaseFromAPreparedSampleEqualsTheCaseFromScratch) {
   const std::filesystem::path prepared = scratch("prepared.ckp");
