@@ -125,7 +125,6 @@ struct StageCursor {
   std::int64_t steps = 0;
   std::vector<Sample> window;
   std::uint64_t next_snapshot = 0;
-  bool snapshots_initialised = false;
   bool warned_inertial = false;  ///< the quasi-static warning was given in this stage
 };
 
@@ -159,10 +158,6 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
   const std::size_t window_samples = static_cast<std::size_t>(rule.window_steps / check_interval) + 1;
   std::int64_t& steps = cursor.steps;
   std::uint64_t& next_snapshot = cursor.next_snapshot;
-  if (!cursor.snapshots_initialised && rule.kind == StopRule::Kind::axial_strain && origin.axial_edge > 0.0) {
-    // Snapshots at strains already passed (e.g. 0 at the start) are taken at the first step.
-    cursor.snapshots_initialised = true;
-  }
   const double dt = sim.time_step();
   while (true) {
     sim.step();

@@ -129,7 +129,6 @@ struct Run {
     writer.put_value("cursor.steps", cursor.steps);
     writer.put("cursor.window", cursor.window);
     writer.put_value("cursor.next_snapshot", cursor.next_snapshot);
-    writer.put_value("cursor.snapshots_initialised", static_cast<std::uint8_t>(cursor.snapshots_initialised));
     writer.put_value("cursor.warned_inertial", static_cast<std::uint8_t>(cursor.warned_inertial));
     writer.put("rows", rows);
     put_state(writer, "scene", sim.state());
@@ -198,7 +197,6 @@ SimulationState<History> load(const CheckpointReader& reader, Run& run, std::str
   run.cursor.steps = reader.get_value<std::int64_t>("cursor.steps");
   run.cursor.window = reader.get<StageCursor::Sample>("cursor.window");
   run.cursor.next_snapshot = reader.get_value<std::uint64_t>("cursor.next_snapshot");
-  run.cursor.snapshots_initialised = reader.get_value<std::uint8_t>("cursor.snapshots_initialised") != 0;
   run.cursor.warned_inertial =
       reader.has("cursor.warned_inertial") && reader.get_value<std::uint8_t>("cursor.warned_inertial") != 0;
   run.rows = reader.get<SeriesRow>("rows");
@@ -227,8 +225,6 @@ CaseSummary summarize_shear(const std::vector<SeriesRow>& rows, double final_axi
   s.peak_deviator_stress = peak->deviator_stress;
   s.peak_axial_strain = peak->axial_strain;
   s.peak_mean_stress = peak->mean_stress;
-  s.peak_lateral_stress = 0.5 * (peak->sigma_x + peak->sigma_y);
-  s.bonds_broken_before_peak = shear.front()->bonds_intact - peak->bonds_intact;
   // Critical state: the last 10% of strain (MODEL.md §7), with least-squares slopes.
   const double from = 0.9 * final_axial_strain;
   double n = 0, sx = 0, sp = 0, sq = 0, se = 0, sxx = 0, sxq = 0, sxe = 0;

@@ -23,14 +23,12 @@ struct CaseSummary {
   double peak_deviator_stress = 0.0;     ///< q at the peak, Pa
   double peak_axial_strain = 0.0;        ///< εa at the peak
   double peak_mean_stress = 0.0;         ///< p' at the peak, Pa
-  double peak_lateral_stress = 0.0;      ///< σ3 at the peak (mean of σx, σy), Pa
   double critical_mean_stress = 0.0;     ///< p' averaged over the last 10% of strain, Pa
   double critical_deviator_stress = 0.0; ///< q, same window, Pa
   double critical_void_ratio = 0.0;      ///< e, same window
   double critical_q_slope = 0.0;         ///< dq/dεa over the window, Pa
   double critical_e_slope = 0.0;         ///< de/dεa over the window
   std::int64_t bonds_broken = 0;
-  std::int64_t bonds_broken_before_peak = 0;
   std::int64_t total_steps = 0;
   std::vector<double> stage_seconds;     ///< wall time per stage (index = StageId − 1)
 };
