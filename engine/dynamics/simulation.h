@@ -340,7 +340,6 @@ class Simulation {
     history_ = s.history;
     prepare_pairs();
     max_displacement2_ = 0.0;
-    displacement_chunk_max_.assign(static_cast<std::size_t>(std::max(1, config_.threads)) * 4, 0.0);
   }
 
   struct PositionRadius {
@@ -684,7 +683,8 @@ class Simulation {
     const auto* reference = reference_position_.data();
     const std::size_t n = size();
     const Vec3 edges = cell_.edges();
-    const std::size_t chunks = displacement_chunk_max_.size();
+    const std::size_t chunks = static_cast<std::size_t>(config_.threads) * 4;
+    displacement_chunk_max_.resize(chunks);
     const std::size_t chunk_size = (n + chunks - 1) / chunks;
     // Displacement bound for the rebuild check: max over particles of |L ⊙ (s − s_ref)|².
     tbb::parallel_for(
@@ -763,7 +763,6 @@ class Simulation {
     reference_position_ = std::move(scaled_positions);
     reference_edges_ = cell_.edges();
     max_displacement2_ = 0.0;
-    displacement_chunk_max_.assign(static_cast<std::size_t>(std::max(1, config_.threads)) * 4, 0.0);
     ++rebuild_count_;
   }
 
