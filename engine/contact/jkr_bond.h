@@ -175,6 +175,16 @@ struct BondedHertzMindlin {
     return JkrBond::of_bond(params.effective_modulus, effective_radius, params.bond_strength, history.break_overlap);
   }
 
+  /// A Hertz scene's pair history as this law's (state hertz, tangential history kept), bonded
+  /// when it touches and `law` has Γ > 0: the bonding event applied to one pair. Returns whether
+  /// a bond formed through `bonded`.
+  static History from_hertz(const HertzMindlin::History& hertz, const BondedHertzMindlin& law, double overlap,
+                            double effective_radius, bool& bonded) {
+    History out{hertz.tangential_force, hertz.tangential_stiffness, 0.0, BondState::hertz, false};
+    bonded = law.bond(out, overlap, effective_radius);
+    return out;
+  }
+
   /// The bonding event (MODEL.md §6 step 4): a touching Hertz pair (α > 0, m) becomes bonded; the new
   /// bond takes the JKR force at the current overlap (no offset), tangential history kept.
   /// Broken pairs never re-bond; Γ = 0 forms no bond. Returns true when a bond was formed.

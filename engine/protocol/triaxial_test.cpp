@@ -317,8 +317,9 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
         std::int64_t created = 0;
         bonded = std::make_unique<Simulation<BondedHertzMindlin>>(
             *hertz, bonded_law, [&](const HertzMindlin::History& h, double overlap, double effective_radius) {
-              BondedHertzMindlin::History out{h.tangential_force, h.tangential_stiffness, 0.0, BondState::hertz, false};
-              created += bonded_law.bond(out, overlap, effective_radius) ? 1 : 0;
+              bool bonded_now = false;
+              const auto out = BondedHertzMindlin::from_hertz(h, bonded_law, overlap, effective_radius, bonded_now);
+              created += bonded_now ? 1 : 0;
               return out;
             });
         run.progress.bonds_created = created;

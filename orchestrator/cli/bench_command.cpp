@@ -56,9 +56,8 @@ BenchResult time_scene(const Packing& packing, const Material& material, long lo
   if (gamma <= 0.0) return time_steps(scene, material, steps, packing.size());
   const BondedHertzMindlin law{BondedHertzMindlin::Params::from(material, 0.3, kBeta, gamma)};
   Simulation<BondedHertzMindlin> bonded(scene, law, [&](const HertzMindlin::History& h, double overlap, double r) {
-    BondedHertzMindlin::History out{h.tangential_force, h.tangential_stiffness, 0.0, BondState::hertz, false};
-    law.bond(out, overlap, r);
-    return out;
+    bool bonded_now = false;
+    return BondedHertzMindlin::from_hertz(h, law, overlap, r, bonded_now);
   });
   return time_steps(bonded, material, steps, packing.size());
 }

@@ -52,8 +52,9 @@ TEST(BondBreakage, PulledApartPackingBreaksEveryBondAndLosesItsStress) {
   const BondedHertzMindlin law{BondedHertzMindlin::Params::from(material, 0.3, beta, 20.0)};
   std::int64_t created = 0;
   Simulation<BondedHertzMindlin> bonded(hertz, law, [&](const HertzMindlin::History& h, double overlap, double r) {
-    BondedHertzMindlin::History out{h.tangential_force, h.tangential_stiffness, 0.0, BondState::hertz, false};
-    created += law.bond(out, overlap, r) ? 1 : 0;
+    bool bonded_now = false;
+    const auto out = BondedHertzMindlin::from_hertz(h, law, overlap, r, bonded_now);
+    created += bonded_now ? 1 : 0;
     return out;
   });
   const std::int64_t touching = observe(hertz, material).contacts;
