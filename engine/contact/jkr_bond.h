@@ -23,17 +23,19 @@ namespace triax {
 /// the lower bound t0 = (α/α_c + 4/3)^(1/4) (g(t0) = (4/3)(1 − t0) ≤ 0) the first step lands above
 /// the root and the iterates then decrease to it. Worst relative error in t over the whole branch
 /// after 1, 2, 3, 4 steps: 2.7e-3, 1.3e-5, 2.7e-10, 1.3e-19 (40-digit arithmetic), so four steps
-/// reach rounding; a fixed count keeps the force loop free of data-dependent branches.
-/// Below the branch end (α/α_c ≤ −1/3) returns 1.
-inline double jkr_stable_root(double scaled_overlap) {
-  constexpr double four_thirds = 4.0 / 3.0;
-  if (scaled_overlap <= -1.0 / 3.0) return 1.0;
-  double t = std::sqrt(std::sqrt(scaled_overlap + four_thirds));
+/// reach rounding; a fixed count keeps the force loop free of data-dependent branches. Below the
+/// branch end (α/α_c ≤ −1/3) the argument is clamped to it and the root is 1. `Real` is double or
+/// LaneReal (the same operations on every lane).
+template <class Real>
+inline Real jkr_stable_root(const Real& scaled_overlap) {
+  const Real four_thirds(4.0 / 3.0);
+  const Real clamped = maximum(scaled_overlap, Real(-1.0 / 3.0));
+  Real t = square_root(square_root(clamped + four_thirds));
   for (int step = 0; step < 4; ++step) {
-    const double t3 = t * t * t;
-    t -= (t3 * t - four_thirds * t - scaled_overlap) / (4.0 * t3 - four_thirds);
+    const Real t3 = t * t * t;
+    t = t - (t3 * t - four_thirds * t - clamped) / (Real(4.0) * t3 - four_thirds);
   }
-  return std::max(1.0, t);
+  return maximum(Real(1.0), t);
 }
 
 /// The JKR relations of one pair, fixed by E*, R* and the bond strength Γ (MODEL.md §3.4).
@@ -82,7 +84,7 @@ class JkrBond {
     double normal_force;    ///< Fn, N, negative tensile
   };
   [[nodiscard]] State at_overlap(double overlap) const {
-    const double t = jkr_stable_root(overlap / overlap_scale_);
+    const double t = jkr_stable_root<double>(overlap / overlap_scale_);
     const double t3 = t * t * t;
     return {critical_contact_radius_ * t * t, critical_force_ * t3 * (t3 - 2.0)};
   }
@@ -119,10 +121,12 @@ struct BondedHertzMindlin {
   };
 
   /// Per-contact history. Value-initialised (History{}) for a new pair: state hertz.
+  /// `break_overlap` < 0 exactly while the bond is intact (and until the loop has collected its
+  /// break), so the force loop's lanes read the pair's state from one double.
   struct History {
     Vec3 tangential_force;        ///< Ft on i, N; after a break, the last bonded Ft until clear_break
     double tangential_stiffness;  ///< kt at the last update, N/m
-    double break_overlap;         ///< α_break of the bond, m (< 0), set by bond() and kept after a break; 0 if never bonded
+    double break_overlap;         ///< α_break of the bond, m (< 0), set by bond(); 0 when no bond holds
     BondState state;
     bool just_broke;              ///< set by the call that broke the bond; the loop collects, then clear_break
   };
@@ -151,11 +155,13 @@ struct BondedHertzMindlin {
   }
   /// True while the pair holds an intact bond.
   static constexpr bool is_bonded(const History& history) { return history.state == BondState::bonded; }
-  /// The loop has recorded the break: the separated pair forgets its tangential history.
+  /// The loop has recorded the break: the separated pair forgets its tangential history and
+  /// its bond.
   static void clear_break(History& history) {
     history.just_broke = false;
     history.tangential_force = Vec3{};
     history.tangential_stiffness = 0.0;
+    history.break_overlap = 0.0;
   }
 
   Params params;
@@ -203,40 +209,68 @@ struct BondedHertzMindlin {
     return hertz().normal_force(overlap, effective_radius);
   }
 
+  /// The kernel over one contact (Real = double) or a SIMD batch (Real = LaneReal), for a pair
+  /// that interacts (α > `break_overlap`). `break_overlap` is the history's α_break (m, < 0) for a
+  /// bonded pair, 0 otherwise: unbonded lanes execute HertzMindlin's operations exactly, bonded
+  /// ones take the JKR contact radius and force (MODEL.md §3.4) into the same Mindlin–Thornton
+  /// tangential rule with the adhesive cap μ (Fn + 2 Fnc). Updates Ft and kt; returns the total
+  /// force on i, the elastic Fn, and for the servo the Hertz kn = 2 E* sqrt(R* α) where α > 0.
+  template <class Real>
+  ContactForce<Real> force_kernel(const Real& overlap, const Vec3Of<Real>& normal, const Vec3Of<Real>& relative_velocity,
+                                  const Real& effective_radius, const Real& effective_mass, const Real& break_overlap,
+                                  Vec3Of<Real>& tangential_force, Real& tangential_stiffness, double time_step) const {
+    const Real zero(0.0);
+    const auto bonded = break_overlap < zero;
+    const Real hertz_radius = square_root(effective_radius * overlap);  // MODEL.md eq. 3.1 (NaN when apart)
+    const Real hertz_stiffness = Real(2.0 * params.effective_modulus) * hertz_radius;
+    Real contact_radius = hertz_radius;
+    Real normal_force = hertz_stiffness * overlap * Real(2.0 / 3.0);
+    Real sliding_limit = Real(params.friction) * normal_force;
+    if (any_lane(bonded)) {
+      // Scaled JKR form (top of this file): α_c = −3 α_break, a_c = sqrt(α_c R*), t = sqrt(a/a_c).
+      const Real overlap_scale = select(bonded, Real(-3.0) * break_overlap, Real(1.0));
+      const Real t = jkr_stable_root<Real>(overlap / overlap_scale);
+      const Real t3 = t * t * t;
+      const Real critical_force = Real(1.5 * std::numbers::pi * params.bond_strength) * effective_radius;  // eq. 3.4c
+      const Real jkr_force = critical_force * t3 * (t3 - Real(2.0));                                      // eq. 3.4b
+      contact_radius = select(bonded, square_root(overlap_scale * effective_radius) * t * t, contact_radius);
+      normal_force = select(bonded, jkr_force, normal_force);
+      sliding_limit = select(bonded, Real(params.friction) * (jkr_force + Real(2.0) * critical_force), sliding_limit);
+    }
+    // MODEL.md §3.2–3.3 with the law's contact radius: kn = 2 E* a (damping), kt = 8 G* a.
+    const Real normal_stiffness = Real(2.0 * params.effective_modulus) * contact_radius;
+    const Real stiffness = Real(8.0 * params.effective_shear_modulus) * contact_radius;
+    const Vec3Of<Real> tangential_velocity = update_tangential_force<Real>(
+        tangential_force, tangential_stiffness, stiffness, sliding_limit, normal, relative_velocity, time_step);
+    const Real normal_speed = dot(relative_velocity, normal);
+    const Real normal_damping = Real(2.0 * params.damping) * square_root(effective_mass * normal_stiffness);
+    const Real tangential_damping = normal_damping * Real(tangential_damping_ratio);
+    return {normal * (normal_damping * normal_speed - normal_force) + tangential_force +
+                tangential_velocity * tangential_damping,
+            normal_force, select(overlap > zero, hertz_stiffness, zero)};
+  }
+
   /// Total (elastic + damping) force on i; updates the history. `time_step` in s.
   [[nodiscard]] Vec3 force_on_first(const ContactKinematics& contact, History& history, double time_step) const {
-    if (history.state != BondState::bonded) return hertz_force_on_first(contact, history, time_step);
     if (!interacts(contact.overlap, history)) {
-      separate(history);  // the bond breaks; the pair is apart (α < 0): no Hertz force
+      separate(history);  // a bond breaks; a Hertz or broken pair is apart: no force
       return Vec3{};
     }
-    const JkrBond relations = jkr(contact.effective_radius, history);
-    const JkrBond::State jkr_state = relations.at_overlap(contact.overlap);
-    // MODEL.md §3.2–3.3 with the JKR contact radius: kt = 8 G* a, kn = 2 E* a (damping only).
-    const double normal_stiffness = 2.0 * params.effective_modulus * jkr_state.contact_radius;
-    const double tangential_stiffness = 8.0 * params.effective_shear_modulus * jkr_state.contact_radius;
-    const double sliding_limit = params.friction * (jkr_state.normal_force + 2.0 * relations.critical_force());
-    const Vec3 tangential_velocity = update_tangential_force(
-        history.tangential_force, history.tangential_stiffness, tangential_stiffness, sliding_limit, contact, time_step);
-    const double normal_speed = dot(contact.relative_velocity, contact.normal);
-    const double normal_damping = 2.0 * params.damping * std::sqrt(contact.effective_mass * normal_stiffness);
-    const double tangential_damping = normal_damping * tangential_damping_ratio;
-    return contact.normal * (normal_damping * normal_speed - jkr_state.normal_force) + history.tangential_force +
-           tangential_velocity * tangential_damping;
+    Vec3Of<double> force{history.tangential_force.x, history.tangential_force.y, history.tangential_force.z};
+    const Vec3Of<double> total =
+        force_kernel<double>(contact.overlap, {contact.normal.x, contact.normal.y, contact.normal.z},
+                             {contact.relative_velocity.x, contact.relative_velocity.y, contact.relative_velocity.z},
+                             contact.effective_radius, contact.effective_mass,
+                             is_bonded(history) ? history.break_overlap : 0.0, force, history.tangential_stiffness,
+                             time_step)
+            .total;
+    history.tangential_force = {force.x, force.y, force.z};
+    return {total.x, total.y, total.z};
   }
 
   /// The elastic force for the stress tensor, from the overlap and the stored history.
   [[nodiscard]] ElasticForce elastic_force(double overlap, double effective_radius, const History& history) const {
     return {normal_force(overlap, effective_radius, history), history.tangential_force};
-  }
-
- private:
-  Vec3 hertz_force_on_first(const ContactKinematics& contact, History& history, double time_step) const {
-    HertzMindlin::History hertz_history{history.tangential_force, history.tangential_stiffness};
-    const Vec3 force = hertz().force_on_first(contact, hertz_history, time_step);
-    history.tangential_force = hertz_history.tangential_force;
-    history.tangential_stiffness = hertz_history.tangential_stiffness;
-    return force;
   }
 };
 

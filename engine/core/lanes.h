@@ -21,6 +21,11 @@ inline LaneReal select(const LaneMask& mask, const LaneReal& if_true, const Lane
 }
 inline double square_root(double x) { return std::sqrt(x); }
 inline LaneReal square_root(const LaneReal& x) { return stdx::sqrt(x); }
+inline double maximum(double a, double b) { return a < b ? b : a; }
+inline LaneReal maximum(const LaneReal& a, const LaneReal& b) { return select(a < b, b, a); }
+/// True when the condition holds in at least one lane.
+inline bool any_lane(bool mask) { return mask; }
+inline bool any_lane(const LaneMask& mask) { return stdx::any_of(mask); }
 
 /// A 3-vector over `Real`.
 template <class Real>

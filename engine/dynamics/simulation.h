@@ -89,8 +89,13 @@ class Simulation {
  public:
   using History = typename Law::History;
   using State = SimulationState<History>;
-  /// Laws whose contacts can break report it in the history (`just_broke`, `clear_break`).
-  static constexpr bool kCanBreak = requires(typename Law::History h) { Law::clear_break(h); h.just_broke; };
+  /// Laws whose pairs can hold a bond keep its α_break in the history (m, < 0 while bonded, else
+  /// 0: a pair interacts while α > α_break) and report a break there (`just_broke`, `clear_break`).
+  static constexpr bool kCanBreak = requires(typename Law::History h) {
+    Law::clear_break(h);
+    h.just_broke;
+    h.break_overlap;
+  };
 
   Simulation(const Packing& packing, const Material& material, Law law, SimulationConfig config)
       : law_(law), config_(config), cell_(packing.cell_edges),
@@ -364,21 +369,19 @@ class Simulation {
   }
 
   void advance_one_step() {
-    if constexpr (kHasLaneKernel) {
-      compute_pair_forces_on_lanes();
-    } else {
-      compute_pair_forces();
-    }
+    compute_pair_forces_on_lanes();
     integrate();
     ++step_count_;
     if (needs_rebuild()) rebuild_list();
   }
 
-  /// A law with a lane kernel (`force_kernel<LaneReal>`, touching-only laws such as HertzMindlin)
-  /// runs on SIMD registers; any other law runs its scalar code pair by pair.
+  /// Every law runs on SIMD lanes through `force_kernel<LaneReal>` (MODEL.md §3 laws as value types).
   static constexpr bool kHasLaneKernel = requires(const Law& law, LaneReal r, Vec3Of<LaneReal> v) {
     law.template force_kernel<LaneReal>(r, v, v, r, r, v, r, 1.0);
+  } || requires(const Law& law, LaneReal r, Vec3Of<LaneReal> v) {
+    law.template force_kernel<LaneReal>(r, v, v, r, r, r, v, r, 1.0);
   };
+  static_assert(kHasLaneKernel, "a contact law needs force_kernel<Real> over SIMD lanes");
 
   /// Sums over the contacts of one block of rows, for the servo: diagonal of Σ f ⊗ l (N·m) and of
   /// Σ kn (n ⊗ l)² (N·m, the affine stiffness times V).
@@ -416,6 +419,7 @@ class Simulation {
         sums.stress[d] = stdx::reduce(lanes.stress[d]);
         sums.stiffness[d] = stdx::reduce(lanes.stiffness[d]);
       }
+      sums.breaks = lanes.breaks;
     });
   }
 
@@ -545,6 +549,7 @@ class Simulation {
   struct LaneSums {
     LaneReal stress[3] = {LaneReal(0.0), LaneReal(0.0), LaneReal(0.0)};
     LaneReal stiffness[3] = {LaneReal(0.0), LaneReal(0.0), LaneReal(0.0)};
+    std::int64_t breaks = 0;  ///< bonds broken in the block
   };
 
   [[gnu::flatten]] static void evaluate_lanes(std::size_t p0, int count, const Law& law, const LaneInputs& in,
@@ -571,10 +576,24 @@ class Simulation {
     Vec3Of<LaneReal> tangential;
     LaneReal stiffness;
     load_history(in.history, p0, count, tangential, stiffness);
-    const ContactForce<LaneReal> result =
-        law.template force_kernel<LaneReal>(overlap, normal, velocity, contiguous(in.effective_radius),
-                                            contiguous(in.effective_mass), tangential, stiffness, in.dt);
-    const LaneMask touching = overlap > LaneReal(0.0) && LaneReal([&](auto k) { return double(int(k) < count); }) > LaneReal(0.0);
+    const LaneMask valid = LaneReal([&](auto k) { return double(int(k) < count); }) > LaneReal(0.0);
+    LaneReal break_overlap(0.0);
+    LaneMask broke(false);
+    const Vec3Of<LaneReal> loaded_tangential = tangential;
+    const LaneReal loaded_stiffness = stiffness;
+    ContactForce<LaneReal> result;
+    if constexpr (kCanBreak) {
+      static_assert(offsetof(History, break_overlap) == 4 * sizeof(double));
+      break_overlap = gather_history(in.history, p0, count, 4);
+      broke = valid && break_overlap < LaneReal(0.0) && !(overlap > break_overlap);
+      result = law.template force_kernel<LaneReal>(overlap, normal, velocity, contiguous(in.effective_radius),
+                                                   contiguous(in.effective_mass), break_overlap, tangential,
+                                                   stiffness, in.dt);
+    } else {
+      result = law.template force_kernel<LaneReal>(overlap, normal, velocity, contiguous(in.effective_radius),
+                                                   contiguous(in.effective_mass), tangential, stiffness, in.dt);
+    }
+    const LaneMask touching = valid && overlap > break_overlap;
     const LaneReal zero(0.0);
     const Vec3Of<LaneReal> elastic_on_j = normal * result.normal_force - tangential;  // −(elastic force on i)
     const LaneReal axial[3] = {normal.x * branch.x, normal.y * branch.y, normal.z * branch.z};
@@ -597,73 +616,28 @@ class Simulation {
     fy.copy_to(out[5], stdx::vector_aligned);
     fz.copy_to(out[6], stdx::vector_aligned);
     for (int k = 0; k < count; ++k) {
-      in.history[p0 + k] = History{{out[0][k], out[1][k], out[2][k]}, out[3][k]};
+      in.history[p0 + k].tangential_force = {out[0][k], out[1][k], out[2][k]};
+      in.history[p0 + k].tangential_stiffness = out[3][k];
       in.pair_force[p0 + k] = {out[4][k], out[5][k], out[6][k]};
+    }
+    if constexpr (kCanBreak) {
+      if (any_lane(broke)) record_breaks(in.history, p0, broke, loaded_tangential, loaded_stiffness, sums);
     }
   }
 
-  /// Scalar path, pair by pair, for laws without a lane kernel (e.g. the bonded law).
-  void compute_pair_forces() {
-    const Vec3 edges = cell_.edges();
-    const Vec3 rate = last_deformation_rate_;
-    const double dt = config_.time_step;
-    const auto* pos = position_.data();
-    const auto* vel = velocity_.data();
-    const std::uint32_t* row = list_.row_begins().data();
-    const std::uint32_t* second = list_.seconds().data();
-    const ImageShift* shift = list_.shifts().data();
-    const double* effective_radius = pair_effective_radius_.data();
-    const double* effective_mass = pair_effective_mass_.data();
-    History* history = history_.data();
-    Vec3* pair_force = pair_force_.data();
-    const Law law = law_;
-    parallel_blocks(size(), [&](std::size_t begin, std::size_t end, BlockSums& sums) {
-      for (std::size_t i = begin; i < end; ++i) {
-        const PositionRadius pi = pos[i];
-        const Vec3 vi = vel[i].velocity;
-        for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) {
-          const std::uint32_t j = second[p];
-          const PositionRadius pj = pos[j];
-          const ImageShift s = shift[p];
-          const Vec3 l{(pj.x - pi.x + s.x) * edges.x, (pj.y - pi.y + s.y) * edges.y,
-                       (pj.z - pi.z + s.z) * edges.z};
-          const double sum_radii = pi.radius + pj.radius;
-          const double reach = sum_radii + Law::reach(history[p]);
-          if (norm2(l) >= reach * reach) {
-            Law::separate(history[p]);
-            pair_force[p] = Vec3{};
-            if constexpr (kCanBreak) sums.breaks += history[p].just_broke ? 1 : 0;
-            continue;
-          }
-          const double distance = std::sqrt(norm2(l));
-          const double overlap = sum_radii - distance;
-          if (!Law::interacts(overlap, history[p])) {
-            Law::separate(history[p]);
-            pair_force[p] = Vec3{};
-            if constexpr (kCanBreak) sums.breaks += history[p].just_broke ? 1 : 0;
-            continue;
-          }
-          const Vec3 normal = l * (1.0 / distance);
-          const ContactKinematics contact{overlap, normal, vel[j].velocity - vi + hadamard(rate, l),
-                                          effective_radius[p], effective_mass[p]};
-          pair_force[p] = law.force_on_first(contact, history[p], dt);
-          if constexpr (kCanBreak) {
-            if (history[p].just_broke) {
-              ++sums.breaks;
-              continue;
-            }
-          }
-          const ElasticForce elastic = law.elastic_force(overlap, effective_radius[p], history[p]);
-          // Affine stiffness for the servo: Hertz's kn = 2E*a at the current overlap.
-          const double normal_stiffness =
-              overlap > 0.0 ? 2.0 * law.params.effective_modulus * std::sqrt(effective_radius[p] * overlap) : 0.0;
-          for (int d = 0; d < 3; ++d) {
-            sums.stress[d] += (normal[d] * elastic.normal - elastic.tangential[d]) * l[d];
-            sums.stiffness[d] += normal_stiffness * (normal[d] * l[d]) * (normal[d] * l[d]);
-          }
-        }
-      }
-    });
+  /// The bonds of the `broke` lanes were pulled past α_break this step (MODEL.md §3.4): each pair
+  /// becomes broken and keeps its last bonded Ft and kt (as loaded, before this step) for
+  /// collect_breaks; its force slot already holds zero (the lane did not interact).
+  static void record_breaks(History* history, std::size_t p0, const LaneMask& broke,
+                            const Vec3Of<LaneReal>& tangential, const LaneReal& stiffness, LaneSums& sums) {
+    for (int k = 0; k < kLanes; ++k) {
+      if (!broke[k]) continue;
+      History& h = history[p0 + static_cast<std::size_t>(k)];
+      h.tangential_force = {tangential.x[k], tangential.y[k], tangential.z[k]};
+      h.tangential_stiffness = stiffness[k];
+      Law::separate(h);
+      ++sums.breaks;
+    }
   }
 
   void integrate() {

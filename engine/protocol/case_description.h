@@ -64,6 +64,6 @@ struct CaseDescription {
 };
 
 /// The version of the model: part of every cache key; bump when results would change.
-inline constexpr const char* kModelVersion = "triax-model-1";
+inline constexpr const char* kModelVersion = "triax-model-2";
 
 }  // namespace triax

@@ -145,4 +145,54 @@ inline void add_random_velocities(Packing& packing, double density, double speed
   for (Vec3& v : packing.velocities) v -= momentum * (1.0 / total_mass);
 }
 
+// ---- the modified JKR bond, from MODEL.md §3.4 ------------------------------------------------
+
+/// A pair and its modified JKR bond (MODEL.md §3.4, eqs. 3.4a–d in SI), the effective values from §3;
+/// the stable branch's contact radius by bisection on eq. 3.4a.
+struct JkrReference {
+  double effective_modulus;        // E*, Pa
+  double effective_shear_modulus;  // G*, Pa
+  double effective_radius;         // R*, m
+  double bond_strength;            // Γ, J/m²
+
+  static JkrReference of(double radius1, double radius2, double bond_strength, double young = 70e9,
+                         double poisson = 0.3) {
+    const double shear = young / (2.0 * (1.0 + poisson));
+    return {1.0 / (2.0 * (1.0 - poisson * poisson) / young), 1.0 / (2.0 * (2.0 - poisson) / shear),
+            1.0 / (1.0 / radius1 + 1.0 / radius2), bond_strength};
+  }
+  double E() const { return effective_modulus; }
+  double R() const { return effective_radius; }
+  double gamma() const { return bond_strength; }
+
+  /// eq. 3.4a
+  double overlap(double a) const { return a * a / R() - std::sqrt(2.0 * std::numbers::pi * gamma() * a / E()); }
+  /// eq. 3.4b
+  double force(double a) const { return 4.0 * E() * a * a * a / (3.0 * R()) - std::sqrt(8.0 * std::numbers::pi * gamma() * E() * a * a * a); }
+  /// eq. 3.4c
+  double critical_force() const { return 1.5 * std::numbers::pi * gamma() * R(); }
+  /// eq. 3.4d
+  double failure_overlap() const {
+    const double fnc = critical_force();
+    return std::cbrt(3.0 * fnc * fnc / (16.0 * R() * E() * E()));
+  }
+  double break_overlap() const { return -failure_overlap() / std::pow(3.0, 2.0 / 3.0); }
+  /// a at the maximum tension: a³ = 3 R* Fnc / (4 E*)
+  double critical_contact_radius() const { return std::cbrt(3.0 * R() * critical_force() / (4.0 * E())); }
+  /// a ≥ a_c with overlap(a) = α, by bisection on eq. 3.4a.
+  double contact_radius(double alpha) const {
+    double lo = critical_contact_radius(), hi = 2.0 * lo + 2.0 * std::sqrt(R() * std::abs(alpha));
+    while (overlap(hi) < alpha) hi *= 2.0;
+    for (int k = 0; k < 4000; ++k) {
+      const double mid = 0.5 * (lo + hi);
+      if (mid <= lo || mid >= hi) break;
+      (overlap(mid) < alpha ? lo : hi) = mid;
+    }
+    return 0.5 * (lo + hi);
+  }
+  /// Fn on the stable branch at α, from the bisection root.
+  double force_at_overlap(double alpha) const { return force(contact_radius(alpha)); }
+  double hertz_force(double alpha) const { return alpha > 0 ? 4.0 / 3.0 * E() * std::sqrt(R()) * std::pow(alpha, 1.5) : 0.0; }
+};
+
 }  // namespace triax::test

@@ -1,5 +1,6 @@
 // Determinism (STYLE.md principle 6): the same scene gives the same bits on repeated runs and on
-// 1, 2 or 4 threads — positions, velocities, forces, tangential histories and the list itself.
+// 1, 2 or 4 threads — positions, velocities, forces, tangential histories and the list itself;
+// under the bonded law also the bond states and the order of the recorded breaks.
 #include <gtest/gtest.h>
 
 #include <cstdint>
@@ -9,6 +10,7 @@
 #include <tbb/global_control.h>
 
 #include "engine/contact/hertz_mindlin.h"
+#include "engine/contact/jkr_bond.h"
 #include "engine/dynamics/simulation.h"
 #include "tests/engine/scenes.h"
 
@@ -78,6 +80,63 @@ TEST(Determinism, SameBitsOnRepeatAndOnOneTwoFourThreads) {
   expect_same_bits(one, compress(1), "repeat on 1 thread");
   expect_same_bits(one, compress(2), "2 threads vs 1");
   expect_same_bits(one, compress(4), "4 threads vs 1");
+}
+
+/// A bonded scene: compressed under Hertz, bonded (Γ = 20 J/m²), then compressed axially
+/// faster than laterally, which breaks part of the bonds (~290 of ~480). Histories compared field by field (the struct has padding).
+struct BondedSnapshot {
+  std::vector<Vec3> positions, forces;  // m, N
+  std::vector<double> history_values;   // Ft, kt, α_break per pair
+  std::vector<int> states;              // BondState and just_broke per pair
+  std::vector<std::uint32_t> break_pairs;
+};
+
+BondedSnapshot shear_bonded(int threads) {
+  const Material material;
+  Packing packing = test::random_packing(test::psd_radii(400), 0.45, 43, false);
+  const double dt = 0.1 * material.rayleigh_time(min_radius(packing));
+  Simulation<HertzMindlin> hertz(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0159)},
+                                 SimulationConfig{dt, 0.1 * min_radius(packing), threads, true});
+  hertz.set_true_strain_rates({0.04, 0.04, 0.04});
+  hertz.run(200);
+  const BondedHertzMindlin law{BondedHertzMindlin::Params::from(material, 0.3, 0.0159, 20.0)};
+  Simulation<BondedHertzMindlin> sim(hertz, law, [&](const HertzMindlin::History& h, double overlap, double r) {
+    bool bonded = false;
+    return BondedHertzMindlin::from_hertz(h, law, overlap, r, bonded);
+  });
+  sim.set_true_strain_rates({0.06, 0.01, 0.01});
+  BondedSnapshot out;
+  for (int chunk = 0; chunk < 6; ++chunk) {
+    sim.run(50);
+    for (const BondBreakEvent& e : sim.take_breaks()) out.break_pairs.insert(out.break_pairs.end(), {e.particle_i, e.particle_j});
+  }
+  for (std::size_t i = 0; i < sim.size(); ++i) {
+    out.positions.push_back(sim.position(i));
+    out.forces.push_back(sim.force(i));
+  }
+  for (const auto& h : sim.histories()) {
+    out.history_values.insert(out.history_values.end(), {h.tangential_force.x, h.tangential_force.y, h.tangential_force.z,
+                                                         h.tangential_stiffness, h.break_overlap});
+    out.states.insert(out.states.end(), {static_cast<int>(h.state), h.just_broke ? 1 : 0});
+  }
+  return out;
+}
+
+TEST(Determinism, BondedSceneSameBitsOnOneTwoFourThreads) {
+  const tbb::global_control allow_four(tbb::global_control::max_allowed_parallelism, 4);
+  const BondedSnapshot one = shear_bonded(1);
+  EXPECT_GT(one.break_pairs.size(), 20u) << "the comparison must cover breaks";
+  int intact = 0;
+  for (std::size_t k = 0; k < one.states.size(); k += 2) intact += one.states[k] == static_cast<int>(BondState::bonded);
+  EXPECT_GT(intact, 20) << "and intact bonds (" << one.break_pairs.size() / 2 << " broke)";
+  for (int threads : {1, 2, 4}) {
+    const BondedSnapshot other = shear_bonded(threads);
+    EXPECT_TRUE(same_bits(one.positions, other.positions)) << threads << " threads: positions";
+    EXPECT_TRUE(same_bits(one.forces, other.forces)) << threads << " threads: forces";
+    EXPECT_TRUE(same_bits(one.history_values, other.history_values)) << threads << " threads: histories";
+    EXPECT_EQ(one.states, other.states) << threads << " threads: bond states";
+    EXPECT_EQ(one.break_pairs, other.break_pairs) << threads << " threads: breaks";
+  }
 }
 
 }  // namespace
