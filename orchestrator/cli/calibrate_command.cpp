@@ -10,6 +10,7 @@
 
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
+#include "orchestrator/cli/plotting_scripts.h"
 #include "orchestrator/fitting/study_analysis.h"
 #include "orchestrator/store/results_store.h"
 
@@ -67,13 +68,15 @@ std::vector<LabPeak> read_lab_peaks(const std::filesystem::path& file) {
 }  // namespace
 
 int calibrate_command(const Arguments& args) {
-  const OptionReader options(args, {"density", "sigma3", "q", "csv", "study"}, {"help"});
+  const OptionReader options(args, {"density", "sigma3", "q", "csv", "study", "out"}, {"help"});
   const bool single = options.value("density") || options.value("sigma3") || options.value("q");
   if (options.flag("help") || options.positionals().size() != 1 || single == options.value("csv").has_value()) {
-    fmt::print("usage: triax calibrate DB (--density D --sigma3 PA --q PA | --csv FILE) [--study NAME]\n"
+    fmt::print("usage: triax calibrate DB (--density D --sigma3 PA --q PA | --csv FILE) [--study NAME] [--out FILE.csv]\n"
                "  The bond strength Γ reproducing a laboratory peak: c' = q/(2 cos φ) − (2σ3 + q) tan φ / 2 with\n"
                "  the density's φ, then c'(Γ) = c' solved on the chosen correlation stored by `triax fit`.\n"
-               "  --csv: columns sample,density,sigma3_pa,q_pa (example: studies/example-lab-peaks.csv).\n");
+               "  --csv: columns sample,density,sigma3_pa,q_pa (example: studies/example-lab-peaks.csv).\n"
+               "  --out: also write the results as CSV (sample,density,sigma3_pa,q_pa,phi_deg,c_prime_pa,gamma_j_m2,\n"
+               "         gamma_standard_error_j_m2,form,extrapolated,remark; empty Γ when none was found).\n");
     if (!options.flag("help")) throw UsageError("expected a database and either --density/--sigma3/--q or --csv");
     return 0;
   }
@@ -91,11 +94,19 @@ int calibrate_command(const Arguments& args) {
   fmt::print("{:<16} {:<13} {:>10} {:>10} {:>8} {:>11} {:>10} {:>8}  {}\n", "sample", "density", "sigma3_kPa", "q_kPa",
              "phi_deg", "c_prime_kPa", "gamma_J_m2", "+-", "form / remark");
   int failures = 0;
+  std::string table = "sample,density,sigma3_pa,q_pa,phi_deg,c_prime_pa,gamma_j_m2,gamma_standard_error_j_m2,form,"
+                      "extrapolated,remark\n";
   for (const LabPeak& peak : peaks) {
     try {
       const fitting::CohesionModel model = fitting::read_cohesion_model(store, peak.density, options.value("study"));
       const double c_prime = fitting::cohesion_of_lab_peak(peak.sigma3_pa, peak.q_pa, model.phi_deg);
       const fitting::Calibration calibration = fitting::invert_correlation(model.cohesion, c_prime);
+      table += fmt::format("{},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{},\n", csv_field(peak.name),
+                           csv_field(peak.density), peak.sigma3_pa, peak.q_pa, model.phi_deg, c_prime, calibration.gamma,
+                           std::isfinite(calibration.gamma_standard_error)
+                               ? fmt::format("{:.17g}", calibration.gamma_standard_error)
+                               : "",
+                           to_string(model.cohesion.form), calibration.extrapolated ? 1 : 0);
       fmt::print("{:<16} {:<13} {:>10.1f} {:>10.1f} {:>8.2f} {:>11.2f} {:>10.3f} {:>8}  {}{}\n", peak.name, peak.density,
                  peak.sigma3_pa / 1e3, peak.q_pa / 1e3, model.phi_deg, c_prime / 1e3, calibration.gamma,
                  std::isfinite(calibration.gamma_standard_error) ? fmt::format("{:.3f}", calibration.gamma_standard_error)
@@ -103,10 +114,13 @@ int calibrate_command(const Arguments& args) {
                  to_string(model.cohesion.form), calibration.extrapolated ? ", extrapolated beyond the fitted Γ" : "");
     } catch (const fitting::FitError& e) {
       ++failures;
+      table += fmt::format("{},{},{:.17g},{:.17g},,,,,,,{}\n", csv_field(peak.name), csv_field(peak.density),
+                           peak.sigma3_pa, peak.q_pa, csv_field(e.what()));
       fmt::print("{:<16} {:<13} {:>10.1f} {:>10.1f}  no Γ: {}\n", peak.name, peak.density, peak.sigma3_pa / 1e3,
                  peak.q_pa / 1e3, e.what());
     }
   }
+  if (const auto out = options.value("out")) write_file_atomically(*out, table);
   return failures > 0 ? 1 : 0;
 }
 

@@ -33,5 +33,7 @@ int query_command(const Arguments& args);
 int contact_curve_command(const Arguments& args);
 int fit_command(const Arguments& args);
 int calibrate_command(const Arguments& args);
+int plot_command(const Arguments& args);
+int report_command(const Arguments& args);
 
 }  // namespace triax::cli

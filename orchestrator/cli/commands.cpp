@@ -9,6 +9,8 @@ const std::vector<Command>& commands() {
       {"query", "run read-only SQL on a results database (table or --csv)", query_command},
       {"fit", "fit Mohr–Coulomb, c'(Γ), critical state lines over a study's results and store them", fit_command},
       {"calibrate", "the bond strength Γ reproducing a laboratory peak, from the stored c'(Γ)", calibrate_command},
+      {"plot", "draw a study's figures (PNG and SVG) from its results database", plot_command},
+      {"report", "write one self-contained HTML report of a study: figures, fits, cases, provenance", report_command},
       {"run", "run one triaxial test from a case file and write its HDF5 output", run_command},
       {"bench", "time the engine on the reference scene (ns per particle-step)", bench_command},
       {"contact-curve", "drive one pair of spheres along a prescribed path through the contact law (CSV, plot)", contact_curve_command},

@@ -1,8 +1,6 @@
 // `triax contact-curve`: one pair of spheres driven kinematically along a prescribed path of
 // (overlap, tangential displacement) through the real contact law — the same force_on_first, state
 // machine and break handling as the force loop — written as CSV, optionally plotted.
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -24,8 +22,7 @@
 #include "engine/material/material.h"
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
-
-extern char** environ;
+#include "orchestrator/cli/plotting_scripts.h"
 
 namespace triax::cli {
 namespace {
@@ -209,32 +206,9 @@ void write_csv_file(const std::filesystem::path& file, const std::vector<CurveRo
   std::filesystem::rename(partial, file);
 }
 
-std::filesystem::path plot_script() {
-  const std::filesystem::path script =
-      std::filesystem::path(TRIAX_SOURCE_DIR) / "orchestrator" / "plotting" / "contact_curve.py";
-  if (!std::filesystem::exists(script))
-    throw std::runtime_error(fmt::format("the plotting script {} is missing", script.string()));
-  return script;
-}
-
-/// Runs the plotting script on the CSV (no shell: paths are passed as they are).
+/// Runs the plotting script on the CSV.
 void plot(const std::filesystem::path& csv, const std::filesystem::path& png) {
-  const std::string python = "/usr/bin/python3";
-  const std::string script = plot_script().string();
-  std::vector<std::string> argv_strings = {python, script, csv.string(), png.string()};
-  std::vector<char*> argv;
-  for (std::string& s : argv_strings) argv.push_back(s.data());
-  argv.push_back(nullptr);
-  std::fflush(stdout);
-  pid_t child = 0;
-  if (const int error = posix_spawn(&child, python.c_str(), nullptr, nullptr, argv.data(), environ); error != 0)
-    throw std::runtime_error(fmt::format("cannot run {}: {}", python, std::strerror(error)));
-  int status = 0;
-  while (waitpid(child, &status, 0) < 0) {
-    if (errno != EINTR) throw std::runtime_error(fmt::format("waiting for {} failed", script));
-  }
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
-    throw std::runtime_error(fmt::format("{} failed to draw {}", script, png.string()));
+  run_plotting_script("contact_curve.py", {csv.string(), png.string()}, png.string());
 }
 
 }  // namespace

@@ -1,0 +1,479 @@
+#!/usr/bin/python3
+"""The figures of a finished study, from its results database (docs/database.md), as PNG and SVG.
+
+usage: study_figures.py DB --out DIR [--study NAME] [--sigma-c PA] [--gamma J_M2]
+                        [--lab-calibration CSV] [--triax EXECUTABLE]
+
+Figures (docs/analysis.md, "Figures"): per density the shear curves (q, εv, bonds, contacts
+against εa) by Γ at one σc and by σc at one Γ; the Mohr–Coulomb envelopes with the peak points;
+c'(Γ) with its candidate correlations and the calibrated laboratory points; the critical state
+lines in the e–ln p' plane; λ(Γ) and e1(Γ); the JKR contact law of the study's material (drawn
+from `triax contact-curve`, the engine's own law). Writes DIR/figures.json, the list of figures
+with their captions (and the figures that could not be drawn, with the reason).
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import sqlite3
+import subprocess
+import sys
+import tempfile
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+DENSITY_NAMES = {"loose": "loose", "medium_dense": "medium dense", "pooled": "both densities"}
+DENSITY_MARKERS = {"loose": "o", "medium_dense": "s", "pooled": "D"}
+DENSITY_COLOURS = {"loose": "C0", "medium_dense": "C1", "pooled": "C2"}
+
+plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 150,
+                     "svg.fonttype": "none"})
+
+
+class NotDrawable(Exception):
+    """A figure the data cannot support; its message says why."""
+
+
+def connect_read_only(path):
+    if not os.path.exists(path):
+        raise SystemExit(f"no database {path}")
+    return sqlite3.connect(f"file:{os.path.abspath(path)}?mode=ro", uri=True)
+
+
+def resolve_study(db, requested):
+    names = [row[0] for row in db.execute("SELECT name FROM studies ORDER BY name")]
+    if requested:
+        if requested not in names:
+            raise SystemExit(f"no study '{requested}' in the database (it has: {', '.join(names) or 'none'})")
+        return requested
+    if len(names) != 1:
+        raise SystemExit(f"the database holds {len(names)} studies ({', '.join(names)}): choose one with --study")
+    return names[0]
+
+
+def finished_cases(db, study):
+    """The study's done cases with their summaries, one dict each."""
+    db.row_factory = sqlite3.Row
+    rows = db.execute(
+        """SELECT n.key, n.label, c.density, c.confining_pressure_pa, c.bond_strength_j_m2, c.seed,
+                  s.peak_q_pa, s.peak_sigma1_pa, s.peak_sigma3_pa, s.peak_axial_strain,
+                  s.critical_p_pa, s.critical_q_pa, s.critical_void_ratio
+           FROM study_nodes m JOIN nodes n USING (key) JOIN cases c USING (key)
+           LEFT JOIN case_summaries s USING (key)
+           WHERE m.study = ? AND n.kind = 'case' AND n.status = 'done' ORDER BY m.position""",
+        (study,)).fetchall()
+    db.row_factory = None
+    return [dict(r) for r in rows]
+
+
+def curve(db, key):
+    rows = db.execute("""SELECT axial_strain, volumetric_strain, q_pa, bonds_intact, contacts
+                         FROM case_curves WHERE key = ? ORDER BY row""", (key,)).fetchall()
+    if not rows:
+        return None
+    a = np.array(rows, dtype=float)
+    return {"axial_strain": a[:, 0], "volumetric_strain": a[:, 1], "q": a[:, 2], "bonds": a[:, 3],
+            "contacts": a[:, 4]}
+
+
+def fit_value(db, study, kind, density, gamma, parameter):
+    """(value, standard_error) of one stored fit, or None."""
+    if gamma is None:
+        row = db.execute("""SELECT value, standard_error FROM fits WHERE study = ? AND fit_kind = ? AND density = ?
+                            AND bond_strength IS NULL AND parameter = ?""", (study, kind, density, parameter)).fetchone()
+    else:
+        row = db.execute("""SELECT value, standard_error FROM fits WHERE study = ? AND fit_kind = ? AND density = ?
+                            AND abs(bond_strength - ?) < 1e-9 AND parameter = ?""",
+                         (study, kind, density, gamma, parameter)).fetchone()
+    return None if row is None or row[0] is None else (row[0], row[1])
+
+
+def correlations(db, study, kind, density):
+    rows = db.execute("""SELECT form, chosen, coefficients_json, quality_json FROM correlations
+                         WHERE study = ? AND kind = ? AND density = ? ORDER BY chosen DESC, id""",
+                      (study, kind, density)).fetchall()
+    return [{"form": r[0], "chosen": bool(r[1]), "coefficients": json.loads(r[2]), "quality": json.loads(r[3])}
+            for r in rows]
+
+
+def evaluate_correlation(form, k, gamma):
+    """The correlation forms of docs/analysis.md, at Γ (J/m², array)."""
+    if form == "linear":
+        return k["a"] + k["b"] * gamma
+    if form == "quadratic":
+        return k["a"] + k["b"] * gamma + k["c"] * gamma**2
+    if form == "power":
+        return k["a"] + k["b"] * np.power(gamma, k["k"])
+    if form == "exponential_saturation":
+        return k["a"] + k["b"] * (1.0 - np.exp(-gamma / k["gamma0_j_m2"]))
+    raise ValueError(f"unknown correlation form {form}")
+
+
+def correlation_label(c):
+    aicc = c["quality"].get("aicc")
+    r2 = c["quality"].get("r_squared")
+    text = c["form"].replace("_", " ")
+    details = []
+    if aicc is not None:
+        details.append(f"AICc {aicc:.1f}")
+    if r2 is not None:
+        details.append(f"R² {r2:.3f}")
+    return text + (f" ({', '.join(details)})" if details else "") + (" — chosen" if c["chosen"] else "")
+
+
+def nearest(values, target):
+    values = sorted(set(values))
+    return min(values, key=lambda v: (abs(v - target), v)) if values else None
+
+
+def save(fig, out_dir, name):
+    png = os.path.join(out_dir, name + ".png")
+    svg = os.path.join(out_dir, name + ".svg")
+    for path, fmt in ((png, "png"), (svg, "svg")):
+        partial = path + ".partial"
+        fig.savefig(partial, format=fmt)
+        os.replace(partial, path)
+    plt.close(fig)
+    return name + ".png", name + ".svg"
+
+
+def gamma_colours(gammas):
+    cmap = plt.get_cmap("viridis")
+    ordered = sorted(set(gammas))
+    span = max(len(ordered) - 1, 1)
+    return {g: cmap(0.9 * i / span) for i, g in enumerate(ordered)}
+
+
+def pressure_colours(pressures):
+    cmap = plt.get_cmap("plasma")
+    ordered = sorted(set(pressures))
+    span = max(len(ordered) - 1, 1)
+    return {p: cmap(0.85 * i / span) for i, p in enumerate(ordered)}
+
+
+# ---- figures --------------------------------------------------------------------------------------
+
+
+def shear_curves(db, cases, density, vary, fixed_value, out_dir):
+    """q, εv, bonds and contacts against εa for one density, one line per Γ (vary='gamma', σc fixed)
+    or per σc (vary='pressure', Γ fixed)."""
+    if vary == "gamma":
+        chosen = [c for c in cases if c["density"] == density and abs(c["confining_pressure_pa"] - fixed_value) < 1e-6]
+        chosen.sort(key=lambda c: c["bond_strength_j_m2"])
+        colours = gamma_colours([c["bond_strength_j_m2"] for c in chosen])
+        label_of = lambda c: f"Γ = {c['bond_strength_j_m2']:g} J/m²"  # noqa: E731
+        colour_of = lambda c: colours[c["bond_strength_j_m2"]]  # noqa: E731
+        title = f"{DENSITY_NAMES[density]}, σc = {fixed_value / 1e3:g} kPa, by bond strength"
+    else:
+        chosen = [c for c in cases if c["density"] == density and abs(c["bond_strength_j_m2"] - fixed_value) < 1e-9]
+        chosen.sort(key=lambda c: c["confining_pressure_pa"])
+        colours = pressure_colours([c["confining_pressure_pa"] for c in chosen])
+        label_of = lambda c: f"σc = {c['confining_pressure_pa'] / 1e3:g} kPa"  # noqa: E731
+        colour_of = lambda c: colours[c["confining_pressure_pa"]]  # noqa: E731
+        title = f"{DENSITY_NAMES[density]}, Γ = {fixed_value:g} J/m², by confining pressure"
+    drawn = [(c, curve(db, c["key"])) for c in chosen]
+    drawn = [(c, k) for c, k in drawn if k is not None]
+    if len(drawn) < 2:
+        raise NotDrawable(f"fewer than 2 finished cases with curves for {title}")
+    fig, axes = plt.subplots(2, 2, figsize=(7.2, 5.6), sharex=True, constrained_layout=True)
+    for c, k in drawn:
+        style = {"color": colour_of(c), "label": label_of(c), "lw": 1.2}
+        axes[0, 0].plot(k["axial_strain"], k["q"] / 1e3, **style)
+        axes[0, 1].plot(k["axial_strain"], k["volumetric_strain"], **style)
+        axes[1, 0].plot(k["axial_strain"], k["bonds"], **style)
+        axes[1, 1].plot(k["axial_strain"], k["contacts"], **style)
+    axes[0, 0].set_ylabel("deviator stress q (kPa)")
+    axes[0, 1].set_ylabel("volumetric strain εv (contraction +)")
+    axes[1, 0].set_ylabel("intact bonds")
+    axes[1, 1].set_ylabel("contacts")
+    for ax in axes[1]:
+        ax.set_xlabel("axial strain εa")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title)
+    name = f"shear-{density}-" + (f"p{fixed_value / 1e3:g}-by-gamma" if vary == "gamma" else f"G{fixed_value:g}-by-pressure")
+    return save(fig, out_dir, name), title + ": q, εv, intact bonds and contacts against εa."
+
+
+def mohr_coulomb(db, study, cases, density, out_dir):
+    """Peak states in the s–t plane with the fitted envelope t = c cos φ + s sin φ per Γ."""
+    mine = [c for c in cases if c["density"] == density and c["peak_sigma1_pa"] is not None]
+    if not mine:
+        raise NotDrawable(f"no peak states for the {DENSITY_NAMES[density]} samples")
+    colours = gamma_colours([c["bond_strength_j_m2"] for c in mine])
+    fig, ax = plt.subplots(figsize=(5.6, 4.4), constrained_layout=True)
+    s_max = 0.0
+    for gamma in sorted(colours):
+        points = [c for c in mine if c["bond_strength_j_m2"] == gamma]
+        s = np.array([(c["peak_sigma1_pa"] + c["peak_sigma3_pa"]) / 2e3 for c in points])
+        t = np.array([(c["peak_sigma1_pa"] - c["peak_sigma3_pa"]) / 2e3 for c in points])
+        s_max = max(s_max, s.max())
+        phi = fit_value(db, study, "mohr_coulomb", density, gamma, "phi_deg")
+        cohesion = fit_value(db, study, "mohr_coulomb", density, gamma, "c_pa")
+        label = f"Γ = {gamma:g} J/m²"
+        if phi and cohesion:
+            label += f": φ = {phi[0]:.1f}°, c = {cohesion[0] / 1e3:.1f} kPa"
+            line_s = np.linspace(0.0, 1.1 * s.max(), 50)
+            rad = math.radians(phi[0])
+            ax.plot(line_s, cohesion[0] / 1e3 * math.cos(rad) + line_s * math.sin(rad), color=colours[gamma], lw=1)
+        ax.plot(s, t, DENSITY_MARKERS[density], color=colours[gamma], label=label, ms=5)
+    ax.set_xlim(0.0, 1.1 * s_max)
+    ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("s = (σ1 + σ3)/2 at the peak (kPa)")
+    ax.set_ylabel("t = (σ1 − σ3)/2 at the peak (kPa)")
+    ax.legend(fontsize=7)
+    title = f"Mohr–Coulomb envelopes, {DENSITY_NAMES[density]} samples"
+    ax.set_title(title)
+    return save(fig, out_dir, f"mohr-coulomb-{density}"), (
+        title + ": peak states (points) and the least-squares envelope per Γ (lines).")
+
+
+def cohesion_vs_gamma(db, study, densities, lab_rows, out_dir):
+    fig, ax = plt.subplots(figsize=(5.6, 4.4), constrained_layout=True)
+    drawn = False
+    gamma_max = 0.0
+    for density in densities:
+        rows = db.execute("""SELECT bond_strength, value, standard_error FROM fits WHERE study = ?
+                             AND fit_kind = 'mohr_coulomb_fixed_phi' AND density = ? AND parameter = 'c_prime_pa'
+                             AND bond_strength IS NOT NULL ORDER BY bond_strength""", (study, density)).fetchall()
+        if not rows:
+            continue
+        drawn = True
+        phi = fit_value(db, study, "mohr_coulomb_fixed_phi", density, None, "phi_deg")
+        g = np.array([r[0] for r in rows])
+        gamma_max = max(gamma_max, g.max())
+        cp = np.array([r[1] for r in rows]) / 1e3
+        se = np.array([r[2] if r[2] is not None else 0.0 for r in rows]) / 1e3
+        label = DENSITY_NAMES[density] + (f" (φ = {phi[0]:.1f}°)" if phi else "")
+        colour = DENSITY_COLOURS[density]
+        ax.errorbar(g, cp, yerr=se, fmt=DENSITY_MARKERS[density], color=colour, capsize=3, label=label)
+        grid = np.linspace(0.0, 1.15 * g.max() if g.max() > 0 else 1.0, 200)
+        for c in correlations(db, study, "c_prime_vs_gamma", density):
+            ax.plot(grid, evaluate_correlation(c["form"], c["coefficients"], grid) / 1e3,
+                    color=colour, lw=1.4 if c["chosen"] else 0.7, ls="-" if c["chosen"] else ":",
+                    label=f"{DENSITY_NAMES[density]}: {correlation_label(c)}" if c["chosen"] else None)
+    if not drawn:
+        raise NotDrawable("no c' fits stored: run `triax fit` on a study with several pressures")
+    if lab_rows:
+        for density in densities:
+            mine = [r for r in lab_rows if r["density"] == density and r["gamma_j_m2"] not in ("", "nan")]
+            if not mine:
+                continue
+            g = np.array([float(r["gamma_j_m2"]) for r in mine])
+            cp = np.array([float(r["c_prime_pa"]) for r in mine]) / 1e3
+            xerr = np.array([float(r["gamma_standard_error_j_m2"]) if r["gamma_standard_error_j_m2"] not in ("", "nan")
+                             else 0.0 for r in mine])
+            ax.errorbar(g, cp, xerr=xerr, fmt="*", ms=10, capsize=3, mfc="none", color=DENSITY_COLOURS[density],
+                        label=f"laboratory samples, {DENSITY_NAMES[density]} (calibrated Γ)")
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.set_xlabel("bond strength Γ (J/m²)")
+    ax.set_ylabel("cohesion c′ at the density's φ (kPa)")
+    ax.legend(fontsize=7)
+    title = "Cohesion against bond strength"
+    ax.set_title(title)
+    return save(fig, out_dir, "cohesion-vs-gamma"), (
+        title + ": c′ per Γ (points, ± standard error), the chosen correlation (solid) and the other candidates "
+        "(dotted), and the laboratory samples placed at their calibrated Γ (stars).")
+
+
+def critical_state_lines(db, study, cases, out_dir):
+    mine = [c for c in cases if c["critical_p_pa"] is not None and c["critical_void_ratio"] is not None]
+    if len(mine) < 2:
+        raise NotDrawable("fewer than 2 critical states: the study must ask for them and shear far enough")
+    colours = gamma_colours([c["bond_strength_j_m2"] for c in mine])
+    fig, ax = plt.subplots(figsize=(5.6, 4.4), constrained_layout=True)
+    for gamma in sorted(colours):
+        points = [c for c in mine if c["bond_strength_j_m2"] == gamma]
+        for density in ("loose", "medium_dense"):
+            sel = [c for c in points if c["density"] == density]
+            if sel:
+                ax.plot([c["critical_p_pa"] / 1e3 for c in sel], [c["critical_void_ratio"] for c in sel],
+                        DENSITY_MARKERS[density], color=colours[gamma], ms=5, mfc="none" if density == "loose" else None)
+        e1 = fit_value(db, study, "critical_state_line", "pooled", gamma, "e1")
+        lam = fit_value(db, study, "critical_state_line", "pooled", gamma, "lambda")
+        if e1 and lam:
+            p = np.geomspace(min(c["critical_p_pa"] for c in points) / 1.3e3, max(c["critical_p_pa"] for c in points) * 1.3 / 1e3, 50)
+            ax.plot(p, e1[0] - lam[0] * np.log(p), color=colours[gamma], lw=1,
+                    label=f"Γ = {gamma:g} J/m²: e1 = {e1[0]:.3f}, λ = {lam[0]:.4f}")
+    ax.set_xscale("log")
+    ax.set_xlabel("mean effective stress p′ at the critical state (kPa, log scale)")
+    ax.set_ylabel("void ratio e")
+    ax.plot([], [], "o", color="0.3", mfc="none", label="loose")
+    ax.plot([], [], "s", color="0.3", label="medium dense")
+    ax.legend(fontsize=7)
+    title = "Critical state lines e = e1 − λ ln(p′/1 kPa)"
+    ax.set_title(title)
+    return save(fig, out_dir, "critical-state-lines"), (
+        title + ": critical states (open: loose, filled: medium dense) and the line fitted to both densities per Γ.")
+
+
+def csl_parameters(db, study, out_dir):
+    fig, axes = plt.subplots(1, 2, figsize=(7.6, 3.6), constrained_layout=True)
+    drawn = False
+    for ax, parameter, kind, label in ((axes[0], "lambda", "lambda_vs_gamma", "slope λ"),
+                                       (axes[1], "e1", "e1_vs_gamma", "e1 (e at p′ = 1 kPa)")):
+        for density in ("pooled", "loose", "medium_dense"):
+            rows = db.execute("""SELECT bond_strength, value, standard_error FROM fits WHERE study = ?
+                                 AND fit_kind = 'critical_state_line' AND density = ? AND parameter = ?
+                                 ORDER BY bond_strength""", (study, density, parameter)).fetchall()
+            rows = [r for r in rows if r[1] is not None]
+            if not rows:
+                continue
+            drawn = True
+            g = np.array([r[0] for r in rows])
+            v = np.array([r[1] for r in rows])
+            se = np.array([r[2] if r[2] is not None else 0.0 for r in rows])
+            colour = DENSITY_COLOURS[density]
+            ax.errorbar(g, v, yerr=se, fmt=DENSITY_MARKERS[density], color=colour, capsize=3,
+                        label=DENSITY_NAMES[density], mfc="none" if density == "loose" else None)
+            grid = np.linspace(0.0, 1.1 * g.max() if g.max() > 0 else 1.0, 100)
+            for c in correlations(db, study, kind, density):
+                if c["chosen"]:
+                    ax.plot(grid, evaluate_correlation(c["form"], c["coefficients"], grid), color=colour, lw=1)
+        ax.set_xlabel("bond strength Γ (J/m²)")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7)
+    if not drawn:
+        raise NotDrawable("no critical state lines stored")
+    fig.suptitle("Critical state parameters against bond strength (lines: chosen correlations)")
+    return save(fig, out_dir, "csl-parameters-vs-gamma"), (
+        "λ(Γ) and e1(Γ): critical-state-line parameters per Γ (± standard error) for both densities together and each "
+        "density, with the chosen correlation of each.")
+
+
+def case_material(db, study):
+    """Young's modulus (Pa), Poisson's ratio and the mean diameter by count (m) of the study's cases."""
+    row = db.execute("""SELECT n.parameters_json FROM study_nodes m JOIN nodes n USING (key)
+                        WHERE m.study = ? AND n.kind = 'case' LIMIT 1""", (study,)).fetchone()
+    if row is None:
+        raise NotDrawable("the study has no cases")
+    text = json.loads(row[0]).get("canonical", "")
+    values, classes = {}, []
+    for line in text.splitlines():
+        key, _, value = line.partition("=")
+        if key == "psd":
+            diameter, _, count = value.partition(":")
+            classes.append((float(diameter), float(count)))
+        else:
+            values[key] = value
+    total = sum(n for _, n in classes)
+    mean_diameter = sum(d * n for d, n in classes) / total if total > 0 else 2.2e-4
+    return float(values.get("material.young_modulus", 70e9)), float(values.get("material.poisson_ratio", 0.3)), mean_diameter
+
+
+def jkr_contact_law(db, study, cases, triax, out_dir):
+    """The normal force against overlap of the engine's law for the study's Γ values, for a pair of
+    spheres of the mean diameter: loaded, unloaded into tension, pulled apart until the bond breaks."""
+    if not triax:
+        raise NotDrawable("no triax executable given (--triax) to evaluate the contact law")
+    young, poisson, diameter = case_material(db, study)
+    radius = diameter / 2.0
+    gammas = sorted({c["bond_strength_j_m2"] for c in cases} | {0.0})
+    if len(gammas) < 2:
+        gammas = [0.0, 20.0]
+    # Overlap range for the plot only: a few times the largest bond's break overlap (MODEL.md eq. 3.4d).
+    e_star = young / (2.0 * (1.0 - poisson**2))
+    r_star = radius / 2.0
+    fnc = 1.5 * math.pi * max(gammas) * r_star
+    break_overlap = (3.0 * fnc**2 / (16.0 * r_star * e_star**2)) ** (1.0 / 3.0) / 3.0 ** (2.0 / 3.0)
+    high, low = 3.0 * break_overlap, -1.6 * break_overlap
+    colours = gamma_colours(gammas)
+    fig, ax = plt.subplots(figsize=(5.6, 4.2), constrained_layout=True)
+    with tempfile.TemporaryDirectory() as scratch:
+        for gamma in gammas:
+            out = os.path.join(scratch, f"g{gamma:g}.csv")
+            command = [triax, "contact-curve", "--radius1", repr(radius), "--radius2", repr(radius),
+                       "--young-modulus", repr(young), "--poisson-ratio", repr(poisson), "--gamma", repr(gamma),
+                       "--from", repr(high), "--to", repr(low), "--points", "801", "--out", out]
+            if gamma > 0:
+                command.append("--bonded")
+            subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+            with open(out, newline="") as f:
+                rows = list(csv.DictReader(f))
+            alpha = np.array([float(r["overlap_m"]) for r in rows])
+            force = np.array([float(r["normal_force_N"]) for r in rows])
+            label = "Hertz (Γ = 0)" if gamma == 0 else f"bonded, Γ = {gamma:g} J/m²"
+            ax.plot(alpha * 1e9, force * 1e3, color=colours[gamma] if gamma > 0 else "k",
+                    ls="--" if gamma == 0 else "-", lw=1.2, label=label)
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.axvline(0.0, color="0.5", lw=0.6)
+    ax.set_xlabel("overlap α (nm; negative: apart)")
+    ax.set_ylabel("normal force Fn (mN; negative: tension)")
+    ax.legend(fontsize=7)
+    title = f"Contact law for two spheres of d = {diameter * 1e3:.3f} mm"
+    ax.set_title(title)
+    return save(fig, out_dir, "jkr-contact-law"), (
+        title + ": Hertz, and the modified JKR bond unloaded from compression into tension until it breaks at the "
+        "maximum tension −Fnc (then no force while apart).")
+
+
+def make_figures(db_path, out_dir, study=None, sigma_c=None, gamma=None, lab_csv=None, triax=None):
+    """Draws every figure it can; returns the study name and the manifest (list of dicts)."""
+    os.makedirs(out_dir, exist_ok=True)
+    db = connect_read_only(db_path)
+    study = resolve_study(db, study)
+    cases = finished_cases(db, study)
+    if not cases:
+        raise SystemExit(f"study '{study}' has no finished case yet")
+    densities = [d for d in ("loose", "medium_dense") if any(c["density"] == d for c in cases)]
+    pressures = [c["confining_pressure_pa"] for c in cases]
+    gammas = [c["bond_strength_j_m2"] for c in cases]
+    sigma_c = nearest(pressures, sigma_c if sigma_c is not None else 300e3)
+    bonded = [g for g in gammas if g > 0] or gammas
+    gamma = nearest(bonded, gamma if gamma is not None else 20.0)
+    lab_rows = []
+    if lab_csv:
+        with open(lab_csv, newline="") as f:
+            lab_rows = list(csv.DictReader(f))
+    jobs = []
+    for density in densities:
+        jobs.append((f"shear curves by Γ, {density}", lambda d=density: shear_curves(db, cases, d, "gamma", sigma_c, out_dir)))
+        jobs.append((f"shear curves by σc, {density}", lambda d=density: shear_curves(db, cases, d, "pressure", gamma, out_dir)))
+    for density in densities:
+        jobs.append((f"Mohr–Coulomb, {density}", lambda d=density: mohr_coulomb(db, study, cases, d, out_dir)))
+    jobs.append(("c'(Γ)", lambda: cohesion_vs_gamma(db, study, densities, lab_rows, out_dir)))
+    jobs.append(("critical state lines", lambda: critical_state_lines(db, study, cases, out_dir)))
+    jobs.append(("λ(Γ), e1(Γ)", lambda: csl_parameters(db, study, out_dir)))
+    jobs.append(("JKR contact law", lambda: jkr_contact_law(db, study, cases, triax, out_dir)))
+    manifest = []
+    for what, draw in jobs:
+        try:
+            (png, svg), caption = draw()
+            manifest.append({"figure": what, "png": png, "svg": svg, "caption": caption})
+        except NotDrawable as reason:
+            plt.close("all")
+            manifest.append({"figure": what, "skipped": str(reason)})
+    partial = os.path.join(out_dir, "figures.json.partial")
+    with open(partial, "w") as f:
+        json.dump({"study": study, "sigma_c_pa": sigma_c, "gamma_j_m2": gamma, "figures": manifest}, f, indent=1)
+    os.replace(partial, os.path.join(out_dir, "figures.json"))
+    return study, manifest
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("db")
+    parser.add_argument("--out", required=True, help="folder for the figures")
+    parser.add_argument("--study")
+    parser.add_argument("--sigma-c", type=float, help="σc (Pa) of the curves by Γ (default: nearest to 300 kPa)")
+    parser.add_argument("--gamma", type=float, help="Γ (J/m²) of the curves by σc (default: nearest to 20)")
+    parser.add_argument("--lab-calibration", help="CSV written by `triax calibrate --out`")
+    parser.add_argument("--triax", help="the triax executable (for the contact-law figure)")
+    args = parser.parse_args()
+    study, manifest = make_figures(args.db, args.out, args.study, args.sigma_c, args.gamma, args.lab_calibration,
+                                   args.triax)
+    for item in manifest:
+        if "skipped" in item:
+            print(f"  not drawn: {item['figure']}: {item['skipped']}")
+        else:
+            print(f"  {os.path.join(args.out, item['png'])} (+ .svg)")
+    print(f"study {study}: {sum('png' in m for m in manifest)} figures in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
