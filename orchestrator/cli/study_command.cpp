@@ -4,13 +4,17 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <set>
+#include <thread>
 
 #include <fmt/format.h>
 
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
 #include "orchestrator/cli/table.h"
+#include "orchestrator/scheduling/cost_estimate.h"
 #include "orchestrator/scheduling/study_runner.h"
+#include "orchestrator/study/stage_graph.h"
 #include "orchestrator/store/results_store.h"
 #include "orchestrator/study/case_file.h"
 #include "orchestrator/study/study_file.h"
@@ -22,12 +26,16 @@ constexpr const char* kStudyUsage =
     "usage: triax study run FILE [--threads N] [--db PATH] [--results DIR] [--retry-failed]\n"
     "                            [--checkpoint-interval STEPS] [--lease SECONDS]\n"
     "       triax study status FILE|DB [--db PATH] [--csv]\n"
+    "       triax study estimate FILE [--threads N] [--db PATH] [--csv]\n"
     "       triax study export DB DIR     (one CSV per table)\n"
     "  run     runs or continues the study: finished nodes are cache hits, interrupted ones continue\n"
     "          from their checkpoint, failed ones run again only with --retry-failed.\n"
     "          A node being run is held under a lease (default 30 s, renewed while it runs); after a\n"
     "          crash its node is taken up again once the lease has expired.\n"
-    "  status  a table of the study's nodes: state, attempts, wall time, failure.\n";
+    "  status  a table of the study's nodes: state, attempts, wall time, failure.\n"
+    "  estimate  before running: each node's steps and core time, the study's wall time on N threads\n"
+    "          (nodes already done in the database cost nothing), and the expected error of its\n"
+    "          fidelity presets against paper fidelity (docs/cost-estimate.md).\n";
 
 std::filesystem::path database_for(const std::string& file_or_db, const OptionReader& options) {
   if (options.value("db")) return *options.value("db");
@@ -100,6 +108,85 @@ int study_status(const Arguments& args) {
   return 0;
 }
 
+/// The measured error of each fidelity preset the study uses, against paper fidelity.
+void print_fidelity_error_bands(const StageGraph& graph) {
+  std::set<std::string> presets;
+  for (const StageNode* node : graph.of_kind(StageKind::triaxial_case)) presets.insert(node->description->fidelity.preset);
+  const FidelityErrorBand* scatter = paper_seed_scatter();
+  for (const std::string& preset : presets) {
+    if (preset == "paper") {
+      if (scatter)
+        fmt::print("fidelity paper: seed-to-seed scatter (RMS) of peak q {:.1f}%, εa at peak {:.3f}, critical e {:.3f}, "
+                   "φ' {:.1f}°, c' {:.1f} kPa\n",
+                   100.0 * scatter->peak_q_relative, scatter->peak_strain, scatter->critical_void_ratio,
+                   scatter->phi_deg, scatter->c_prime_kpa);
+      continue;
+    }
+    if (const FidelityErrorBand* band = measured_error_band(preset)) {
+      fmt::print("fidelity {}: expected error against paper fidelity (RMS) of peak q {:.1f}%, εa at peak {:.3f}, "
+                 "critical e {:.3f}, φ' {:.1f}°, c' {:.1f} kPa\n",
+                 preset, 100.0 * band->peak_q_relative, band->peak_strain, band->critical_void_ratio, band->phi_deg,
+                 band->c_prime_kpa);
+    } else {
+      fmt::print("fidelity {}: its error against paper fidelity has not been measured (a preset's knobs overridden "
+                 "by the study count as that preset)\n",
+                 preset);
+    }
+  }
+}
+
+std::string duration(double seconds) {
+  if (seconds < 120.0) return fmt::format("{:.0f} s", seconds);
+  if (seconds < 7200.0) return fmt::format("{:.0f} min", seconds / 60.0);
+  return fmt::format("{:.1f} h", seconds / 3600.0);
+}
+
+int study_estimate(const Arguments& args) {
+  const OptionReader options(args, {"threads", "db", "results"}, {"help", "csv"});
+  if (options.flag("help") || options.positionals().size() != 1) {
+    fmt::print("{}", kStudyUsage);
+    if (!options.flag("help")) throw UsageError("expected one study file");
+    return 0;
+  }
+  const std::filesystem::path file = options.positionals()[0];
+  StudyDefinition study;
+  try {
+    study = read_study_file(file);
+  } catch (const CaseFileError& e) {
+    fmt::print(stderr, "{}\n", e.what());
+    return 2;
+  }
+  const StageGraph graph = expand(study);
+  const std::filesystem::path db = database_for(file.string(), options);
+  std::set<std::string> done;
+  if (std::filesystem::exists(db)) {
+    const ResultsStore store = ResultsStore::open_read_only(db);
+    for (const auto& row : store.query("SELECT key FROM nodes WHERE status = 'done'").rows) done.insert(row[0]);
+  }
+  long long threads = options.integer("threads", 0);
+  if (threads < 0) throw UsageError("--threads must be at least 1 (0 = all cores)");
+  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  const StudyEstimate estimate = estimate_study(graph, done, static_cast<int>(threads));
+  QueryResult table;
+  table.columns = {"node", "kind", "spheres", "steps", "core_s", "range_core_s", "cached"};
+  for (const NodeEstimate& node : estimate.nodes)
+    table.rows.push_back({node.label, node.kind == StageKind::preparation ? "preparation" : "case",
+                          std::to_string(node.particles), fmt::format("{:.3g}", node.steps.typical),
+                          fmt::format("{:.0f}", node.core_seconds.typical),
+                          fmt::format("{:.0f}–{:.0f}", node.core_seconds.low, node.core_seconds.high),
+                          node.cached ? "yes" : ""});
+  print_table(table, options.flag("csv"));
+  if (options.flag("csv")) return 0;
+  fmt::print("\nstudy {}: {} nodes to run ({} cached in {}); on {} threads about {} (between {} and {}),\n"
+             "{:.0f} core·s. Shear steps are exact; the servo-controlled stages stop between a floor and a budget.\n"
+             "Cost model and its check against a measured run: docs/cost-estimate.md.\n",
+             study.name, estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), estimate.cached,
+             db.string(), threads, duration(estimate.wall_seconds.typical), duration(estimate.wall_seconds.low),
+             duration(estimate.wall_seconds.high), estimate.core_seconds.typical);
+  print_fidelity_error_bands(graph);
+  return 0;
+}
+
 int study_export(const Arguments& args) {
   const OptionReader options(args, {}, {"help"});
   if (options.flag("help") || options.positionals().size() != 2) {
@@ -125,14 +212,15 @@ int study_export(const Arguments& args) {
 int study_command(const Arguments& args) {
   if (args.empty() || args[0] == "--help") {
     fmt::print("{}", kStudyUsage);
-    if (args.empty()) throw UsageError("expected run, status or export");
+    if (args.empty()) throw UsageError("expected run, status, estimate or export");
     return 0;
   }
   const Arguments rest(args.begin() + 1, args.end());
   if (args[0] == "run") return study_run(rest);
   if (args[0] == "status") return study_status(rest);
   if (args[0] == "export") return study_export(rest);
-  throw UsageError(fmt::format("unknown study command '{}' (run, status, export)", args[0]));
+  if (args[0] == "estimate") return study_estimate(rest);
+  throw UsageError(fmt::format("unknown study command '{}' (run, status, estimate, export)", args[0]));
 }
 
 int query_command(const Arguments& args) {

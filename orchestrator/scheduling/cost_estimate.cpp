@@ -1,0 +1,93 @@
+#include "orchestrator/scheduling/cost_estimate.h"
+
+#include <algorithm>
+#include <array>
+#include <map>
+
+namespace triax {
+namespace {
+
+StepRange operator*(const StepRange& steps, double seconds_per_step) {
+  return {steps.low * seconds_per_step, steps.typical * seconds_per_step, steps.high * seconds_per_step};
+}
+StepRange& operator+=(StepRange& sum, const StepRange& more) {
+  sum.low += more.low;
+  sum.typical += more.typical;
+  sum.high += more.high;
+  return sum;
+}
+
+double particle_step_seconds(const CaseDescription& d, bool bonded, const EngineCost& cost) {
+  const double base = bonded ? cost.bonded_seconds : cost.hertz_seconds;
+  return d.fidelity.particle_count > 20000 ? base * cost.large_scene_factor : base;
+}
+
+// Measured by studies/fidelity.toml (docs/fidelity.md). Empty until that study has been run.
+constexpr std::array<FidelityErrorBand, 0> kMeasuredBands{};
+constexpr std::array<FidelityErrorBand, 0> kPaperSeedScatter{};
+
+}  // namespace
+
+const FidelityErrorBand* measured_error_band(std::string_view preset) {
+  for (const FidelityErrorBand& band : kMeasuredBands)
+    if (band.preset == preset) return &band;
+  return nullptr;
+}
+
+const FidelityErrorBand* paper_seed_scatter() { return kPaperSeedScatter.empty() ? nullptr : kPaperSeedScatter.data(); }
+
+StepRange preparation_steps(const CaseDescription& d) {
+  // Stage 2 (to the first pressure) runs between its floor and its budget; loose samples settle
+  // slowly and typically use the budget (paper fidelity, loose: 1.05e6 of 1e6 + the floors of the
+  // other stages; medium dense: ~3e5). Stage 3 and the bonding-pressure hold: a few windows each.
+  const auto& f = d.fidelity;
+  const double windows = 4.0 * static_cast<double>(f.equilibration_steps);
+  const double low = static_cast<double>(f.first_compression_min_steps) + windows;
+  const double high = static_cast<double>(f.first_compression_max_steps) + 4.0 * windows;
+  const double typical = d.density == DensityClass::loose ? high : 0.3 * (low + high);
+  return {low, typical, high};
+}
+
+StepRange case_steps(const CaseDescription& d) {
+  const double shear = d.fidelity.final_axial_strain / (d.fidelity.shear_strain_rate * d.time_step());
+  // Bonding and compression to σc: 2–9 steadiness windows measured at paper fidelity.
+  const double window = static_cast<double>(d.fidelity.equilibration_steps);
+  return {shear + 2.0 * window, shear + 5.0 * window, shear + 12.0 * window};
+}
+
+StudyEstimate estimate_study(const StageGraph& graph, const std::set<std::string>& done_keys, int threads,
+                             const EngineCost& cost) {
+  StudyEstimate out;
+  out.threads = std::max(1, threads);
+  std::map<std::string, StepRange> chain;  // the longest path in core-seconds up to and including a node
+  StepRange longest;
+  for (const StageNode& node : graph.nodes) {
+    if (node.kind == StageKind::fit || !node.description) continue;
+    NodeEstimate estimate;
+    estimate.label = node.label;
+    estimate.kind = node.kind;
+    estimate.cached = done_keys.count(node.key) > 0;
+    estimate.particles = node.description->fidelity.particle_count;
+    const bool preparation = node.kind == StageKind::preparation;
+    estimate.steps = preparation ? preparation_steps(*node.description) : case_steps(*node.description);
+    const bool bonded = !preparation && node.description->bond_strength > 0.0;
+    const double per_step = static_cast<double>(estimate.particles) * particle_step_seconds(*node.description, bonded, cost);
+    estimate.core_seconds = estimate.cached ? StepRange{} : estimate.steps * per_step;
+    StepRange path = estimate.core_seconds;
+    for (const std::string& dependency : node.depends_on) {
+      if (const auto before = chain.find(dependency); before != chain.end()) path += before->second;
+    }
+    chain[node.key] = path;
+    longest = {std::max(longest.low, path.low), std::max(longest.typical, path.typical),
+               std::max(longest.high, path.high)};
+    out.core_seconds += estimate.core_seconds;
+    out.cached += estimate.cached ? 1 : 0;
+    out.nodes.push_back(estimate);
+  }
+  const double t = out.threads;
+  out.wall_seconds = {std::max(out.core_seconds.low / t, longest.low), std::max(out.core_seconds.typical / t, longest.typical),
+                      std::max(out.core_seconds.high / t, longest.high)};
+  return out;
+}
+
+}  // namespace triax

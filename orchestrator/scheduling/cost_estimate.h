@@ -1,0 +1,73 @@
+#pragma once
+// What a study will cost before it runs (docs/cost-estimate.md): time steps per node from the
+// case's own knobs (the shear's steps are exact: εa_final / (ε̇ Δt); the servo-controlled stages
+// are bounded by their step budgets), times particles, times the engine's measured cost of a
+// particle-step for the node's contact law; then the wall time on T threads from the graph.
+#include <set>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "orchestrator/study/stage_graph.h"
+
+namespace triax {
+
+/// The engine's cost of one particle-step on one core, s, for the law a stage runs (measured with
+/// `triax bench` on the development machine; docs/performance.md).
+struct EngineCost {
+  double hertz_seconds = 35e-9;   ///< Hertz–Mindlin scene, ~5000 spheres
+  double bonded_seconds = 59e-9;  ///< bonded (JKR) scene, ~5000 spheres
+  double large_scene_factor = 1.6;  ///< × beyond ~20 000 spheres (caches), measured on a 41 648-sphere tiling
+};
+
+/// A range of time steps: the servo-controlled stages stop when steady, between a floor and a budget.
+struct StepRange {
+  double low = 0.0;
+  double typical = 0.0;
+  double high = 0.0;
+};
+
+struct NodeEstimate {
+  std::string label;
+  StageKind kind = StageKind::triaxial_case;
+  bool cached = false;      ///< already done in the database: costs nothing
+  std::int64_t particles = 0;
+  StepRange steps;
+  StepRange core_seconds;
+};
+
+struct StudyEstimate {
+  std::vector<NodeEstimate> nodes;
+  StepRange core_seconds;  ///< over the nodes still to run
+  StepRange wall_seconds;  ///< on `threads` cores: max(core time / threads, the longest chain)
+  int threads = 1;
+  int cached = 0;
+};
+
+/// The error of a fidelity preset against paper fidelity as measured by studies/fidelity.toml
+/// (docs/fidelity.md): typical (RMS over the matrix) differences, beside the seed-to-seed scatter
+/// at paper fidelity.
+struct FidelityErrorBand {
+  std::string_view preset;
+  double peak_q_relative;      ///< RMS of (q_peak − q_peak,paper) / q_peak,paper over the matrix
+  double peak_strain;          ///< RMS difference of εa at the peak
+  double critical_void_ratio;  ///< RMS difference of the critical e
+  double phi_deg;              ///< difference of the density-averaged φ', degrees (max over densities)
+  double c_prime_kpa;          ///< RMS difference of c', kPa
+};
+/// The measured band of `preset`, or nullptr when it was not measured.
+const FidelityErrorBand* measured_error_band(std::string_view preset);
+/// The seed-to-seed scatter at paper fidelity, the yardstick of the bands (same fields; the
+/// preset is "paper"), or nullptr when it was not measured.
+const FidelityErrorBand* paper_seed_scatter();
+
+/// Steps of a preparation (MODEL.md §6 steps 1–3) of `description`.
+StepRange preparation_steps(const CaseDescription& description);
+/// Steps of a case from its prepared sample (bonding, compression to σc, shear).
+StepRange case_steps(const CaseDescription& description);
+
+/// The estimate of `graph` on `threads` cores, the nodes of `done_keys` being cached.
+StudyEstimate estimate_study(const StageGraph& graph, const std::set<std::string>& done_keys, int threads,
+                             const EngineCost& cost = {});
+
+}  // namespace triax
