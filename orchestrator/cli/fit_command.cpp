@@ -7,6 +7,7 @@
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
 #include "orchestrator/cli/table.h"
+#include "orchestrator/fitting/fidelity_trade.h"
 #include "orchestrator/fitting/study_analysis.h"
 #include "orchestrator/store/results_store.h"
 
@@ -32,13 +33,40 @@ int fit_command(const Arguments& args) {
     studies = {*options.value("study")};
   }
   for (const std::string& study : studies) {
-    const std::vector<fitting::CaseResult> cases = fitting::read_case_results(store, study);
+    // A study of several fidelity presets (studies/fidelity.toml): the fits of MODEL.md §7 use
+    // its paper-fidelity tests, and every preset enters the speed-against-accuracy trade.
+    const std::vector<fitting::TradeCase> trade_cases = fitting::read_trade_cases(store, study);
+    const bool trade = fitting::has_fidelity_trade(trade_cases);
+    std::vector<fitting::CaseResult> cases;
+    if (trade) {
+      for (const fitting::TradeCase& c : trade_cases)
+        if (c.preset == "paper") cases.push_back(c.result);
+    } else {
+      cases = fitting::read_case_results(store, study);
+    }
     const fitting::StudyAnalysis analysis = fitting::analyse_cases(cases);
     fitting::store_analysis(store, study, analysis);
-    fmt::print("study {}: {} finished cases\n", study, cases.size());
+    const std::vector<fitting::TradeRow> trade_rows = trade ? fitting::fidelity_trade(trade_cases)
+                                                            : std::vector<fitting::TradeRow>{};
+    store.replace_fits(study, fitting::kFidelityTrade, fitting::trade_fit_records(trade_rows));
+    fmt::print("study {}: {} finished cases{}\n", study, trade ? trade_cases.size() : cases.size(),
+               trade ? fmt::format(" ({} at paper fidelity fitted; all presets in the fidelity trade)", cases.size())
+                     : "");
     for (const std::string& note : analysis.notes) fmt::print("  note: {}\n", note);
+    if (trade) {
+      fmt::print("\nfidelity trade (RMS error against paper fidelity on the same seed; yardstick: seed scatter at "
+                 "paper fidelity; docs/fidelity.md):\n");
+      QueryResult table;
+      table.columns = {"preset", "spheres", "core_s_per_test", "quantity", "error_rms", "paper_seed_scatter", "matched"};
+      for (const fitting::TradeRow& row : trade_rows)
+        table.rows.push_back({row.preset, fmt::format("{:.0f}", row.particles), fmt::format("{:.1f}", row.core_seconds_per_case),
+                              row.quantity, fmt::format("{:.4g}", row.error_rms), fmt::format("{:.4g}", row.seed_scatter_rms),
+                              std::to_string(row.matched)});
+      print_table(table, false);
+    }
     if (options.flag("quiet")) continue;
     const std::string where = fmt::format("WHERE study = '{}'", study);
+    const std::string fits_where = fmt::format("{} AND fit_kind <> '{}'", where, fitting::kFidelityTrade);
     fmt::print("\nfits:\n");
     const auto formatted = [](const char* column, const char* format) {
       return fmt::format("CASE WHEN {0} IS NULL THEN '' ELSE printf('{1}', {0}) END", column, format);
@@ -47,7 +75,7 @@ int fit_command(const Arguments& args) {
                                         "{} AS standard_error, {} AS r_squared, n FROM fits {} "
                                         "ORDER BY fit_kind, density, bond_strength, parameter",
                                         formatted("value", "%.6g"), formatted("standard_error", "%.3g"),
-                                        formatted("r_squared", "%.4f"), where)),
+                                        formatted("r_squared", "%.4f"), fits_where)),
                 false);
     fmt::print("\ncorrelations (chosen = lowest AICc; third = c of the quadratic):\n");
     print_table(store.query(fmt::format(

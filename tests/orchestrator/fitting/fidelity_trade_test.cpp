@@ -1,0 +1,91 @@
+// The speed-against-accuracy trade (docs/fidelity.md) on synthetic tests with known differences:
+// a "fast" preset whose peaks are 5% higher, whose peak strains are 0.01 later and whose critical
+// void ratios are 0.02 higher than paper fidelity's on the same seed, and three paper seeds that
+// scatter by a known amount.
+#include "orchestrator/fitting/fidelity_trade.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+namespace triax::fitting {
+namespace {
+
+std::vector<TradeCase> synthetic_cases() {
+  std::vector<TradeCase> cases;
+  const double seed_offset[] = {-0.01, 0.0, 0.01};
+  const double phi = 30.0 * std::numbers::pi / 180.0;
+  for (const std::string preset : {"paper", "fast"})
+    for (int seed = 1; seed <= 3; ++seed)
+      for (const std::string density : {"loose", "medium_dense"})
+        for (const double gamma : {0.0, 40.0})
+          for (const double sigma3 : {100e3, 1000e3}) {
+            const double cohesion = 5e3 + 1e3 * gamma;
+            const double sigma1 =
+                (sigma3 * (1.0 + std::sin(phi)) + 2.0 * cohesion * std::cos(phi)) / (1.0 - std::sin(phi));
+            double q = (sigma1 - sigma3) * (1.0 + seed_offset[seed - 1]);
+            double strain = 0.02 + seed_offset[seed - 1];
+            double e = 0.8 - 0.02 * std::log(sigma3 / 1e3) + seed_offset[seed - 1];
+            if (preset == "fast") q *= 1.05, strain += 0.01, e += 0.02;
+            TradeCase c;
+            c.result = {preset + density, density, gamma, sigma3, sigma3 + q, sigma3, 1.2 * sigma3, e};
+            c.preset = preset;
+            c.seed = seed;
+            c.particles = preset == "paper" ? 5206 : 1000;
+            c.peak_q_pa = q;
+            c.peak_axial_strain = strain;
+            c.core_seconds = preset == "paper" ? 100.0 : 5.0;
+            cases.push_back(c);
+          }
+  return cases;
+}
+
+const TradeRow& row(const std::vector<TradeRow>& rows, const std::string& preset, const std::string& quantity) {
+  for (const TradeRow& r : rows)
+    if (r.preset == preset && r.quantity == quantity) return r;
+  throw std::runtime_error("no row " + preset + " " + quantity);
+}
+
+TEST(FidelityTrade, RecoversKnownErrorsAndSeedScatter) {
+  const std::vector<TradeCase> cases = synthetic_cases();
+  ASSERT_TRUE(has_fidelity_trade(cases));
+  const std::vector<TradeRow> rows = fidelity_trade(cases);
+  ASSERT_EQ(rows.size(), 12u);  // 2 presets × 6 quantities
+  EXPECT_EQ(rows.front().preset, "paper");  // most faithful first
+  EXPECT_NEAR(row(rows, "fast", "peak_q_relative").error_rms, 0.05, 1e-12);
+  EXPECT_EQ(row(rows, "fast", "peak_q_relative").matched, 24);
+  EXPECT_NEAR(row(rows, "fast", "peak_axial_strain").error_rms, 0.01, 1e-12);
+  EXPECT_NEAR(row(rows, "fast", "critical_void_ratio").error_rms, 0.02, 1e-12);
+  // Seed scatter at paper: the sample standard deviation of {−1%, 0, +1%} is 1%.
+  EXPECT_NEAR(row(rows, "paper", "peak_q_relative").seed_scatter_rms, 0.01, 1e-12);
+  EXPECT_NEAR(row(rows, "paper", "peak_axial_strain").seed_scatter_rms, 0.01, 1e-12);
+  EXPECT_NEAR(row(rows, "paper", "critical_void_ratio").seed_scatter_rms, 0.01, 1e-12);
+  EXPECT_EQ(row(rows, "paper", "phi_deg").error_rms, 0.0);
+  // Higher peaks at the same σ3 raise the fitted φ' and c': finite, positive errors.
+  EXPECT_GT(row(rows, "fast", "phi_deg").error_rms, 0.1);
+  EXPECT_GT(row(rows, "fast", "c_prime_pa").error_rms, 0.0);
+  EXPECT_EQ(row(rows, "fast", "phi_deg").matched, 6);     // 2 densities × 3 seeds
+  EXPECT_EQ(row(rows, "fast", "c_prime_pa").matched, 12);  // × 2 Γ
+  EXPECT_EQ(row(rows, "fast", "lambda").matched, 6);       // 2 Γ × 3 seeds, pooled densities
+  EXPECT_DOUBLE_EQ(row(rows, "fast", "lambda").core_seconds_per_case, 5.0);
+  EXPECT_DOUBLE_EQ(row(rows, "paper", "lambda").particles, 5206.0);
+}
+
+TEST(FidelityTrade, OnePresetIsNoTrade) {
+  std::vector<TradeCase> cases = synthetic_cases();
+  std::erase_if(cases, [](const TradeCase& c) { return c.preset != "paper"; });
+  EXPECT_FALSE(has_fidelity_trade(cases));
+}
+
+TEST(FidelityTrade, StoredRowsCarryPresetScatterAndCost) {
+  const std::vector<FitRecord> records = trade_fit_records(fidelity_trade(synthetic_cases()));
+  ASSERT_EQ(records.size(), 12u);
+  EXPECT_EQ(records[6].density, "pooled");
+  EXPECT_NE(records[6].details_json.find("\"preset\": \"fast\""), std::string::npos) << records[6].details_json;
+  EXPECT_NEAR(json_number(records[0].details_json, "seed_scatter_at_paper"), 0.01, 1e-12);
+  EXPECT_NEAR(json_number(records[6].details_json, "core_seconds_per_case"), 5.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace triax::fitting
