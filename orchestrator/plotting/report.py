@@ -16,7 +16,7 @@ import sqlite3
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from study_figures import DENSITY_NAMES, connect_read_only, resolve_study  # noqa: E402
+from study_figures import DENSITY_NAMES, TRADE_QUANTITIES, connect_read_only, resolve_study, trade_rows  # noqa: E402
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 70em; color: #222; line-height: 1.4; }
@@ -122,6 +122,23 @@ def fits_section(db, study):
     return "\n".join(parts)
 
 
+def trade_section(db, study):
+    table_rows = trade_rows(db, study)
+    if len(table_rows) < 2:
+        return ""
+    labels = dict(TRADE_QUANTITIES)
+    body = []
+    for preset, quantities in table_rows.items():
+        for quantity, (error, scatter, cost, particles, n) in quantities.items():
+            body.append((preset, particles, cost, labels.get(quantity, quantity), error, scatter,
+                         error / scatter if error is not None and scatter else None, n))
+    return ("<h2>Speed against accuracy</h2><p>Per fidelity preset: spheres and core time per test (its own run plus "
+            "its share of its prepared sample), the RMS difference of each result from paper fidelity on the same "
+            "seed, and the seed-to-seed scatter at paper fidelity, the yardstick (docs/fidelity.md).</p>" +
+            table(["preset", "spheres", "core s per test", "quantity", "RMS error", "paper seed scatter",
+                   "error ÷ scatter", "matched"], body))
+
+
 def lab_section(path):
     if not path or not os.path.exists(path):
         return ""
@@ -200,6 +217,7 @@ report written {generated}. Shear curves by Γ at σc = {manifest['sigma_c_pa'] 
 {figures}
 <h2>Fits</h2>
 {fits_section(db, study)}
+{trade_section(db, study)}
 {lab_section(args.lab_calibration)}
 {cases_section(db, study)}
 <h2>Study definition</h2>

@@ -25,6 +25,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 DENSITY_NAMES = {"loose": "loose", "medium_dense": "medium dense", "pooled": "both densities"}
@@ -345,6 +346,63 @@ def csl_parameters(db, study, out_dir):
         "density, with the chosen correlation of each.")
 
 
+TRADE_QUANTITIES = [("peak_q_relative", "peak q (relative)"), ("peak_axial_strain", "εa at peak"),
+                    ("critical_void_ratio", "critical e"), ("phi_deg", "φ′ (°)"), ("c_prime_pa", "c′ (Pa)"),
+                    ("lambda", "λ")]
+
+
+def trade_rows(db, study):
+    """The stored fidelity trade (docs/fidelity.md): {preset: {quantity: (error, scatter, cost, particles, n)}}."""
+    rows = db.execute("""SELECT json_extract(details_json, '$.preset'), parameter, value,
+                                json_extract(details_json, '$.seed_scatter_at_paper'),
+                                json_extract(details_json, '$.core_seconds_per_case'),
+                                json_extract(details_json, '$.particles'), n
+                         FROM fits WHERE study = ? AND fit_kind = 'fidelity_trade' ORDER BY id""", (study,)).fetchall()
+    table = {}
+    for preset, quantity, error, scatter, cost, particles, n in rows:
+        table.setdefault(preset, {})[quantity] = (error, scatter, cost, particles, n)
+    return table
+
+
+def fidelity_trade(db, study, out_dir):
+    """Per preset: cost of a test against the error of each quantity in units of the paper seed scatter."""
+    table = trade_rows(db, study)
+    if len(table) < 2:
+        raise NotDrawable("no fidelity trade stored (a study with paper and other presets, then `triax fit`)")
+    presets = list(table)
+    fig, axes = plt.subplots(1, 2, figsize=(8.6, 3.8), constrained_layout=True, gridspec_kw={"width_ratios": [1, 1.6]})
+    cost = [next(iter(table[p].values()))[2] for p in presets]
+    bars = axes[0].bar(presets, cost, color="0.5")
+    axes[0].bar_label(bars, labels=[f"{c:.3g} s" for c in cost], fontsize=7)
+    axes[0].set_yscale("log")
+    axes[0].yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    axes[0].yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    axes[0].set_ylabel("core time per test (s, log scale)")
+    axes[0].set_title("cost")
+    drawn = False
+    width = 0.8 / max(1, len(presets) - 1)
+    for i, preset in enumerate([p for p in presets if p != "paper"]):
+        ratios = []
+        for quantity, _ in TRADE_QUANTITIES:
+            error, scatter = table[preset].get(quantity, (None, None))[:2]
+            ratios.append(error / scatter if error is not None and scatter not in (None, 0) else np.nan)
+        x = np.arange(len(TRADE_QUANTITIES)) + (i - (len(presets) - 2) / 2) * width
+        axes[1].bar(x, ratios, width=width, label=preset)
+        drawn = drawn or bool(np.isfinite(ratios).any())
+    if not drawn:
+        axes[1].text(0.5, 0.5, "one seed at paper fidelity: no seed scatter to compare with\n(the errors are in the table)",
+                     ha="center", va="center", transform=axes[1].transAxes, fontsize=8)
+    axes[1].axhline(1.0, color="k", lw=0.8, ls="--")
+    axes[1].set_xticks(np.arange(len(TRADE_QUANTITIES)), [label for _, label in TRADE_QUANTITIES], rotation=20)
+    axes[1].set_ylabel("RMS error ÷ paper seed scatter")
+    axes[1].set_title("error against paper fidelity (dashed: the seed scatter)")
+    axes[1].legend(fontsize=7)
+    return save(fig, out_dir, "fidelity-trade"), (
+        "Speed against accuracy: the core time of a test per fidelity preset, and the RMS difference of each result "
+        "from paper fidelity on the same seed, in units of the seed-to-seed scatter at paper fidelity (below 1: "
+        "within the scatter).")
+
+
 def case_material(db, study):
     """Young's modulus (Pa), Poisson's ratio and the mean diameter by count (m) of the study's cases."""
     row = db.execute("""SELECT n.parameters_json FROM study_nodes m JOIN nodes n USING (key)
@@ -439,6 +497,8 @@ def make_figures(db_path, out_dir, study=None, sigma_c=None, gamma=None, lab_csv
     jobs.append(("critical state lines", lambda: critical_state_lines(db, study, cases, out_dir)))
     jobs.append(("λ(Γ), e1(Γ)", lambda: csl_parameters(db, study, out_dir)))
     jobs.append(("JKR contact law", lambda: jkr_contact_law(db, study, cases, triax, out_dir)))
+    if len(trade_rows(db, study)) >= 2:
+        jobs.append(("fidelity trade", lambda: fidelity_trade(db, study, out_dir)))
     manifest = []
     for what, draw in jobs:
         try:

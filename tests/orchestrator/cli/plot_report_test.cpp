@@ -1,5 +1,5 @@
 // `triax plot` and `triax report` as real processes on a small finished study (8 tests of 160
-// spheres): the figures and the report are checked by tests/orchestrator/cli/check_report.py,
+// spheres at two fidelity presets): the figures and the report are checked by tests/orchestrator/cli/check_report.py,
 // which decodes every PNG, parses every SVG and the HTML, and matches the embedded figures.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -20,7 +20,6 @@ const char* kStudy = R"(name = "small"
 [base]
 seed = 5
 [base.fidelity]
-preset = "draft"
 particle_count = 160
 final_axial_strain = 0.08
 first_compression_min_steps = 1000
@@ -30,6 +29,7 @@ equilibration_steps = 500
 density = ["loose", "medium_dense"]
 confining_pressure_kpa = [100, 300]
 bond_strength = [0, 30]
+"fidelity.preset" = ["paper", "draft"]
 [analysis]
 outputs = ["peak", "critical_state"]
 )";
@@ -77,8 +77,8 @@ TEST_F(PlotAndReport, PlotDrawsEveryFigureAsDecodablePngAndSvg) {
                            folder_ / "plot.log");
   ASSERT_EQ(plot.status, 0) << plot.output;
   EXPECT_EQ(plot.output.find("not drawn"), std::string::npos) << plot.output;
-  // 2 densities × (by Γ, by σc) shear figures, 2 envelopes, c'(Γ), CSLs, λ/e1, contact law.
-  const Outcome check = run(checker() + " '" + figures.string() + "' --expect=10", folder_ / "check-plot.log");
+  // 2 densities × (by Γ, by σc) shear figures, 2 envelopes, c'(Γ), CSLs, λ/e1, contact law, fidelity trade.
+  const Outcome check = run(checker() + " '" + figures.string() + "' --expect=11", folder_ / "check-plot.log");
   EXPECT_EQ(check.status, 0) << check.output;
   EXPECT_TRUE(fs::exists(figures / "lab-calibration.csv"));
 }
@@ -90,13 +90,14 @@ TEST_F(PlotAndReport, ReportIsOneHtmlFileEmbeddingEveryFigure) {
   ASSERT_EQ(report.status, 0) << report.output;
   ASSERT_TRUE(fs::exists(html)) << report.output;
   const Outcome check = run(checker() + " '" + (folder_ / "small-report-figures").string() + "' '" + html.string() +
-                                "' --expect=10",
+                                "' --expect=11",
                             folder_ / "check-report.log");
   EXPECT_EQ(check.status, 0) << check.output;
   std::ifstream in(html);
   std::stringstream text;
   text << in.rdbuf();
   for (const char* expected : {"Mohr–Coulomb envelopes per density", "Critical state lines", "provenance",
+                               "Speed against accuracy",
                                "loose-p300-G30", "triax-model"})
     EXPECT_NE(text.str().find(expected), std::string::npos) << expected;
 }
