@@ -45,6 +45,12 @@ std::filesystem::path database_for(const std::string& file_or_db, const OptionRe
   return default_database_path(path, results);
 }
 
+std::string duration(double seconds) {
+  if (seconds < 120.0) return fmt::format("{:.0f} s", seconds);
+  if (seconds < 7200.0) return fmt::format("{:.0f} min", seconds / 60.0);
+  return fmt::format("{:.1f} h", seconds / 3600.0);
+}
+
 int study_run(const Arguments& args) {
   const OptionReader options(args, {"threads", "db", "results", "checkpoint-interval", "lease"}, {"retry-failed", "help"});
   if (options.flag("help") || options.positionals().size() != 1) {
@@ -71,6 +77,21 @@ int study_run(const Arguments& args) {
     if (terminal) fmt::print(stderr, "\r\033[K{}{}", line, transient ? "" : "\n");
     else fmt::print(stderr, "{}\n", line);
   };
+  try {  // the estimate before the run (a malformed file is reported by run_study below)
+    const StageGraph graph = expand(read_study_file(run.study_path));
+    const std::filesystem::path db = database_for(run.study_path.string(), options);
+    std::set<std::string> done;
+    if (std::filesystem::exists(db))
+      for (const auto& row : ResultsStore::open_read_only(db).query("SELECT key FROM nodes WHERE status = 'done'").rows)
+        done.insert(row[0]);
+    const int threads = run.threads > 0 ? run.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const StudyEstimate estimate = estimate_study(graph, done, threads);
+    fmt::print(stderr, "estimated {} on {} threads for {} nodes to run (between {} and {}; triax study estimate)\n",
+               duration(estimate.wall_seconds.typical), threads,
+               estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), duration(estimate.wall_seconds.low),
+               duration(estimate.wall_seconds.high));
+  } catch (const std::exception&) {
+  }
   StudyRunReport report;
   try {
     report = run_study(run);
@@ -135,11 +156,6 @@ void print_fidelity_error_bands(const StageGraph& graph) {
   }
 }
 
-std::string duration(double seconds) {
-  if (seconds < 120.0) return fmt::format("{:.0f} s", seconds);
-  if (seconds < 7200.0) return fmt::format("{:.0f} min", seconds / 60.0);
-  return fmt::format("{:.1f} h", seconds / 3600.0);
-}
 
 int study_estimate(const Arguments& args) {
   const OptionReader options(args, {"threads", "db", "results"}, {"help", "csv"});
