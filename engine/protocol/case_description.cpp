@@ -5,11 +5,15 @@
 
 #include <fmt/format.h>
 
+#include "engine/protocol/peak_confirmation.h"
+
 namespace triax {
 
 const char* to_string(DensityClass density) {
   return density == DensityClass::loose ? "loose" : "medium_dense";
 }
+
+const char* to_string(ShearStop stop) { return stop == ShearStop::final_strain ? "final_strain" : "after_peak"; }
 
 double CaseDescription::damping_beta() const {
   return damping_fraction / (2.0 * std::numbers::pi * damping_frequency);
@@ -52,6 +56,15 @@ std::string CaseDescription::case_canonical_text() const {
   text += fmt::format("bond_strength={:.17g}\nconfining_pressure={:.17g}\n", bond_strength, confining_pressure);
   text += fmt::format("shear_strain_rate={:.17g}\nfinal_axial_strain={:.17g}\n", fidelity.shear_strain_rate,
                       fidelity.final_axial_strain);
+  // Only the early stop adds a line, with the rule's numbers: a case run to its final strain keeps
+  // the text (and the cache key) it had before the knob existed.
+  if (fidelity.shear_stop == ShearStop::after_peak) {
+    const PeakConfirmation& rule = kPeakConfirmation;
+    text += fmt::format(
+        "shear_stop=after_peak\npeak_drop={:.17g}\npeak_strain_window={:.17g}\npeak_rows={}\n"
+        "peak_minimum_strain={:.17g}\n",
+        rule.drop, rule.strain_window, rule.rows, rule.minimum_strain);
+  }
   return text;
 }
 

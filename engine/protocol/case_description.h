@@ -16,6 +16,15 @@ enum class DensityClass { loose, medium_dense };
 /// "loose" or "medium_dense"
 const char* to_string(DensityClass density);
 
+/// Where the shear ends (docs/early-stop.md).
+enum class ShearStop {
+  final_strain,  ///< at final_axial_strain: the peak and the critical state
+  after_peak,    ///< once the peak is passed and confirmed (PeakConfirmation), at the latest at final_axial_strain
+};
+
+/// "final_strain" or "after_peak", as in a case file
+const char* to_string(ShearStop stop);
+
 /// The knobs that trade accuracy for speed (MODEL.md §9).
 struct Fidelity {
   std::string preset = "paper";              ///< name of the preset the knobs came from
@@ -28,6 +37,9 @@ struct Fidelity {
   std::int64_t first_compression_min_steps = 20000;   ///< stage 2 runs at least this many steps
   std::int64_t first_compression_max_steps = 1000000; ///< and stops here if never steady
   std::int64_t equilibration_steps = 5000;    ///< steps of the steadiness window of each stage
+  /// Where the shear ends; after_peak gives the peak but no critical state. Only after_peak enters
+  /// the canonical text, so the keys of cases that run to the final strain are those of before.
+  ShearStop shear_stop = ShearStop::final_strain;
 };
 
 struct CaseDescription {
@@ -47,7 +59,7 @@ struct CaseDescription {
   double damping_frequency = 0.5;         ///< MODEL.md §3.3, 1/s
   Fidelity fidelity;
   std::vector<double> snapshot_strains;   ///< axial strains of shear where particles are saved
-  std::int64_t record_interval = 0;       ///< steps between time-series rows (0 = ~2000 rows per stage)
+  std::int64_t record_interval = 0;       ///< steps between time-series rows (0 = one row every 1000 steps)
 
   /// β of MODEL.md §3.3
   [[nodiscard]] double damping_beta() const;

@@ -14,6 +14,7 @@
 
 #include "engine/dynamics/simulation.h"
 #include "engine/observables/observables.h"
+#include "engine/protocol/peak_confirmation.h"
 #include "engine/protocol/servo.h"
 
 namespace triax {
@@ -67,6 +68,10 @@ struct StopRule {
   std::int64_t min_steps = 0;
   std::int64_t max_steps = 1000000;  ///< failure when reached without the condition
   double final_axial_strain = 0.0;   ///< for axial_strain
+  /// axial_strain only: end as soon as the recorded rows confirm the peak (docs/early-stop.md),
+  /// at the latest at final_axial_strain.
+  bool stop_after_peak = false;
+  PeakConfirmation peak_confirmation = kPeakConfirmation;
   double pressure_tolerance = 0.01;  ///< relative, every axis
   double void_ratio_tolerance = 2e-4;  ///< absolute change of e over the window
   double contact_tolerance = 0.01;   ///< relative change of the contact count over the window
@@ -126,6 +131,9 @@ struct StageCursor {
   std::vector<Sample> window;
   std::uint64_t next_snapshot = 0;
   bool warned_inertial = false;  ///< the quasi-static warning was given in this stage
+  /// axial_strain stages: the peak rule over the rows recorded so far. Not saved: a resumed run
+  /// rebuilds it from the rows of its checkpoint.
+  PeakWatch peak_watch;
 };
 
 /// Inertial number above which a shear is not quasi-static (MODEL.md §5).
@@ -193,6 +201,9 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
         }
         if (hooks.record) hooks.record(row);
         if (hooks.progress) hooks.progress({stage, steps, strain, rule.final_axial_strain, &row});
+        const bool peak_confirmed =
+            cursor.peak_watch.add(row.axial_strain, row.deviator_stress, rule.peak_confirmation);
+        if (peak_confirmed && rule.stop_after_peak) return steps;
       }
       if (done) return steps;
     } else {

@@ -1,6 +1,7 @@
 #include "engine/protocol/triaxial_test.h"
 
 #include <chrono>
+#include <limits>
 #include <memory>
 
 #include <fmt/format.h>
@@ -101,6 +102,7 @@ struct Run {
     if (stage() == StageId::shear) {
       rule.kind = StopRule::Kind::axial_strain;
       rule.final_axial_strain = d.fidelity.final_axial_strain;
+      rule.stop_after_peak = d.fidelity.shear_stop == ShearStop::after_peak;
       return rule;
     }
     rule.kind = StopRule::Kind::steady_at_pressure;
@@ -154,7 +156,11 @@ struct Run {
       };
     }
     stage_started_at = Clock::now();
-    if (stage() == StageId::shear && cursor.steps == 0) hooks.record(make_row(sim, d.material, stage(), origin()));
+    if (stage() == StageId::shear && cursor.steps == 0) {
+      const SeriesRow start = make_row(sim, d.material, stage(), origin());
+      hooks.record(start);
+      cursor.peak_watch.add(start.axial_strain, start.deviator_stress);  // the rule sees every shear row
+    }
     run_stage(sim, servo, d.material, stage(), rule(), origin(), stage_hooks, cursor);
     add_time();
     servo.reset_integral();
@@ -200,6 +206,9 @@ SimulationState<History> load(const CheckpointReader& reader, Run& run, std::str
   run.cursor.warned_inertial =
       reader.has("cursor.warned_inertial") && reader.get_value<std::uint8_t>("cursor.warned_inertial") != 0;
   run.rows = reader.get<SeriesRow>("rows");
+  // The peak rule's state is a function of the shear rows recorded so far: feed them again.
+  for (const SeriesRow& row : run.rows)
+    if (row.stage == static_cast<int>(StageId::shear)) run.cursor.peak_watch.add(row.axial_strain, row.deviator_stress);
   return get_state<History>(reader, "scene");
 }
 
@@ -225,6 +234,19 @@ CaseSummary summarize_shear(const std::vector<SeriesRow>& rows, double final_axi
   s.peak_deviator_stress = peak->deviator_stress;
   s.peak_axial_strain = peak->axial_strain;
   s.peak_mean_stress = peak->mean_stress;
+  s.void_ratio_start_of_shear = shear.front()->void_ratio;
+  s.shear_steps = shear.back()->step - shear.front()->step;
+  s.shear_end_strain = shear.back()->axial_strain;
+  // The stage records its last row where it ends; a shear ended before final_axial_strain
+  // (docs/early-stop.md) has no end window, and no critical state rather than one averaged over
+  // part of a window.
+  s.reached_final_strain = shear.back()->axial_strain >= final_axial_strain;
+  constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+  if (!s.reached_final_strain) {
+    s.critical_mean_stress = s.critical_deviator_stress = s.critical_void_ratio = nan;
+    s.critical_q_slope = s.critical_e_slope = nan;
+    return s;
+  }
   // Critical state: the last 10% of strain (MODEL.md §7), with least-squares slopes.
   const double from = 0.9 * final_axial_strain;
   double n = 0, sx = 0, sp = 0, sq = 0, se = 0, sxx = 0, sxq = 0, sxe = 0;
@@ -249,7 +271,6 @@ CaseSummary summarize_shear(const std::vector<SeriesRow>& rows, double final_axi
       s.critical_e_slope = (n * sxe - sx * se) / denominator;
     }
   }
-  s.void_ratio_start_of_shear = shear.front()->void_ratio;
   return s;
 }
 

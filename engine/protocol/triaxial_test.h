@@ -23,12 +23,17 @@ struct CaseSummary {
   double peak_deviator_stress = 0.0;     ///< q at the peak, Pa
   double peak_axial_strain = 0.0;        ///< εa at the peak
   double peak_mean_stress = 0.0;         ///< p' at the peak, Pa
+  /// The critical state, over the last 10% of final_axial_strain; NaN when the shear stopped
+  /// before final_axial_strain (fidelity.shear_stop = after_peak, docs/early-stop.md).
   double critical_mean_stress = 0.0;     ///< p' averaged over the last 10% of strain, Pa
   double critical_deviator_stress = 0.0; ///< q, same window, Pa
   double critical_void_ratio = 0.0;      ///< e, same window
   double critical_q_slope = 0.0;         ///< dq/dεa over the window, Pa
   double critical_e_slope = 0.0;         ///< de/dεa over the window
   std::int64_t bonds_broken = 0;
+  std::int64_t shear_steps = 0;          ///< time steps of the shear (stage 6)
+  double shear_end_strain = 0.0;         ///< εa of the shear's last row: final_axial_strain, or where it stopped
+  bool reached_final_strain = false;     ///< the shear ran to final_axial_strain
   std::int64_t total_steps = 0;
   std::vector<double> stage_seconds;     ///< wall time per stage (index = StageId − 1)
 };
@@ -48,7 +53,9 @@ struct RunOptions {
   bool stop_after_preparation = false;    ///< end once the prepared sample exists
 };
 
-/// Computes the summary of a recorded shear (rows of stage 6 only are used).
+/// Computes the summary of a recorded shear (rows of stage 6 only are used): the peak is the row
+/// of max q (the first on a tie); the critical state is NaN unless the last row reached
+/// `final_axial_strain`.
 CaseSummary summarize_shear(const std::vector<SeriesRow>& rows, double final_axial_strain);
 
 /// Runs the case from the gas (or from its checkpoint / prepared sample) to the end of the

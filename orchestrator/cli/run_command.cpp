@@ -69,6 +69,8 @@ int run_command(const Arguments& args) {
   run.threads = threads;
   run.checkpoint_path = checkpoint_path;
   run.checkpoint_interval = options.integer("checkpoint-interval", 50000);
+  // As the study runner does: the case's protocol.record_interval, 0 meaning every 1000 steps.
+  run.hooks.record_interval = d.record_interval > 0 ? d.record_interval : 1000;
   run.resumed = [&](std::int64_t step) {
     if (!quiet) fmt::print(stderr, "continuing {} from its checkpoint at step {}\n", name, step);
   };
@@ -111,10 +113,15 @@ int run_command(const Arguments& args) {
   fmt::print("  bonds created / broken        {} / {}\n", s.bonds_created, s.bonds_broken);
   fmt::print("  peak q                        {:.6g} kPa at εa = {:.4f}\n", s.peak_deviator_stress / 1e3,
              s.peak_axial_strain);
-  fmt::print("  critical state (last 10%)     p' {:.6g} kPa, q {:.6g} kPa, e {:.4f}  (dq/dεa {:.3g} kPa, de/dεa {:.3g})\n",
-             s.critical_mean_stress / 1e3, s.critical_deviator_stress / 1e3, s.critical_void_ratio,
-             s.critical_q_slope / 1e3, s.critical_e_slope);
-  fmt::print("  steps {}, wall time per stage (s):", s.total_steps);
+  if (s.reached_final_strain)
+    fmt::print("  critical state (last 10%)     p' {:.6g} kPa, q {:.6g} kPa, e {:.4f}  (dq/dεa {:.3g} kPa, de/dεa {:.3g})\n",
+               s.critical_mean_stress / 1e3, s.critical_deviator_stress / 1e3, s.critical_void_ratio,
+               s.critical_q_slope / 1e3, s.critical_e_slope);
+  else
+    fmt::print("  critical state                none: the shear stopped after its peak at εa = {:.4f} "
+               "(fidelity.shear_stop = \"{}\", docs/early-stop.md)\n",
+               s.shear_end_strain, to_string(d.fidelity.shear_stop));
+  fmt::print("  steps {} ({} in the shear), wall time per stage (s):", s.total_steps, s.shear_steps);
   for (std::size_t k = 0; k < s.stage_seconds.size(); ++k) fmt::print(" {}={:.1f}", k + 1, s.stage_seconds[k]);
   fmt::print("\n  output {}\n", h5_path.string());
   return 0;

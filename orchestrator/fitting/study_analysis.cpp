@@ -174,17 +174,34 @@ StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
       }
     };
     bool every_density_fitted = true;
+    std::size_t densities_with_states = 0;
     for (const auto& [density, by_gamma] : by_density) {
       const auto found = by_gamma.find(gamma);
       if (found == by_gamma.end()) continue;
+      // A case whose shear stopped after its peak has no critical state (NULL in the database,
+      // docs/early-stop.md): it is left out of the lines, and the notes say so.
       std::vector<CriticalState> states;
-      for (const CaseResult& c : found->second) states.push_back({c.critical_p_pa, c.critical_void_ratio});
+      std::size_t without = 0;
+      for (const CaseResult& c : found->second) {
+        if (std::isfinite(c.critical_p_pa) && std::isfinite(c.critical_void_ratio))
+          states.push_back({c.critical_p_pa, c.critical_void_ratio});
+        else
+          ++without;
+      }
+      if (without > 0)
+        analysis.notes.push_back(fmt::format(
+            "critical_state_line {} {}: {} of {} cases have no critical state (shear stopped after the peak, "
+            "or not recorded): {}",
+            density, gamma_text(gamma), without, found->second.size(),
+            states.empty() ? "no line" : fmt::format("fitted on the other {}", states.size())));
+      if (states.empty()) continue;
+      ++densities_with_states;
       pooled_states.insert(pooled_states.end(), states.begin(), states.end());
       const auto line = record(density, states, "");
       if (line) separate.push_back(*line);
       else every_density_fitted = false;
     }
-    if (by_density.size() < 2) continue;
+    if (densities_with_states < 2) continue;  // a pooled line needs two densities with critical states
     std::string test_details;
     if (!every_density_fitted) {
       test_details = ", \"one_line_test\": \"not computed: a density has no line of its own\"";

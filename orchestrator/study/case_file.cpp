@@ -160,13 +160,15 @@ class TableReader {
     return std::nullopt;
   }
 
-  /// A string that must be one of `allowed`.
-  std::optional<std::string> choice(std::string_view name, const std::vector<std::string>& allowed) {
+  /// A string that must be one of `allowed`; `reason` (optional) says what the choice is.
+  std::optional<std::string> choice(std::string_view name, const std::vector<std::string>& allowed,
+                                    std::string_view reason = {}) {
     std::optional<std::string> text = string(name);
     if (!text || std::find(allowed.begin(), allowed.end(), *text) != allowed.end()) return text;
     const std::optional<std::string> suggestion = closest(*text, allowed);
     diagnostics_.bad_value(*table_->get(name), key(name),
-                           fmt::format("must be one of \"{}\"{}", fmt::join(allowed, "\", \""),
+                           fmt::format("must be one of \"{}\"{}{}", fmt::join(allowed, "\", \""),
+                                       reason.empty() ? "" : fmt::format(" ({})", reason),
                                        suggestion ? fmt::format("; did you mean \"{}\"?", *suggestion) : ""));
     return std::nullopt;
   }
@@ -435,7 +437,7 @@ ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
   if (auto v = table.numbers("snapshot_strains", non_negative("axial true strains of the shear"), true))
     description.snapshot_strains = *v;
   nodes.snapshot_strains = table.present() ? table.table()->get("snapshot_strains") : nullptr;
-  if (auto v = table.integer("record_interval", non_negative("steps between rows; 0 = about 2000 rows per stage")))
+  if (auto v = table.integer("record_interval", non_negative("steps between rows; 0 = one row every 1000 steps")))
     description.record_interval = *v;
   return nodes;
 }
@@ -474,6 +476,10 @@ FidelityNodes apply_fidelity(TableReader& table, Fidelity& fidelity) {
   if (auto v = table.integer("first_compression_max_steps", at_least(1, "time steps")))
     fidelity.first_compression_max_steps = *v;
   if (auto v = table.integer("equilibration_steps", at_least(1, "time steps"))) fidelity.equilibration_steps = *v;
+  if (auto stop = table.choice("shear_stop", {to_string(ShearStop::final_strain), to_string(ShearStop::after_peak)},
+                               "where the shear ends: at final_axial_strain, or once the peak of q is passed and "
+                               "confirmed, docs/early-stop.md"))
+    fidelity.shear_stop = *stop == to_string(ShearStop::after_peak) ? ShearStop::after_peak : ShearStop::final_strain;
   if (const toml::table* t = table.table()) {
     nodes.preset = t->get("preset");
     nodes.particle_count = t->get("particle_count");

@@ -67,6 +67,15 @@ std::string fit_canonical_text(std::vector<std::string> case_keys, const std::ve
 }
 
 StageGraph expand(const StudyDefinition& study) {
+  // A critical state needs the end of the shear (docs/early-stop.md); parse_study_toml refuses
+  // such studies with the file position, so only a hand-built definition gets here.
+  const auto& outputs = study.analysis.outputs;
+  if (std::find(outputs.begin(), outputs.end(), AnalysisOutput::critical_state) != outputs.end())
+    for (const StudyCase& study_case : study.cases)
+      if (study_case.description.fidelity.shear_stop == ShearStop::after_peak)
+        throw std::invalid_argument(
+            fmt::format("study {}: case {} stops its shear after the peak, but the analysis asks for critical states",
+                        study.name, study_case.name));
   StageGraph graph;
   // Preparations first, in the order of the first case using each.
   std::map<std::string, std::size_t> preparation_of_text;  // canonical text → index in `preparations`

@@ -43,7 +43,8 @@ struct StageGraph {
   [[nodiscard]] std::vector<const StageNode*> of_kind(StageKind kind) const;
 };
 
-/// The stages of `study`. Throws std::invalid_argument when two cases are the same test
+/// The stages of `study`. Throws std::invalid_argument when two cases are the same test, or when
+/// the analysis asks for critical states of a case whose shear stops after the peak
 /// (parse_study_toml refuses such studies, so only a hand-built definition can have them).
 StageGraph expand(const StudyDefinition& study);
 

@@ -494,6 +494,40 @@ bool is_valid_study_name(std::string_view name) {
   });
 }
 
+// ---- where the shears end (docs/early-stop.md) --------------------------------------------------
+
+constexpr std::string_view kShearStopKey = "fidelity.shear_stop";
+
+bool wants(const StudyAnalysis& analysis, AnalysisOutput output) {
+  return std::find(analysis.outputs.begin(), analysis.outputs.end(), output) != analysis.outputs.end();
+}
+
+/// A study that asks for critical states must run every shear to its final strain: refuses an
+/// after_peak given in [base] or in an axis, at its position.
+void refuse_early_stop_with_critical_states(const toml::table* base, const std::vector<AxisEntry>& axes,
+                                            const toml::table& document, StudyErrors& errors) {
+  const toml::node* outputs = toml::at_path(document, "analysis.outputs").node();
+  const std::string asked_by = outputs ? fmt::format("analysis.outputs = {} asks", value_text(*outputs))
+                                       : std::string("analysis.outputs (omitted: every output) asks");
+  const std::string why = fmt::format(
+      "{} for \"critical_state\", which is measured over the end of a shear run to final_axial_strain; set "
+      "\"{}\" (or omit the key), or take \"critical_state\" out of analysis.outputs",
+      asked_by, to_string(ShearStop::final_strain));
+  const std::string after_peak = fmt::format("\"{}\"", to_string(ShearStop::after_peak));
+  if (base) {
+    const toml::node* in_base = toml::at_path(*base, kShearStopKey).node();
+    if (in_base && in_base->is_string() && value_text(*in_base) == after_peak)
+      errors.bad_value(*in_base, fmt::format("base.{}", kShearStopKey), why);
+  }
+  for (const AxisEntry& axis : axes) {
+    if (!axis.valid || axis.path != kShearStopKey) continue;
+    for (std::size_t k = 0; k < axis.value_texts.size(); ++k)
+      if (axis.value_texts[k] == after_peak)
+        errors.error(axis.value_regions[k],
+                     fmt::format("matrix.{}[{}] = {}: {}", axis.spelled, k, axis.value_texts[k], why));
+  }
+}
+
 }  // namespace
 
 const char* to_string(AnalysisOutput output) {
@@ -528,6 +562,7 @@ const std::vector<std::string>& case_parameter_keys() {
       "fidelity.first_compression_min_steps",
       "fidelity.first_compression_max_steps",
       "fidelity.equilibration_steps",
+      "fidelity.shear_stop",
   };
   return keys;
 }
@@ -610,7 +645,7 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
 
   // Keys a case file requires must come from [base] or an axis.
   const auto provided = [&](std::string_view key) {
-    return (base && base->contains(key)) ||
+    return (base && toml::at_path(*base, key).node() != nullptr) ||
            std::any_of(axes.begin(), axes.end(), [&](const AxisEntry& axis) { return axis.path == key; });
   };
   const Position study_start = base ? position_of(base->source()) : Position{1, 1};
@@ -666,6 +701,14 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
       if (++indices[a] < valid_axes[a]->value_texts.size()) break;
       indices[a] = 0;
     }
+  }
+
+  // Where the shears end: a study that needs no critical state stops each shear once its peak is
+  // confirmed, unless it says otherwise (docs/study-file.md, docs/early-stop.md).
+  if (wants(study.analysis, AnalysisOutput::critical_state)) {
+    refuse_early_stop_with_critical_states(base, axes, document, errors);
+  } else if (!provided(kShearStopKey)) {
+    for (StudyCase& study_case : study.cases) study_case.description.fidelity.shear_stop = ShearStop::after_peak;
   }
 
   // Two cases that are the same test would be run, and cached, twice.

@@ -4,9 +4,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <unistd.h>
+
+#include "engine/protocol/peak_confirmation.h"
 
 namespace triax {
 namespace {
@@ -174,6 +177,157 @@ TEST(TriaxialTest, CementedSampleIsStifferAndStrongerAndUncementedDenseSampleDil
   }
   // Dilation: εv ends below its value at the start of shear (0), contraction positive.
   EXPECT_LT(last_strain_v, 0.0) << "the dense uncemented sample should dilate";
+}
+
+/// σ3 = (σx + σy)/2 and σ1 = σ3 + q of a row (MODEL.md §7).
+struct PeakState {
+  double q, axial_strain, sigma1, sigma3, p;
+};
+PeakState peak_of(const std::vector<SeriesRow>& rows) {
+  const SeriesRow* peak = nullptr;
+  for (const SeriesRow& r : rows)
+    if (r.stage == static_cast<int>(StageId::shear) && (!peak || r.deviator_stress > peak->deviator_stress)) peak = &r;
+  const double sigma3 = 0.5 * (peak->sigma_x + peak->sigma_y);
+  return {peak->deviator_stress, peak->axial_strain, sigma3 + peak->deviator_stress, sigma3, peak->mean_stress};
+}
+
+/// A cemented medium dense sample: a sharp early peak, softening after it (MODEL.md §8), sheared
+/// far enough for the peak to be confirmed well before the end.
+CaseDescription softening_case() {
+  CaseDescription d = small_case(40.0, DensityClass::medium_dense);
+  d.fidelity.final_axial_strain = 0.2;
+  return d;
+}
+
+// docs/early-stop.md: the shear stopped after its peak is the full shear's first rows, bit for bit,
+// so its peak is the full run's; it takes fewer steps and has no critical state.
+TEST(TriaxialTest, StoppedAfterThePeakItTakesFewerStepsAndGivesTheSamePeakBitForBit) {
+  const std::filesystem::path prepared = scratch("early-stop.prepared");
+  std::filesystem::remove(prepared);
+  RunOptions options;
+  options.hooks.record_interval = 100;
+  options.prepared_sample_path = prepared;
+  CaseDescription full = softening_case();
+  CaseDescription early = full;
+  early.fidelity.shear_stop = ShearStop::after_peak;
+  std::vector<SeriesRow> full_rows, early_rows;
+  const CaseSummary a = run_triaxial_test(full, options, &full_rows);  // writes the prepared sample
+  const CaseSummary b = run_triaxial_test(early, options, &early_rows);  // starts from it
+  std::filesystem::remove(prepared);
+
+  EXPECT_TRUE(a.reached_final_strain);
+  ASSERT_FALSE(b.reached_final_strain) << "the peak was not confirmed before εa = " << full.fidelity.final_axial_strain;
+  EXPECT_LT(b.shear_steps, a.shear_steps);
+  EXPECT_EQ(a.total_steps - b.total_steps, a.shear_steps - b.shear_steps);
+  EXPECT_LT(b.shear_end_strain, full.fidelity.final_axial_strain);
+
+  // The stopped series is a prefix of the full one, bit for bit.
+  ASSERT_LT(early_rows.size(), full_rows.size());
+  for (std::size_t k = 0; k < early_rows.size(); ++k)
+    ASSERT_EQ(std::memcmp(&early_rows[k], &full_rows[k], sizeof(SeriesRow)), 0) << "row " << k;
+
+  // The same peak: q, εa, σ1, σ3, p, as bits.
+  const PeakState pa = peak_of(full_rows), pb = peak_of(early_rows);
+  EXPECT_EQ(std::memcmp(&pa, &pb, sizeof(PeakState)), 0);
+  EXPECT_EQ(std::memcmp(&a.peak_deviator_stress, &b.peak_deviator_stress, sizeof(double)), 0);
+  EXPECT_EQ(std::memcmp(&a.peak_axial_strain, &b.peak_axial_strain, sizeof(double)), 0);
+  EXPECT_EQ(std::memcmp(&a.peak_mean_stress, &b.peak_mean_stress, sizeof(double)), 0);
+  EXPECT_EQ(a.peak_deviator_stress, pa.q);
+
+  // The rule, replayed on the stopped series, confirms the peak at its last row and not before.
+  PeakWatch watch;
+  std::size_t confirmed_at = 0, shear_row = 0;
+  for (const SeriesRow& r : early_rows) {
+    if (r.stage != static_cast<int>(StageId::shear)) continue;
+    if (watch.add(r.axial_strain, r.deviator_stress) && confirmed_at == 0) confirmed_at = shear_row;
+    ++shear_row;
+  }
+  EXPECT_EQ(confirmed_at, shear_row - 1);
+
+  // No critical state for the stopped one (NaN, not an average over part of a window).
+  EXPECT_TRUE(std::isfinite(a.critical_mean_stress) && std::isfinite(a.critical_void_ratio));
+  for (const double value : {b.critical_mean_stress, b.critical_deviator_stress, b.critical_void_ratio,
+                             b.critical_q_slope, b.critical_e_slope})
+    EXPECT_TRUE(std::isnan(value));
+}
+
+// A stopped shear cut and resumed from its checkpoint stops at the same row: the rule's state is
+// rebuilt from the checkpoint's rows.
+TEST(TriaxialTest, AShearStoppedAfterThePeakResumesToTheSameStop) {
+  const std::filesystem::path prepared = scratch("early-resume.prepared");
+  const std::filesystem::path checkpoint = scratch("early-resume.ckp");
+  std::filesystem::remove(prepared);
+  std::filesystem::remove(checkpoint);
+  CaseDescription d = softening_case();
+  d.fidelity.shear_stop = ShearStop::after_peak;
+  RunOptions plain;
+  plain.hooks.record_interval = 100;
+  plain.prepared_sample_path = prepared;
+  std::vector<SeriesRow> reference;
+  const CaseSummary expected = run_triaxial_test(d, plain, &reference);
+  ASSERT_FALSE(expected.reached_final_strain);
+
+  // Cut in the shear, after its peak but before the stop.
+  std::int64_t peak_step = 0;
+  for (const SeriesRow& r : reference)
+    if (r.stage == static_cast<int>(StageId::shear) && r.deviator_stress == expected.peak_deviator_stress)
+      peak_step = r.step;
+  const std::int64_t stop_at = (peak_step + reference.back().step) / 2;
+  RunOptions cut = plain;
+  cut.checkpoint_path = checkpoint;
+  cut.checkpoint_interval = 300;
+  cut.hooks.record = [&](const SeriesRow& row) {
+    if (row.stage == static_cast<int>(StageId::shear) && row.step >= stop_at) throw Interrupt{};
+  };
+  EXPECT_THROW(run_triaxial_test(d, cut), Interrupt);
+  ASSERT_TRUE(std::filesystem::exists(checkpoint));
+  RunOptions resume = plain;
+  resume.checkpoint_path = checkpoint;
+  resume.checkpoint_interval = 300;
+  std::vector<SeriesRow> rows;
+  const CaseSummary got = run_triaxial_test(d, resume, &rows);
+  std::filesystem::remove(checkpoint);
+  std::filesystem::remove(prepared);
+  std::vector<SeriesRow> merged;  // as in Resume: keep the first copy of each step
+  for (const SeriesRow& r : rows)
+    if (merged.empty() || r.step > merged.back().step || r.stage != merged.back().stage) merged.push_back(r);
+  expect_same_rows(reference, merged);
+  EXPECT_EQ(got.total_steps, expected.total_steps);
+  EXPECT_EQ(got.shear_steps, expected.shear_steps);
+  EXPECT_EQ(std::memcmp(&got.peak_deviator_stress, &expected.peak_deviator_stress, sizeof(double)), 0);
+}
+
+// Synthetic shear rows: the critical state is the mean over the last 10% of final_axial_strain
+// when the shear got there, and NaN when it stopped before (even inside that window).
+TEST(SummarizeShear, CriticalStateOnlyWhenTheShearReachedItsFinalStrain) {
+  const auto shear = [](double end_strain) {
+    std::vector<SeriesRow> rows;
+    for (int k = 0; k <= 50; ++k) {
+      SeriesRow r;
+      r.stage = static_cast<int>(StageId::shear);
+      r.step = 1000 + 10 * k;
+      r.axial_strain = end_strain * k / 50.0;
+      r.deviator_stress = k == 10 ? 2e5 : 1e5;
+      r.mean_stress = 1.5e5;
+      r.void_ratio = 0.7;
+      rows.push_back(r);
+    }
+    return rows;
+  };
+  const CaseSummary full = summarize_shear(shear(0.2), 0.2);
+  EXPECT_TRUE(full.reached_final_strain);
+  EXPECT_EQ(full.critical_mean_stress, 1.5e5);
+  EXPECT_EQ(full.critical_deviator_stress, 1e5);
+  EXPECT_EQ(full.critical_void_ratio, 0.7);
+  EXPECT_EQ(full.peak_deviator_stress, 2e5);
+  EXPECT_EQ(full.shear_steps, 500);
+  const CaseSummary stopped = summarize_shear(shear(0.19), 0.2);  // stopped inside [0.18, 0.2]
+  EXPECT_FALSE(stopped.reached_final_strain);
+  EXPECT_EQ(stopped.peak_deviator_stress, 2e5);
+  EXPECT_EQ(stopped.shear_end_strain, 0.19);
+  EXPECT_TRUE(std::isnan(stopped.critical_mean_stress));
+  EXPECT_TRUE(std::isnan(stopped.critical_void_ratio));
+  EXPECT_TRUE(std::isnan(stopped.critical_q_slope));
 }
 
 }  // namespace

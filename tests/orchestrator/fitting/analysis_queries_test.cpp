@@ -10,7 +10,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <numbers>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -187,6 +189,83 @@ TEST_F(AnalysisDatabase, TheCommandsRun) {
                                       .c_str());
   EXPECT_TRUE(WIFEXITED(example) && WEXITSTATUS(example) <= 1);
   EXPECT_NE(std::system((triax + " calibrate '" + database_.string() + "' --density loose" + quiet).c_str()), 0);
+}
+
+// A case whose shear stopped after its peak (docs/early-stop.md) has a NaN critical state: the
+// store keeps it as NULL, and the fit leaves it out of the critical state lines with a note —
+// no crash, no line through made-up points — while its peak still enters Mohr–Coulomb.
+TEST(EarlyStoppedCases, FitsSkipTheirCriticalStatesWithANote) {
+  const fs::path folder = fs::temp_directory_path() / fmt::format("triax-analysis-{}-early", getpid());
+  fs::remove_all(folder);
+  fs::create_directories(folder);
+  const fs::path database = folder / "early.sqlite";
+  {
+    ResultsStore store = ResultsStore::open(database);
+    std::vector<NodeSpec> nodes;
+    std::vector<CaseRecord> records;
+    for (const std::string density : {"loose", "medium_dense"})
+      for (const double pressure : {100e3, 300e3, 500e3}) {
+        NodeSpec spec;
+        spec.key = fmt::format("{}-p{:g}", density, pressure / 1e3);
+        spec.kind = NodeKind::triaxial_case;
+        spec.study = "early";
+        spec.label = spec.key;
+        nodes.push_back(spec);
+        CaseRecord record;
+        record.density = density;
+        record.confining_pressure_pa = pressure;
+        record.bond_strength_j_m2 = 20.0;
+        record.fidelity = "synthetic";
+        record.code_version = "test";
+        records.push_back(record);
+      }
+    store.register_study("early", "studies/early.toml", "synthetic", nodes);
+    constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+    for (std::size_t k = 0; k < nodes.size(); ++k) {
+      ASSERT_TRUE(store.claim_node(nodes[k].key, "test", 60.0));
+      const double sigma3 = records[k].confining_pressure_pa;
+      SummaryRecord summary;
+      summary.peak_sigma3_pa = sigma3;
+      summary.peak_sigma1_pa = 3.0 * sigma3 + 50e3 * (1.0 + wobble(static_cast<int>(k), 0.01));
+      summary.peak_q_pa = summary.peak_sigma1_pa - sigma3;
+      const bool stopped_after_peak = records[k].density == "loose";
+      summary.critical_p_pa = stopped_after_peak ? nan : 2.0 * sigma3;
+      summary.critical_q_pa = stopped_after_peak ? nan : 2.0 * sigma3;
+      summary.critical_void_ratio = stopped_after_peak ? nan : true_critical_void_ratio(20.0, 2.0 * sigma3);
+      summary.critical_q_slope_pa = summary.critical_e_slope = stopped_after_peak ? nan : 0.0;
+      std::vector<SeriesRow> curve(3);
+      for (int row = 0; row < 3; ++row) {
+        curve[row].stage = static_cast<int>(StageId::shear);
+        curve[row].axial_strain = 0.05 * row;
+        curve[row].deviator_stress = summary.peak_q_pa * (row == 1 ? 1.0 : 0.5 * row);
+      }
+      NodeOutcome outcome;
+      outcome.wall_seconds = 1.0;
+      store.complete_case(nodes[k].key, "test", records[k], summary, curve, outcome);
+    }
+  }
+  ResultsStore store = ResultsStore::open(database);
+  EXPECT_EQ(store.query("SELECT count(*) FROM case_summaries WHERE critical_p_pa IS NULL AND critical_void_ratio IS "
+                        "NULL AND critical_q_slope_pa IS NULL AND peak_q_pa IS NOT NULL")
+                .rows.at(0)
+                .at(0),
+            "3");
+  StudyAnalysis analysis;
+  ASSERT_NO_THROW(analysis = analyse_cases(read_case_results(store, "early")));
+  store_analysis(store, "early", analysis);
+  // Mohr–Coulomb from the peaks of both densities; a critical state line for medium_dense only.
+  std::set<std::string> envelope_densities, line_densities;
+  for (const FitRecord& fit : analysis.fits.at(kMohrCoulomb)) envelope_densities.insert(fit.density);
+  for (const FitRecord& fit : analysis.fits.at(kCriticalStateLine)) line_densities.insert(fit.density);
+  EXPECT_EQ(envelope_densities, (std::set<std::string>{"loose", "medium_dense"}));
+  EXPECT_EQ(line_densities, std::set<std::string>{"medium_dense"});  // no "pooled" over one density either
+  bool noted = false;
+  for (const std::string& note : analysis.notes)
+    if (note.find("critical_state_line loose") != std::string::npos &&
+        note.find("3 of 3 cases have no critical state") != std::string::npos)
+      noted = true;
+  EXPECT_TRUE(noted) << "no note on the skipped critical states";
+  fs::remove_all(folder);
 }
 
 }  // namespace

@@ -79,6 +79,65 @@ TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
   EXPECT_EQ(read.case_canonical_text(), minimal.case_canonical_text());
 }
 
+// Existing result databases are caches keyed by this text: a case that runs its shear to the
+// final strain (the default, or said explicitly) must keep the text it had before the knob
+// fidelity.shear_stop existed, byte for byte. The expected text is written out here, %.17g.
+TEST(CaseFile, DefaultShearStopKeepsTheCanonicalTextOfBefore) {
+  const std::string before = std::string("model=") + kModelVersion +
+                             "\n"
+                             "material.young_modulus=70000000000\n"
+                             "material.poisson_ratio=0.29999999999999999\n"
+                             "material.density=2605000000000000\n"
+                             "psd=0.00014999999999999999:614\n"
+                             "psd=0.00018000000000000001:911\n"
+                             "psd=0.00020000000000000001:783\n"
+                             "psd=0.00022000000000000001:811\n"
+                             "psd=0.00025000000000000001:1027\n"
+                             "psd=0.00027500000000000002:583\n"
+                             "psd=0.00029999999999999997:318\n"
+                             "psd=0.00035500000000000001:159\n"
+                             "density=medium_dense\n"
+                             "generation_friction=0.10000000000000001\n"
+                             "shear_friction=0.29999999999999999\n"
+                             "seed=1\n"
+                             "initial_solid_fraction=0.45000000000000001\n"
+                             "first_pressure=10000\n"
+                             "bonding_pressure=80000\n"
+                             "damping_fraction=0.050000000000000003\n"
+                             "damping_frequency=0.5\n"
+                             "particle_count=5206\n"
+                             "time_step_factor=0.20000000000000001\n"
+                             "preparation_inertial_number=0.01\n"
+                             "first_compression_min_steps=20000\n"
+                             "first_compression_max_steps=1000000\n"
+                             "equilibration_steps=5000\n"
+                             "bond_strength=0\n"
+                             "confining_pressure=100000\n"
+                             "shear_strain_rate=0.0001\n"
+                             "final_axial_strain=0.46000000000000002\n";
+  const std::string minimal = "density = \"medium_dense\"\nbond_strength = 0\nconfining_pressure_kpa = 100\n";
+  const CaseDescription by_default = parse_case_toml(minimal, "case.toml");
+  EXPECT_EQ(by_default.fidelity.shear_stop, ShearStop::final_strain);
+  EXPECT_EQ(by_default.case_canonical_text(), before);
+  const CaseDescription spelled = parse_case_toml(minimal + "[fidelity]\nshear_stop = \"final_strain\"\n", "case.toml");
+  EXPECT_EQ(spelled.case_canonical_text(), before);
+
+  // after_peak is another test: its text adds the rule and its numbers, after the old text; the
+  // prepared sample is the same (the stop plays no part before the shear).
+  const CaseDescription early = parse_case_toml(minimal + "[fidelity]\nshear_stop = \"after_peak\"\n", "case.toml");
+  EXPECT_EQ(early.fidelity.shear_stop, ShearStop::after_peak);
+  const std::string text = early.case_canonical_text();
+  ASSERT_TRUE(text.starts_with(before)) << text;
+  EXPECT_EQ(text.substr(before.size()),
+            "shear_stop=after_peak\npeak_drop=0.10000000000000001\npeak_strain_window=0.029999999999999999\n"
+            "peak_rows=3\npeak_minimum_strain=0.050000000000000003\n");
+  EXPECT_EQ(early.preparation_canonical_text(), by_default.preparation_canonical_text());
+  // A preset replaces the knobs, the explicit shear_stop beside it still applies.
+  const CaseDescription preset =
+      parse_case_toml(minimal + "[fidelity]\nshear_stop = \"after_peak\"\npreset = \"draft\"\n", "case.toml");
+  EXPECT_EQ(preset.fidelity.shear_stop, ShearStop::after_peak);
+}
+
 TEST(CaseFile, UnitsAndDefaults) {
   const CaseDescription pascals = parse_case_toml(
       "density = \"medium_dense\"\nbond_strength = 0\nconfining_pressure = 1e6\n", "/some/dir/dense-p1000.toml");
@@ -240,6 +299,13 @@ INSTANTIATE_TEST_SUITE_P(
         Malformed{"unknown preset",
                   with("[fidelity]\npreset = \"quick\"\n"),
                   {"case.toml:6:", "fidelity.preset", "\"quick\"", "\"paper\", \"standard\", \"fast\", \"draft\""}},
+        Malformed{"unknown shear stop",
+                  with("[fidelity]\nshear_stop = \"after-peak\"\n"),
+                  {"case.toml:6:", "fidelity.shear_stop", "\"after-peak\"", "\"final_strain\", \"after_peak\"",
+                   "did you mean \"after_peak\"?"}},
+        Malformed{"shear stop not a string",
+                  with("[fidelity]\nshear_stop = true\n"),
+                  {"case.toml:6:", "fidelity.shear_stop", "expected a string"}},
         Malformed{"maximum below minimum steps",
                   with("[fidelity]\nfirst_compression_min_steps = 5000\nfirst_compression_max_steps = 100\n"),
                   {"case.toml:7:", "fidelity.first_compression_max_steps = 100", "5000"}},

@@ -202,7 +202,31 @@ TEST(StageGraph, FitKeyDependsOnTheOutputsAskedFor) {
   const Keys peak = keys_of_study(one_case_study("[analysis]\noutputs = [\"peak\"]\n"));
   EXPECT_EQ(both.fit, swapped.fit);
   EXPECT_NE(both.fit, peak.fit);
-  EXPECT_EQ(both.test, peak.test);
+  // A peak-only study stops its shears after the peak (docs/early-stop.md): another test, on the
+  // same prepared sample; told to run to the final strain, it is the same test as before.
+  EXPECT_NE(both.test, peak.test);
+  EXPECT_EQ(both.preparation, peak.preparation);
+  const Keys peak_to_the_end =
+      keys_of_study(one_case_study("fidelity.shear_stop = \"final_strain\"\n[analysis]\noutputs = [\"peak\"]\n"));
+  EXPECT_EQ(both.test, peak_to_the_end.test);
+}
+
+TEST(StageGraph, APeakOnlyStudyGivesItsCasesTheEarlyStopAndACriticalStateStudyDoesNot) {
+  const StageGraph peak_only = expand(parse_study_toml(one_case_study("[analysis]\noutputs = [\"peak\"]\n"), "p.toml"));
+  const StageGraph both = expand(parse_study_toml(one_case_study(""), "b.toml"));
+  const StageNode* early = peak_only.of_kind(StageKind::triaxial_case).at(0);
+  const StageNode* full = both.of_kind(StageKind::triaxial_case).at(0);
+  ASSERT_TRUE(early->description && full->description);
+  EXPECT_EQ(early->description->fidelity.shear_stop, ShearStop::after_peak);
+  EXPECT_EQ(full->description->fidelity.shear_stop, ShearStop::final_strain);
+  EXPECT_NE(early->canonical_text.find("\nshear_stop=after_peak\n"), std::string::npos) << early->canonical_text;
+  EXPECT_EQ(full->canonical_text.find("shear_stop"), std::string::npos) << full->canonical_text;
+  EXPECT_TRUE(early->canonical_text.starts_with(full->canonical_text));
+
+  // A hand-built definition that asks critical states of a case stopped after its peak is refused.
+  StudyDefinition inconsistent = parse_study_toml(one_case_study(""), "b.toml");
+  inconsistent.cases[0].description.fidelity.shear_stop = ShearStop::after_peak;
+  EXPECT_THROW(expand(inconsistent), std::invalid_argument);
 }
 
 TEST(StageGraph, TheSameTestTwiceIsRefused) {

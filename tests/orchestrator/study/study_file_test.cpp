@@ -199,6 +199,39 @@ TEST(StudyFile, AnalysisOutputsAndLabPeaks) {
   std::filesystem::remove_all(folder);
 }
 
+// docs/early-stop.md: a study that needs only the peak stops its shears once the peak is
+// confirmed, unless it sets fidelity.shear_stop itself; one that needs critical states runs them
+// to the end.
+TEST(StudyFile, APeakOnlyStudyStopsItsShearsAfterThePeak) {
+  const auto stops_of = [](const StudyDefinition& study) {
+    std::set<ShearStop> stops;
+    for (const StudyCase& study_case : study.cases) stops.insert(study_case.description.fidelity.shear_stop);
+    return stops;
+  };
+  const std::set<ShearStop> after_peak{ShearStop::after_peak}, final_strain{ShearStop::final_strain};
+  EXPECT_EQ(stops_of(read_study_file(kStudies / "quick.toml")), after_peak);  // outputs = ["peak"]
+  EXPECT_EQ(stops_of(read_study_file(kStudies / "paper.toml")), final_strain);
+  const std::string peak_only = "[analysis]\noutputs = [\"peak\"]\n";
+  EXPECT_EQ(stops_of(parse_study_toml(kBaseLines + peak_only, "study.toml")), after_peak);
+  EXPECT_EQ(stops_of(parse_study_toml(kBaseLines, "study.toml")), final_strain);  // all outputs by default
+  EXPECT_EQ(stops_of(parse_study_toml(kBaseLines + "[analysis]\noutputs = [\"critical_state\"]\n", "study.toml")),
+            final_strain);
+  // The study's own choice wins: in [base] (dotted or in a table) or as an axis.
+  EXPECT_EQ(stops_of(parse_study_toml(kBaseLines + "fidelity.shear_stop = \"final_strain\"\n" + peak_only, "s.toml")),
+            final_strain);
+  EXPECT_EQ(stops_of(parse_study_toml(kBaseLines + "[base.fidelity]\nshear_stop = \"final_strain\"\n" + peak_only,
+                                      "s.toml")),
+            final_strain);
+  const StudyDefinition both = parse_study_toml(
+      kBaseLines + "[matrix]\n\"fidelity.shear_stop\" = [\"final_strain\", \"after_peak\"]\n" + peak_only, "s.toml");
+  ASSERT_EQ(both.cases.size(), 2u);
+  EXPECT_EQ(both.cases[0].name, "final_strain");
+  EXPECT_EQ(both.cases[0].description.fidelity.shear_stop, ShearStop::final_strain);
+  EXPECT_EQ(both.cases[1].description.fidelity.shear_stop, ShearStop::after_peak);
+  // Asking for critical states with an explicit final_strain is fine.
+  EXPECT_EQ(error_of(kBaseLines + "fidelity.shear_stop = \"final_strain\"\n"), "");
+}
+
 struct MalformedStudy {
   std::string what;
   std::string text;
@@ -262,6 +295,17 @@ TEST(StudyFile, MalformedStudiesAreRefusedWithKeyValueAndLine) {
        {"study.toml:6:1:", "unknown key analysis.output", "did you mean outputs?"}},
       {"lab peaks missing", kBaseLines + "[analysis]\nlab_peaks = \"no-such-file.csv\"\n",
        {"study.toml:6:13:", "analysis.lab_peaks = \"no-such-file.csv\"", "cannot read"}},
+      {"unknown shear stop", kBaseLines + "fidelity.shear_stop = \"early\"\n",
+       {"study.toml:5:", "base.fidelity.shear_stop = \"early\"", "\"final_strain\", \"after_peak\""}},
+      {"critical states asked for with the shear stopped after the peak (default outputs)",
+       kBaseLines + "fidelity.shear_stop = \"after_peak\"\n",
+       {"study.toml:5:23:", "base.fidelity.shear_stop = \"after_peak\"", "omitted: every output",
+        "\"critical_state\"", "final_axial_strain", "\"final_strain\""}},
+      {"critical states asked for with an after_peak axis value",
+       matrix + "\"fidelity.shear_stop\" = [\"final_strain\", \"after_peak\"]\n"
+                "[analysis]\noutputs = [\"peak\", \"critical_state\"]\n",
+       {"study.toml:6:42:", "matrix.\"fidelity.shear_stop\"[1] = \"after_peak\"",
+        "analysis.outputs = [\"peak\", \"critical_state\"] asks for \"critical_state\""}},
       {"study name with spaces", "name = \"my study\"\n" + kBaseLines,
        {"study.toml:1:8:", "name = \"my study\"", "letters, digits"}},
       {"TOML syntax", "name = \"s\n", {"study.toml:1:", "TOML syntax error"}},
