@@ -19,7 +19,8 @@ struct PresetKnobs {
   std::int64_t equilibration_steps;
 };
 
-// Starting values, to be re-measured (MODEL.md §9); "paper" is struct Fidelity's defaults.
+// "paper" is struct Fidelity's defaults. Their measured cost and error against paper fidelity:
+// docs/fidelity.md (studies/fidelity.toml).
 constexpr std::array<PresetKnobs, 3> kReducedPresets{{
     {"standard", 2000, 2e-4, 0.2, 10000, 400000, 3000},
     {"fast", 1000, 5e-4, 0.25, 5000, 200000, 2000},

@@ -1,7 +1,7 @@
 #pragma once
 // Named sets of the speed-against-accuracy knobs (MODEL.md §9). "paper" is the published
-// protocol; the others trade accuracy for time. Their values are starting points, to be replaced
-// by the measured ones of the fidelity study.
+// protocol; the others trade accuracy for time, by amounts measured with studies/fidelity.toml
+// (docs/fidelity.md).
 #include <array>
 #include <string_view>
 

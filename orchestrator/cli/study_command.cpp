@@ -137,17 +137,17 @@ void print_fidelity_error_bands(const StageGraph& graph) {
   for (const std::string& preset : presets) {
     if (preset == "paper") {
       if (scatter)
-        fmt::print("fidelity paper: seed-to-seed scatter (RMS) of peak q {:.1f}%, εa at peak {:.3f}, critical e {:.3f}, "
-                   "φ' {:.1f}°, c' {:.1f} kPa\n",
+        fmt::print("fidelity paper: seed-to-seed scatter (RMS) of peak q {:.1f}%, εa at peak {:.3f}, critical e {:.4f}, "
+                   "φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}\n",
                    100.0 * scatter->peak_q_relative, scatter->peak_strain, scatter->critical_void_ratio,
-                   scatter->phi_deg, scatter->c_prime_kpa);
+                   scatter->phi_deg, scatter->c_prime_kpa, scatter->lambda);
       continue;
     }
     if (const FidelityErrorBand* band = measured_error_band(preset)) {
-      fmt::print("fidelity {}: expected error against paper fidelity (RMS) of peak q {:.1f}%, εa at peak {:.3f}, "
-                 "critical e {:.3f}, φ' {:.1f}°, c' {:.1f} kPa\n",
+      fmt::print("fidelity {}: expected error against paper fidelity (RMS) of peak q {:.0f}%, εa at peak {:.3f}, "
+                 "critical e {:.4f}, φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}\n",
                  preset, 100.0 * band->peak_q_relative, band->peak_strain, band->critical_void_ratio, band->phi_deg,
-                 band->c_prime_kpa);
+                 band->c_prime_kpa, band->lambda);
     } else {
       fmt::print("fidelity {}: its error against paper fidelity has not been measured (a preset's knobs overridden "
                  "by the study count as that preset)\n",

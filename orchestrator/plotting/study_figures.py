@@ -393,8 +393,10 @@ def fidelity_trade(db, study, out_dir):
         axes[1].text(0.5, 0.5, "one seed at paper fidelity: no seed scatter to compare with\n(the errors are in the table)",
                      ha="center", va="center", transform=axes[1].transAxes, fontsize=8)
     axes[1].axhline(1.0, color="k", lw=0.8, ls="--")
+    axes[1].set_yscale("log")
+    axes[1].yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     axes[1].set_xticks(np.arange(len(TRADE_QUANTITIES)), [label for _, label in TRADE_QUANTITIES], rotation=20)
-    axes[1].set_ylabel("RMS error ÷ paper seed scatter")
+    axes[1].set_ylabel("RMS error ÷ paper seed scatter (log scale)")
     axes[1].set_title("error against paper fidelity (dashed: the seed scatter)")
     axes[1].legend(fontsize=7)
     return save(fig, out_dir, "fidelity-trade"), (

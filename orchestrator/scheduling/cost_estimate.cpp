@@ -22,9 +22,13 @@ double particle_step_seconds(const CaseDescription& d, bool bonded, const Engine
   return d.fidelity.particle_count > 20000 ? base * cost.large_scene_factor : base;
 }
 
-// Measured by studies/fidelity.toml (docs/fidelity.md). Empty until that study has been run.
-constexpr std::array<FidelityErrorBand, 0> kMeasuredBands{};
-constexpr std::array<FidelityErrorBand, 0> kPaperSeedScatter{};
+// Measured by studies/fidelity.toml (docs/fidelity.md, `triax fit`): 8 tests × 3 seeds per preset.
+constexpr std::array<FidelityErrorBand, 3> kMeasuredBands{{
+    {"standard", 0.0658, 0.0708, 0.0116, 0.743, 9.38, 0.00533},
+    {"fast", 0.644, 0.107, 0.0173, 1.23, 60.5, 0.00675},
+    {"draft", 2.06, 0.173, 0.0365, 14.2, 617.0, 0.0142},
+}};
+constexpr std::array<FidelityErrorBand, 1> kPaperSeedScatter{{{"paper", 0.0170, 0.0448, 0.00453, 0.198, 3.73, 0.00108}}};
 
 }  // namespace
 

@@ -54,6 +54,7 @@ struct FidelityErrorBand {
   double critical_void_ratio;  ///< RMS difference of the critical e
   double phi_deg;              ///< difference of the density-averaged φ', degrees (max over densities)
   double c_prime_kpa;          ///< RMS difference of c', kPa
+  double lambda;               ///< RMS difference of the pooled CSL slope λ
 };
 /// The measured band of `preset`, or nullptr when it was not measured.
 const FidelityErrorBand* measured_error_band(std::string_view preset);
