@@ -16,6 +16,7 @@
 #include <functional>
 #include <utility>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include <fmt/format.h>
@@ -33,12 +34,37 @@
 
 namespace triax {
 
+/// Bounds past which a state is a numerical blow-up rather than physics (docs/stability.md, with
+/// the values stable runs reach: far below both).
+struct BlowUpBounds {
+  /// Largest α/(Ri+Rj) of an interacting pair. Hertz and JKR are small-strain contact mechanics
+  /// (a ≪ R); at 0.1 two equal spheres overlap by a fifth of their radius, a ≈ 0.63 R*.
+  double overlap_ratio = 0.1;
+  /// Largest step of a particle's fluctuating motion, in units of the smallest radius R_min: a
+  /// contact is resolved over many steps only while a sphere moves a small fraction of a radius
+  /// per step. Checked at no cost on the displacement the neighbour list already tracks: since
+  /// every particle is within skin/2 of its position at the last rebuild before a step, a
+  /// displacement beyond skin/2 + ratio·R_min after it means a step longer than ratio·R_min; a
+  /// step longer than ratio·R_min + skin is always caught.
+  double step_displacement_ratio = 0.1;
+
+  /// No checks beyond non-finite states (e.g. geometric tests with arbitrary overlaps).
+  static BlowUpBounds off();
+};
+
 struct SimulationConfig {
   double time_step = 0.0;   ///< Δt, s
   double skin = 0.0;        ///< Verlet skin added to the interaction range, m
   int threads = 1;          ///< TBB worker threads for this scene (≥ 1)
   bool spatial_sort = true; ///< reorder particles by cell-list bin at start (cache locality)
 };
+
+inline BlowUpBounds BlowUpBounds::off() {
+  BlowUpBounds bounds;
+  bounds.overlap_ratio = HUGE_VAL;
+  bounds.step_displacement_ratio = HUGE_VAL;
+  return bounds;
+}
 
 /// A bond that broke, as the loop records it (MODEL.md §3.4 accounting).
 struct BondBreakEvent {
@@ -50,7 +76,10 @@ struct BondBreakEvent {
   double overlap = 0.0;         ///< α at the break, m (negative)
 };
 
-/// Thrown when the state stops being finite (a blow-up).
+/// Thrown when a step leaves the bounds of a sane state (a blow-up): a non-finite position or
+/// velocity, an overlap beyond BlowUpBounds::overlap_ratio, or a step displacement beyond
+/// BlowUpBounds::step_displacement_ratio. The message names the step, the quantity, the
+/// particles (packing order), the value and the bound.
 class NumericalBlowUp : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -104,9 +133,14 @@ class Simulation {
     if (!(config_.skin > 0.0)) throw std::invalid_argument("neighbour skin must be positive");
     const std::size_t n = packing.size();
     if (packing.positions.size() != n) throw std::invalid_argument("packing: positions and radii differ in count");
+    for (std::size_t i = 0; i < n; ++i)
+      if (!std::isfinite(norm2(packing.positions[i])) ||
+          (!packing.velocities.empty() && !std::isfinite(norm2(packing.velocities[i]))))
+        throw std::invalid_argument(fmt::format("particle {} has a non-finite position or velocity", i));
     std::vector<Vec3> scaled(n);
     for (std::size_t i = 0; i < n; ++i) scaled[i] = wrap(to_scaled(packing.positions[i]));
     max_radius_ = max_radius(packing);
+    min_radius_ = min_radius(packing);
     cell_.require_thickness(interaction_range());
 
     std::vector<std::uint32_t> order(n);
@@ -141,7 +175,8 @@ class Simulation {
   /// bonds the touching pairs). The neighbour list is rebuilt for the new law's reach.
   template <class FromLaw, class Convert>
   Simulation(const Simulation<FromLaw>& from, Law law, Convert&& convert)
-      : law_(law), config_(from.config_), cell_(from.cell_.edges()), arena_(std::max(1, from.config_.threads)) {
+      : law_(law), config_(from.config_), blow_up_(from.blow_up_), cell_(from.cell_.edges()),
+        arena_(std::max(1, from.config_.threads)) {
     const auto old = from.state();
     State state;
     state.cell_edges = old.cell_edges;
@@ -212,6 +247,9 @@ class Simulation {
   void set_law(const Law& law) { law_ = law; }
   [[nodiscard]] const Law& law() const { return law_; }
   [[nodiscard]] double time_step() const { return config_.time_step; }
+  /// Where a step throws NumericalBlowUp (defaults: BlowUpBounds{}).
+  void set_blow_up_bounds(const BlowUpBounds& bounds) { blow_up_ = bounds; }
+  [[nodiscard]] const BlowUpBounds& blow_up_bounds() const { return blow_up_; }
 
   /// Worker threads of this scene from now on (≥ 1). The results do not depend on it.
   void set_threads(int threads) {
@@ -325,11 +363,16 @@ class Simulation {
     velocity_.resize(n);
     inverse_mass_.resize(n);
     max_radius_ = 0.0;
+    min_radius_ = HUGE_VAL;
     for (std::size_t i = 0; i < n; ++i) {
+      if (!std::isfinite(norm2(s.scaled_position[i])) || !std::isfinite(norm2(s.velocity[i])))
+        throw std::invalid_argument(fmt::format("simulation state: particle {} has a non-finite position or velocity",
+                                                s.original_index[i]));
       position_[i] = {s.scaled_position[i].x, s.scaled_position[i].y, s.scaled_position[i].z, s.radius[i]};
       velocity_[i] = {s.velocity[i], s.mass[i]};
       inverse_mass_[i] = 1.0 / s.mass[i];
       max_radius_ = std::max(max_radius_, s.radius[i]);
+      min_radius_ = std::min(min_radius_, s.radius[i]);
     }
     force_ = s.force.size() == n ? s.force : std::vector<Vec3>(n, Vec3{});
     original_index_ = s.original_index;
@@ -389,6 +432,7 @@ class Simulation {
     double stress[3] = {0.0, 0.0, 0.0};
     double stiffness[3] = {0.0, 0.0, 0.0};
     std::int64_t breaks = 0;
+    bool beyond_overlap_bound = false;  ///< a pair's α/(Ri+Rj) is beyond the bound or not finite
   };
 
   /// Lanes over consecutive pairs of the list, kLanes at a time, branch-free: pairs that do not
@@ -407,7 +451,8 @@ class Simulation {
                         pair_force_.data(),
                         cell_.edges(),
                         last_deformation_rate_,
-                        config_.time_step};
+                        config_.time_step,
+                        blow_up_.overlap_ratio};
     const Law law = law_;
     const std::size_t pairs = list_.pair_count();
     const std::size_t batches = (pairs + kLanes - 1) / kLanes;
@@ -420,7 +465,10 @@ class Simulation {
         sums.stiffness[d] = stdx::reduce(lanes.stiffness[d]);
       }
       sums.breaks = lanes.breaks;
+      sums.beyond_overlap_bound = stdx::any_of(lanes.beyond_overlap_bound);
     });
+    for (const BlockSums& sums : block_sums_)
+      if (sums.beyond_overlap_bound) throw_overlap_blow_up();
   }
 
   struct LaneInputs {
@@ -437,6 +485,7 @@ class Simulation {
     Vec3 edges;
     Vec3 rate;
     double dt;
+    double overlap_ratio_bound;  ///< BlowUpBounds::overlap_ratio
   };
 
   /// Field `offset` (in doubles) of the 32-byte records `base[index[k]]`, k < kLanes.
@@ -550,6 +599,7 @@ class Simulation {
     LaneReal stress[3] = {LaneReal(0.0), LaneReal(0.0), LaneReal(0.0)};
     LaneReal stiffness[3] = {LaneReal(0.0), LaneReal(0.0), LaneReal(0.0)};
     std::int64_t breaks = 0;  ///< bonds broken in the block
+    LaneMask beyond_overlap_bound = LaneMask(false);  ///< α > bound·(Ri+Rj), or α not finite
   };
 
   [[gnu::flatten]] static void evaluate_lanes(std::size_t p0, int count, const Law& law, const LaneInputs& in,
@@ -568,6 +618,9 @@ class Simulation {
     const LaneReal sum_radii = contiguous(in.sum_radii);
     const LaneReal distance = square_root(dot(branch, branch));
     const LaneReal overlap = sum_radii - distance;
+    // Blow-up watch: written !(α ≤ bound) so that a NaN overlap is caught too. Padding lanes copy
+    // the last pair, so they never flag a pair that does not.
+    sums.beyond_overlap_bound = sums.beyond_overlap_bound || !(overlap <= LaneReal(in.overlap_ratio_bound) * sum_radii);
     const Vec3Of<LaneReal> normal = branch * (LaneReal(1.0) / distance);
     const Vec3Of<LaneReal> velocity{
         gather_records(vel, second, 0) - gather_records(vel, first, 0) + LaneReal(in.rate.x) * branch.x,
@@ -684,9 +737,72 @@ class Simulation {
         },
         tbb::static_partitioner());
     max_displacement2_ = *std::max_element(displacement_chunk_max_.begin(), displacement_chunk_max_.end());
-    if (!std::isfinite(max_displacement2_)) {
-      throw NumericalBlowUp(fmt::format("non-finite particle state at step {}", step_count_ + 1));
+    // Blow-up watch (BlowUpBounds::step_displacement_ratio). A NaN position is not seen by the
+    // max: the next force evaluation's overlap check catches it.
+    const double limit = 0.5 * config_.skin + blow_up_.step_displacement_ratio * min_radius_;
+    if (!std::isfinite(max_displacement2_) || !(max_displacement2_ <= limit * limit)) throw_step_blow_up();
+  }
+
+  // ---- blow-up diagnostics (cold: only after a check of the loop has fired) ---------------------
+  [[nodiscard]] std::string time_step_advice() const {
+    return fmt::format("Δt = {:.4g} s is too long for the stiffness of this scene, or the scene is unphysical "
+                       "(lower the time-step factor; docs/stability.md)",
+                       config_.time_step);
+  }
+
+  /// The pair with the largest α/(Ri+Rj) (or a non-finite one) at this step's force evaluation.
+  [[gnu::cold, gnu::noinline]] void throw_overlap_blow_up() const {
+    double worst = -HUGE_VAL, worst_overlap = 0.0;
+    std::size_t worst_i = 0, worst_j = 0;
+    for (std::size_t i = 0; i < size(); ++i) {
+      for (std::uint32_t p = list_.row_begin(i); p < list_.row_begin(i + 1); ++p) {
+        const std::uint32_t j = list_.second(p);
+        const double sum_radii = position_[i].radius + position_[j].radius;
+        const double overlap = sum_radii - norm(branch(i, p));
+        if (!std::isfinite(overlap))
+          throw NumericalBlowUp(fmt::format("numerical blow-up at step {}: the overlap of particles {} and {} is {} "
+                                            "(a position is no longer finite); {}",
+                                            step_count_ + 1, original_index_[i], original_index_[j], overlap,
+                                            time_step_advice()));
+        if (overlap / sum_radii > worst) {
+          worst = overlap / sum_radii;
+          worst_overlap = overlap;
+          worst_i = i;
+          worst_j = j;
+        }
+      }
     }
+    throw NumericalBlowUp(fmt::format(
+        "numerical blow-up at step {}: overlap α/(Ri+Rj) = {:.4g} of particles {} and {} (α = {:.4g} m) is beyond "
+        "the bound {:g}, where Hertz–JKR contact mechanics no longer holds; {}",
+        step_count_ + 1, worst, original_index_[worst_i], original_index_[worst_j], worst_overlap,
+        blow_up_.overlap_ratio, time_step_advice()));
+  }
+
+  /// The particle with the largest step |v′|Δt (or a non-finite state) after this step's kick.
+  [[gnu::cold, gnu::noinline]] void throw_step_blow_up() const {
+    const double dt = config_.time_step;
+    double worst = -HUGE_VAL;
+    std::size_t worst_i = 0;
+    for (std::size_t i = 0; i < size(); ++i) {
+      const Vec3& v = velocity_[i].velocity;
+      const PositionRadius& x = position_[i];
+      if (!std::isfinite(norm2(v)) || !std::isfinite(x.x + x.y + x.z))
+        throw NumericalBlowUp(fmt::format("numerical blow-up at step {}: particle {} has a non-finite state "
+                                          "(velocity ({}, {}, {}) m/s, net force ({}, {}, {}) N); {}",
+                                          step_count_ + 1, original_index_[i], v.x, v.y, v.z, force_[i].x,
+                                          force_[i].y, force_[i].z, time_step_advice()));
+      if (norm(v) * dt > worst) {
+        worst = norm(v) * dt;
+        worst_i = i;
+      }
+    }
+    const double radius = position_[worst_i].radius;
+    throw NumericalBlowUp(fmt::format(
+        "numerical blow-up at step {}: particle {} moved {:.4g} of its radius in one step (|v′|Δt = {:.4g} m, "
+        "R = {:.4g} m), beyond the bound {:g}·R_min = {:.4g} m: the fluctuating motion has run away; {}",
+        step_count_ + 1, original_index_[worst_i], worst / radius, worst, radius, blow_up_.step_displacement_ratio,
+        blow_up_.step_displacement_ratio * min_radius_, time_step_advice()));
   }
 
   Vec3 gather(std::size_t i, const std::uint32_t* row, const std::uint32_t* column,
@@ -833,9 +949,11 @@ class Simulation {
 
   Law law_;
   SimulationConfig config_;
+  BlowUpBounds blow_up_;
   PeriodicCell cell_;
   tbb::task_arena arena_;
   double max_radius_ = 0.0;
+  double min_radius_ = 0.0;
 
   // hot particle state (indexed in spatial order)
   std::vector<PositionRadius> position_;

@@ -1,7 +1,12 @@
 // `triax bench`: the reference scene under the peers' loading (bench/peers.sh): axial true strain
-// rate 1e-4 1/s on z, fixed lateral edges, Δt = 0.015 s, μ = 0.3, Thornton rule on.
+// rate 1e-4 1/s on z, fixed lateral edges, Δt = 0.015 s, μ = 0.3, Thornton rule on. `--tile K`
+// runs K×K×K periodic copies of the scene (5206·K³ spheres) to show the cost per particle-step
+// against N and the memory a large scene takes (docs/stability.md).
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <optional>
+#include <string>
 #include <thread>
 
 #include <fmt/format.h>
@@ -23,6 +28,47 @@ std::filesystem::path default_scene() {
         std::filesystem::path(TRIAX_SOURCE_DIR) / "../shared/bench/jammed-5206.csv"})
     if (std::filesystem::exists(candidate)) return candidate;
   throw UsageError("no --scene given and the reference scene ../shared/bench/jammed-5206.csv is not there");
+}
+
+/// K×K×K copies of `packing` side by side in a cell K times larger on every edge: the same
+/// periodic medium, K³ times the spheres.
+Packing tiled(const Packing& packing, int copies) {
+  if (copies == 1) return packing;
+  Packing out;
+  const Vec3& edges = packing.cell_edges;
+  out.cell_edges = edges * static_cast<double>(copies);
+  const std::size_t n = packing.size();
+  const std::size_t total = n * static_cast<std::size_t>(copies) * copies * copies;
+  out.positions.reserve(total);
+  out.radii.reserve(total);
+  if (!packing.velocities.empty()) out.velocities.reserve(total);
+  for (int a = 0; a < copies; ++a)
+    for (int b = 0; b < copies; ++b)
+      for (int c = 0; c < copies; ++c) {
+        const Vec3 offset{a * edges.x, b * edges.y, c * edges.z};
+        for (std::size_t i = 0; i < n; ++i) {
+          out.positions.push_back(packing.positions[i] + offset);
+          out.radii.push_back(packing.radii[i]);
+          if (!packing.velocities.empty()) out.velocities.push_back(packing.velocities[i]);
+        }
+      }
+  return out;
+}
+
+/// Peak resident set size of this process so far (VmHWM of /proc/self/status), bytes; none where
+/// the file does not exist.
+std::optional<double> peak_resident_bytes() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmHWM:", 0) != 0) continue;
+    try {
+      return std::stod(line.substr(6)) * 1024.0;  // "VmHWM:   123456 kB"
+    } catch (const std::exception&) {
+      return std::nullopt;
+    }
+  }
+  return std::nullopt;
 }
 
 struct BenchResult {
@@ -65,13 +111,15 @@ BenchResult time_scene(const Packing& packing, const Material& material, long lo
 }  // namespace
 
 int bench_command(const Arguments& args) {
-  const OptionReader options(args, {"scene", "steps", "threads", "time-step", "skin", "gamma"}, {"help"});
+  const OptionReader options(args, {"scene", "steps", "threads", "time-step", "skin", "gamma", "tile"}, {"help"});
   if (options.flag("help")) {
     fmt::print("usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S] [--skin M] [--gamma J/M2]\n"
+               "                   [--tile K]\n"
                "  Runs the scene (default: the reference jammed-5206 packing) under axial compression at a true\n"
                "  strain rate of 1e-4 1/s with fixed lateral edges, Hertz–Mindlin–Thornton, mu = 0.3, and prints\n"
                "  ns_per_particle_step for one thread and for T threads (default: all cores). --gamma bonds every\n"
-               "  touching pair first (the modified JKR law).\n");
+               "  touching pair first (the modified JKR law). --tile K runs K×K×K periodic copies of the scene\n"
+               "  (K = 2: 41 648 spheres, K = 3: 140 562 from the reference); the peak resident memory is printed.\n");
     return 0;
   }
   const std::filesystem::path scene_path = options.value("scene") ? std::filesystem::path(*options.value("scene")) : default_scene();
@@ -83,10 +131,13 @@ int bench_command(const Arguments& args) {
   if (gamma < 0.0) throw UsageError("--gamma must be ≥ 0 J/m²");
   if (steps < 1) throw UsageError("--steps must be at least 1");
   if (threads < 1) throw UsageError("--threads must be at least 1");
-  const Packing packing = read_packing(scene_path);
+  const long long tile = options.integer("tile", 1);
+  if (tile < 1 || tile > 16) throw UsageError("--tile must be in [1, 16] (K×K×K copies of the scene)");
+  const Packing packing = tiled(read_packing(scene_path), static_cast<int>(tile));
   const Material material;
-  fmt::print("scene {} ({} particles), {} steps of {} s\n", scene_path.filename().string(), packing.size(), steps,
-             time_step);
+  const std::optional<double> resident_before = peak_resident_bytes();
+  fmt::print("scene {}{} ({} particles), {} steps of {} s\n", scene_path.filename().string(),
+             tile > 1 ? fmt::format(" tiled {}×{}×{}", tile, tile, tile) : "", packing.size(), steps, time_step);
   const BenchResult one = time_scene(packing, material, steps, 1, time_step, skin, gamma);
   fmt::print("threads 1 ns_per_particle_step {:.2f}\n", one.ns_per_particle_step);
   if (threads > 1) {
@@ -96,6 +147,11 @@ int bench_command(const Arguments& args) {
   }
   fmt::print("end state: p {:.6g} Pa, q {:.6g} Pa, contacts {}, Z {:.3f}, neighbour rebuilds {}\n", one.end.mean_stress,
              one.end.deviator_stress, one.end.contacts, one.end.coordination, one.rebuilds);
+  // One scene lives at a time, so the peak is the largest scene plus what was there before it.
+  if (const std::optional<double> peak = peak_resident_bytes(); peak && resident_before)
+    fmt::print("peak resident memory (VmHWM) {:.1f} MiB; {:.1f} MiB before the scene was built: {:.0f} bytes per particle\n",
+               *peak / 1048576.0, *resident_before / 1048576.0,
+               (*peak - *resident_before) / static_cast<double>(packing.size()));
   return 0;
 }
 

@@ -27,6 +27,7 @@ const std::vector<Command>& commands();
 
 int inspect_command(const Arguments& args);
 int bench_command(const Arguments& args);
+int stability_command(const Arguments& args);
 int run_command(const Arguments& args);
 int study_command(const Arguments& args);
 int query_command(const Arguments& args);

@@ -13,6 +13,7 @@ const std::vector<Command>& commands() {
       {"report", "write one self-contained HTML report of a study: figures, fits, cases, provenance", report_command},
       {"run", "run one triaxial test from a case file and write its HDF5 output", run_command},
       {"bench", "time the engine on the reference scene (ns per particle-step)", bench_command},
+      {"stability", "scan the time-step factor on the stiffest scene: where it blows up, where it drifts", stability_command},
       {"contact-curve", "drive one pair of spheres along a prescribed path through the contact law (CSV, plot)", contact_curve_command},
   };
   return all;

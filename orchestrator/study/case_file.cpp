@@ -457,8 +457,9 @@ FidelityNodes apply_fidelity(TableReader& table, Fidelity& fidelity) {
   if (auto v = table.integer("particle_count", at_least(1, "spheres in the cell"))) fidelity.particle_count = *v;
   if (auto v = table.number("time_step_factor",
                             open_closed(0.0, 0.5,
-                                        "c in Δt = c·Δt_R; above 0.5 the explicit velocity-Verlet scheme "
-                                        "leaves its stability bound for the stiffest contacts")))
+                                        "c in Δt = c·Δt_R; the stiffest scene of the model's range (σc = 10 MPa, "
+                                        "Γ = 100 J/m², sheared) is stable to c = 0.8 and unstable from 0.85–0.9; "
+                                        "0.5 keeps a margin of 1.7 (docs/stability.md)")))
     fidelity.time_step_factor = *v;
   if (auto v = table.number("shear_strain_rate",
                             open_closed(0.0, 0.1, "axial true strain rate, 1/s; faster is far from quasi-static")))

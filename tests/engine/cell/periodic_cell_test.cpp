@@ -70,6 +70,7 @@ TEST(PeriodicCell, CellBecomingTooThinDuringRunThrows) {
   const double largest_radius = max_radius(packing);
   const SimulationConfig config{1e-3, 0.05 * min_radius(packing), 1, true};
   Simulation<HertzMindlin> sim(packing, soft, HertzMindlin{HertzMindlin::Params::from(soft, 0.3, 0.0)}, config);
+  sim.set_blow_up_bounds(BlowUpBounds::off());  // geometry only: overlaps of a soft material are arbitrary
   sim.set_true_strain_rates({-2.0, 0.0, 2.0});  // 1/s
   bool thrown = false;
   std::string message;

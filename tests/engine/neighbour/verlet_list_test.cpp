@@ -82,6 +82,7 @@ TEST(NeighbourList, NoContactMissedUpTo46PercentAxialStrain) {
   const SimulationConfig config{1e-3, 0.05 * min_radius(packing), 2, true};
   Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},
                                config);
+  sim.set_blow_up_bounds(BlowUpBounds::off());  // geometry only: overlaps of a soft material are arbitrary
   const int steps = 400;
   const double axial_rate = 0.46 / (steps * config.time_step);  // 1/s
   sim.set_true_strain_rates({-0.5 * axial_rate, -0.5 * axial_rate, axial_rate});
@@ -105,6 +106,7 @@ TEST(NeighbourList, NoContactMissedWithMovingParticles) {
   test::add_random_velocities(packing, material.density, 0.2 * skin / dt, 13);
   Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},
                                SimulationConfig{dt, skin, 1, true});
+  sim.set_blow_up_bounds(BlowUpBounds::off());  // geometry only: overlaps of a soft material are arbitrary
   sim.set_true_strain_rates({0.5, -0.25, -0.25});
   std::size_t fewest_contacts = SIZE_MAX;
   for (int s = 1; s <= 300; ++s) {
@@ -126,6 +128,7 @@ TEST(NeighbourList, FreshListHoldsExactlyThePairsWithinSkin) {
   const double skin = 0.2 * min_radius(packing);
   Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},
                                SimulationConfig{1e-3, skin, 2, true});
+  sim.set_blow_up_bounds(BlowUpBounds::off());  // geometry only: overlaps of a soft material are arbitrary
   sim.set_true_strain_rates({-0.2, 0.4, 0.3});
   for (int round = 0; round < 3; ++round) {
     const auto listed = listed_pairs(sim);
