@@ -143,18 +143,20 @@ def save(fig, out_dir, name):
     return name + ".png", name + ".svg"
 
 
-def gamma_colours(gammas):
-    cmap = plt.get_cmap("viridis")
-    ordered = sorted(set(gammas))
+def ordered_colours(values, cmap_name, top):
+    """One colour per distinct value, in order, from the colour map's start up to `top` of it."""
+    cmap = plt.get_cmap(cmap_name)
+    ordered = sorted(set(values))
     span = max(len(ordered) - 1, 1)
-    return {g: cmap(0.9 * i / span) for i, g in enumerate(ordered)}
+    return {v: cmap(top * i / span) for i, v in enumerate(ordered)}
+
+
+def gamma_colours(gammas):
+    return ordered_colours(gammas, "viridis", 0.9)
 
 
 def pressure_colours(pressures):
-    cmap = plt.get_cmap("plasma")
-    ordered = sorted(set(pressures))
-    span = max(len(ordered) - 1, 1)
-    return {p: cmap(0.85 * i / span) for i, p in enumerate(ordered)}
+    return ordered_colours(pressures, "plasma", 0.85)
 
 
 # ---- figures --------------------------------------------------------------------------------------
