@@ -45,6 +45,20 @@ std::filesystem::path database_for(const std::string& file_or_db, const OptionRe
   return default_database_path(path, results);
 }
 
+/// `requested` threads, 0 meaning all cores.
+int thread_count(int requested) {
+  return requested > 0 ? requested : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
+
+/// The estimate of `graph` on `threads` cores, its nodes already done in `db` (if it exists) costing nothing.
+StudyEstimate estimate_against(const StageGraph& graph, const std::filesystem::path& db, int threads) {
+  std::set<std::string> done;
+  if (std::filesystem::exists(db))
+    for (const auto& row : ResultsStore::open_read_only(db).query("SELECT key FROM nodes WHERE status = 'done'").rows)
+      done.insert(row[0]);
+  return estimate_study(graph, done, threads);
+}
+
 std::string duration(double seconds) {
   if (seconds < 120.0) return fmt::format("{:.0f} s", seconds);
   if (seconds < 7200.0) return fmt::format("{:.0f} min", seconds / 60.0);
@@ -78,14 +92,9 @@ int study_run(const Arguments& args) {
     else fmt::print(stderr, "{}\n", line);
   };
   try {  // the estimate before the run (a malformed file is reported by run_study below)
-    const StageGraph graph = expand(read_study_file(run.study_path));
-    const std::filesystem::path db = database_for(run.study_path.string(), options);
-    std::set<std::string> done;
-    if (std::filesystem::exists(db))
-      for (const auto& row : ResultsStore::open_read_only(db).query("SELECT key FROM nodes WHERE status = 'done'").rows)
-        done.insert(row[0]);
-    const int threads = run.threads > 0 ? run.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    const StudyEstimate estimate = estimate_study(graph, done, threads);
+    const int threads = thread_count(run.threads);
+    const StudyEstimate estimate = estimate_against(expand(read_study_file(run.study_path)),
+                                                    database_for(run.study_path.string(), options), threads);
     fmt::print(stderr, "estimated {} on {} threads for {} nodes to run (between {} and {}; triax study estimate)\n",
                duration(estimate.wall_seconds.typical), threads,
                estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), duration(estimate.wall_seconds.low),
@@ -156,7 +165,6 @@ void print_fidelity_error_bands(const StageGraph& graph) {
   }
 }
 
-
 int study_estimate(const Arguments& args) {
   const OptionReader options(args, {"threads", "db", "results"}, {"help", "csv"});
   if (options.flag("help") || options.positionals().size() != 1) {
@@ -174,15 +182,10 @@ int study_estimate(const Arguments& args) {
   }
   const StageGraph graph = expand(study);
   const std::filesystem::path db = database_for(file.string(), options);
-  std::set<std::string> done;
-  if (std::filesystem::exists(db)) {
-    const ResultsStore store = ResultsStore::open_read_only(db);
-    for (const auto& row : store.query("SELECT key FROM nodes WHERE status = 'done'").rows) done.insert(row[0]);
-  }
-  long long threads = options.integer("threads", 0);
-  if (threads < 0) throw UsageError("--threads must be at least 1 (0 = all cores)");
-  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
-  const StudyEstimate estimate = estimate_study(graph, done, static_cast<int>(threads));
+  const long long requested = options.integer("threads", 0);
+  if (requested < 0) throw UsageError("--threads must be at least 1 (0 = all cores)");
+  const int threads = thread_count(static_cast<int>(requested));
+  const StudyEstimate estimate = estimate_against(graph, db, threads);
   QueryResult table;
   table.columns = {"node", "kind", "spheres", "steps", "core_s", "range_core_s", "cached"};
   for (const NodeEstimate& node : estimate.nodes)
