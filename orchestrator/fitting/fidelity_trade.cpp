@@ -15,8 +15,6 @@ namespace {
 
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 
-double number(const std::string& text) { return text.empty() ? nan : std::strtod(text.c_str(), nullptr); }
-
 /// A test's place in the matrix, without its seed and preset.
 using Cell = std::tuple<std::string, double, double>;  // density, σc (Pa), Γ (J/m²)
 
@@ -70,11 +68,6 @@ int preset_rank(const std::string& preset) {
 }  // namespace
 
 std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::string& study) {
-  const std::string quoted = "'" + [&] {
-    std::string s;
-    for (char c : study) s += c == '\'' ? std::string("''") : std::string(1, c);
-    return s;
-  }() + "'";
   const QueryResult result = store.query(
       "SELECT n.label, c.density, c.bond_strength_j_m2, c.confining_pressure_pa, s.peak_sigma1_pa, s.peak_sigma3_pa, "
       "s.critical_p_pa, s.critical_void_ratio, c.fidelity, c.seed, c.particle_count, s.peak_q_pa, "
@@ -82,19 +75,19 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
       "(SELECT count(*) FROM nodes x WHERE x.depends_on = n.depends_on AND x.status = 'done') "
       "FROM study_nodes m JOIN nodes n ON n.key = m.key JOIN cases c ON c.key = m.key "
       "JOIN case_summaries s ON s.key = m.key LEFT JOIN nodes p ON p.key = n.depends_on "
-      "WHERE m.study = " + quoted + " ORDER BY m.position");
+      "WHERE m.study = " + quoted_sql(study) + " ORDER BY m.position");
   std::vector<TradeCase> cases;
   for (const auto& r : result.rows) {
     TradeCase c;
-    c.result = {r[0], r[1], number(r[2]), number(r[3]), number(r[4]), number(r[5]), number(r[6]), number(r[7])};
+    c.result = {r[0], r[1], number_or_nan(r[2]), number_or_nan(r[3]), number_or_nan(r[4]), number_or_nan(r[5]), number_or_nan(r[6]), number_or_nan(r[7])};
     c.preset = r[8];
     c.seed = std::strtoll(r[9].c_str(), nullptr, 10);
     c.particles = std::strtoll(r[10].c_str(), nullptr, 10);
-    c.peak_q_pa = number(r[11]);
-    c.peak_axial_strain = number(r[12]);
-    const double sharing = std::max(1.0, number(r[15]));
-    const double preparation = number(r[14]);
-    c.core_seconds = number(r[13]) + (std::isfinite(preparation) ? preparation / sharing : 0.0);
+    c.peak_q_pa = number_or_nan(r[11]);
+    c.peak_axial_strain = number_or_nan(r[12]);
+    const double sharing = std::max(1.0, number_or_nan(r[15]));
+    const double preparation = number_or_nan(r[14]);
+    c.core_seconds = number_or_nan(r[13]) + (std::isfinite(preparation) ? preparation / sharing : 0.0);
     cases.push_back(c);
   }
   return cases;

@@ -124,18 +124,27 @@ MohrCoulombFit fit_mohr_coulomb(std::span<const PeakState> peaks) {
   return fit;
 }
 
+namespace {
+
+/// The mean of finite, non-empty `values` and its standard error std/√n (NaN for one value).
+Average mean_with_standard_error(const std::vector<double>& values) {
+  Average average;
+  average.n = static_cast<int>(values.size());
+  for (const double v : values) average.value += v;
+  average.value /= average.n;
+  average.standard_error =
+      average.n > 1 ? std::sqrt(total_sum_of_squares(values) / (average.n - 1) / average.n) : nan;
+  return average;
+}
+
+}  // namespace
+
 Average average_friction_angle(std::span<const MohrCoulombFit> fits) {
   std::vector<double> phi;
   for (const MohrCoulombFit& fit : fits) phi.push_back(fit.phi_deg);
   if (phi.empty()) throw FitError("average friction angle: no Mohr–Coulomb fit to average");
   require_finite(phi, "average friction angle");
-  Average average;
-  average.n = static_cast<int>(phi.size());
-  for (const double v : phi) average.value += v;
-  average.value /= average.n;
-  average.standard_error =
-      average.n > 1 ? std::sqrt(total_sum_of_squares(phi) / (average.n - 1) / average.n) : nan;
-  return average;
+  return mean_with_standard_error(phi);
 }
 
 double cohesion_with_fixed_friction(const PeakState& peak, double phi_deg) {
@@ -154,13 +163,7 @@ Average mean_cohesion_with_fixed_friction(std::span<const PeakState> peaks, doub
   std::vector<double> cohesion;
   for (const PeakState& peak : peaks) cohesion.push_back(cohesion_with_fixed_friction(peak, phi_deg));
   require_finite(cohesion, "c' with φ fixed");
-  Average average;
-  average.n = static_cast<int>(cohesion.size());
-  for (const double c : cohesion) average.value += c;
-  average.value /= average.n;
-  average.standard_error =
-      average.n > 1 ? std::sqrt(total_sum_of_squares(cohesion) / (average.n - 1) / average.n) : nan;
-  return average;
+  return mean_with_standard_error(cohesion);
 }
 
 // ---- correlations ------------------------------------------------------------------------------

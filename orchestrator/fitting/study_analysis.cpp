@@ -12,14 +12,6 @@ namespace {
 
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 
-std::string quoted_sql(const std::string& text) {
-  std::string out = "'";
-  for (const char c : text) out += c == '\'' ? std::string("''") : std::string(1, c);
-  return out + "'";
-}
-
-double number_or_nan(const std::string& text) { return text.empty() ? nan : std::strtod(text.c_str(), nullptr); }
-
 /// A JSON number, or null for NaN and infinities (JSON has neither).
 std::string json(double value) { return std::isfinite(value) ? fmt::format("{}", value) : "null"; }
 
@@ -64,6 +56,14 @@ void add_correlations(StudyAnalysis& analysis, const std::string& kind, const st
 }
 
 }  // namespace
+
+std::string quoted_sql(const std::string& text) {
+  std::string out = "'";
+  for (const char c : text) out += c == '\'' ? std::string("''") : std::string(1, c);
+  return out + "'";
+}
+
+double number_or_nan(const std::string& text) { return text.empty() ? nan : std::strtod(text.c_str(), nullptr); }
 
 std::vector<std::string> studies_in(const ResultsStore& store) {
   std::vector<std::string> names;

@@ -66,6 +66,11 @@ struct CohesionModel {
 CohesionModel read_cohesion_model(const ResultsStore& store, const std::string& density,
                                   const std::optional<std::string>& study = std::nullopt);
 
+/// `text` as an SQL string literal ('it''s').
+std::string quoted_sql(const std::string& text);
+/// A query result's field as a number, NaN when it is NULL (empty).
+double number_or_nan(const std::string& text);
+
 /// The number of a flat JSON object's key ("key": 1.5), NaN when absent or null.
 double json_number(const std::string& json, const std::string& key);
 
