@@ -4,10 +4,8 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <numbers>
@@ -183,27 +181,14 @@ std::vector<CurveRow> drive(const BondedHertzMindlin& law, double effective_radi
   return rows;
 }
 
-void write_csv(std::FILE* out, const std::vector<CurveRow>& rows) {
-  fmt::print(out, "step,overlap_m,tangential_displacement_m,normal_force_N,tangential_force_N,state\n");
+std::string csv_text(const std::vector<CurveRow>& rows) {
+  std::string text = "step,overlap_m,tangential_displacement_m,normal_force_N,tangential_force_N,state\n";
   for (std::size_t k = 0; k < rows.size(); ++k) {
     const CurveRow& r = rows[k];
-    fmt::print(out, "{},{:.17g},{:.17g},{:.17g},{:.17g},{}\n", k, r.point.overlap, r.point.tangential_displacement,
-               r.normal_force, r.tangential_force, state_name(r.state));
+    text += fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{}\n", k, r.point.overlap, r.point.tangential_displacement,
+                        r.normal_force, r.tangential_force, state_name(r.state));
   }
-}
-
-/// Writes the CSV to `file` through a temporary sibling renamed at the end: nothing half-written.
-void write_csv_file(const std::filesystem::path& file, const std::vector<CurveRow>& rows) {
-  const std::filesystem::path partial = file.string() + fmt::format(".partial-{}", ::getpid());
-  std::FILE* out = std::fopen(partial.c_str(), "w");
-  if (!out) throw std::runtime_error(fmt::format("cannot write {}: {}", partial.string(), std::strerror(errno)));
-  write_csv(out, rows);
-  const bool written = std::ferror(out) == 0;
-  if (std::fclose(out) != 0 || !written) {
-    std::filesystem::remove(partial);
-    throw std::runtime_error(fmt::format("writing {} failed", file.string()));
-  }
-  std::filesystem::rename(partial, file);
+  return text;
 }
 
 /// Runs the plotting script on the CSV.
@@ -279,10 +264,11 @@ int contact_curve_command(const Arguments& args) {
 
   const std::optional<std::string> out = options.value("out");
   const std::optional<std::string> png = options.value("plot");
+  const std::string csv = csv_text(rows);
   if (out) {
-    write_csv_file(*out, rows);
+    write_file_atomically(*out, csv);
   } else {
-    write_csv(stdout, rows);
+    fmt::print("{}", csv);
     std::fflush(stdout);
   }
   if (png) {
@@ -291,7 +277,7 @@ int contact_curve_command(const Arguments& args) {
     } else {
       const std::filesystem::path scratch =
           std::filesystem::temp_directory_path() / fmt::format("triax-contact-curve-{}.csv", ::getpid());
-      write_csv_file(scratch, rows);
+      write_file_atomically(scratch, csv);
       try {
         plot(scratch, *png);
       } catch (...) {
