@@ -166,19 +166,17 @@ def shear_curves(db, cases, density, vary, fixed_value, out_dir):
     """q, εv, bonds and contacts against εa for one density, one line per Γ (vary='gamma', σc fixed)
     or per σc (vary='pressure', Γ fixed)."""
     if vary == "gamma":
-        chosen = [c for c in cases if c["density"] == density and abs(c["confining_pressure_pa"] - fixed_value) < 1e-6]
-        chosen.sort(key=lambda c: c["bond_strength_j_m2"])
-        colours = gamma_colours([c["bond_strength_j_m2"] for c in chosen])
+        fixed_key, varied_key, tolerance, palette = "confining_pressure_pa", "bond_strength_j_m2", 1e-6, gamma_colours
         label_of = lambda c: f"Γ = {c['bond_strength_j_m2']:g} J/m²"  # noqa: E731
-        colour_of = lambda c: colours[c["bond_strength_j_m2"]]  # noqa: E731
         title = f"{DENSITY_NAMES[density]}, σc = {fixed_value / 1e3:g} kPa, by bond strength"
     else:
-        chosen = [c for c in cases if c["density"] == density and abs(c["bond_strength_j_m2"] - fixed_value) < 1e-9]
-        chosen.sort(key=lambda c: c["confining_pressure_pa"])
-        colours = pressure_colours([c["confining_pressure_pa"] for c in chosen])
+        fixed_key, varied_key, tolerance, palette = "bond_strength_j_m2", "confining_pressure_pa", 1e-9, pressure_colours
         label_of = lambda c: f"σc = {c['confining_pressure_pa'] / 1e3:g} kPa"  # noqa: E731
-        colour_of = lambda c: colours[c["confining_pressure_pa"]]  # noqa: E731
         title = f"{DENSITY_NAMES[density]}, Γ = {fixed_value:g} J/m², by confining pressure"
+    chosen = [c for c in cases if c["density"] == density and abs(c[fixed_key] - fixed_value) < tolerance]
+    chosen.sort(key=lambda c: c[varied_key])
+    colours = palette([c[varied_key] for c in chosen])
+    colour_of = lambda c: colours[c[varied_key]]  # noqa: E731
     drawn = [(c, curve(db, c["key"])) for c in chosen]
     drawn = [(c, k) for c, k in drawn if k is not None]
     if len(drawn) < 2:
