@@ -258,6 +258,7 @@ class Simulation {
     config_.threads = threads;
     arena_.terminate();
     arena_.initialize(threads);
+    plan_chunks();
   }
   [[nodiscard]] int threads() const { return config_.threads; }
 
@@ -708,19 +709,18 @@ class Simulation {
     Vec3* force = force_.data();
     const double* inverse_mass = inverse_mass_.data();
     const auto* reference = reference_position_.data();
-    const std::size_t n = size();
     const Vec3 edges = cell_.edges();
-    const std::size_t chunks = static_cast<std::size_t>(config_.threads) * 4;
-    displacement_chunk_max_.resize(chunks);
-    const std::size_t chunk_size = (n + chunks - 1) / chunks;
+    const double* pair_force_doubles = reinterpret_cast<const double*>(pair_force);
+    displacement_chunk_max_.resize(chunks_.size());
     // Displacement bound for the rebuild check: max over particles of |L ⊙ (s − s_ref)|².
     tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, chunks, 1),
+        tbb::blocked_range<std::size_t>(0, chunks_.size(), 1),
         [&](const tbb::blocked_range<std::size_t>& r) {
           for (std::size_t c = r.begin(); c != r.end(); ++c) {
+            const WorkChunk& chunk = chunks_[c];
+            pull_lines(pair_force_doubles, chunk.remote_force_lines, kDoublesPerLine);
             double max2 = 0.0;
-            const std::size_t end = std::min(n, (c + 1) * chunk_size);
-            for (std::size_t i = c * chunk_size; i < end; ++i) {
+            for (std::size_t i = chunk.particle_begin; i < chunk.particle_end; ++i) {
               Vec3 f = force[i] = gather(i, row, column, pair_force);
               VelocityMass& v = vel[i];
               v.velocity += f * (inverse_mass[i] * dt);
@@ -892,20 +892,112 @@ class Simulation {
       pair_effective_mass_[p] = pairs > 0 ? pair_effective_mass_[last] : 1.0;
       pair_sum_radii_[p] = pairs > 0 ? pair_sum_radii_[last] : 0.0;
     }
+    plan_chunks();
   }
 
-  /// Splits [0, n) into contiguous blocks of a fixed size, independent of the thread count, runs
-  /// them on the arena's threads, then adds the blocks' sums in block order: the sums have the
-  /// same bits on any thread count.
+  // ---- the split of a step between threads (docs/performance.md, "Two threads") ----------------
+  /// Pair batches per block: the unit of the pair loop's sums, fixed whatever the thread count.
+  static constexpr std::size_t kBlockBatches = 64;
+  static constexpr std::size_t kDoublesPerRecord = 4;  ///< PositionRadius, VelocityMass
+  static constexpr std::size_t kDoublesPerLine = 64 / sizeof(double);
+  static std::size_t block_count(std::size_t batches) {
+    return std::max<std::size_t>(1, (batches + kBlockBatches - 1) / kBlockBatches);
+  }
+
+  /// One thread's share of a step: a contiguous run of pair blocks and the particles whose rows
+  /// start in it. A chunk's pairs also read particles of other chunks (across the two faces of
+  /// its slab of the spatial order), and its particles gather pair forces that other chunks
+  /// wrote. Those records were just written on another core; the chunk pulls them into its own
+  /// cache in one pass, with many loads in flight, before the long dependency chains of the force
+  /// kernel or the gather wait on them one by one. This only changes where data sit, never a
+  /// result, and costs nothing on one thread (no remote records).
+  struct WorkChunk {
+    std::size_t block_begin = 0, block_end = 0;        ///< pair blocks [begin, end)
+    std::size_t particle_begin = 0, particle_end = 0;  ///< particles integrated [begin, end)
+    std::vector<std::uint32_t> remote_particles;    ///< other chunks' particles its pairs read
+    std::vector<std::uint32_t> remote_force_lines;  ///< 64-byte lines of pair_force_ written by others
+  };
+
+  /// Reads one double of `base` at every listed record (stride in doubles), all loads independent.
+  static void pull_lines(const double* base, const std::vector<std::uint32_t>& records, std::size_t stride) {
+    double sink[4] = {0.0, 0.0, 0.0, 0.0};
+    const std::size_t count = records.size();
+    for (std::size_t k = 0; k < count; ++k) sink[k % 4] += base[stride * records[k]];
+    const double all = (sink[0] + sink[1]) + (sink[2] + sink[3]);
+    asm volatile("" : : "x"(all));  // the loads are the point; keep them
+  }
+
+  /// One chunk per thread, pair blocks split evenly; the remote records of each chunk.
+  void plan_chunks() {
+    const std::size_t n = size();
+    const std::size_t pairs = list_.pair_count();
+    const std::size_t blocks = block_count((pairs + kLanes - 1) / kLanes);
+    const std::size_t count = std::min<std::size_t>(static_cast<std::size_t>(std::max(1, config_.threads)), blocks);
+    const std::size_t pairs_per_block = kBlockBatches * kLanes;
+    const std::uint32_t* row = list_.row_begins().data();
+    chunks_.resize(count);
+    for (std::size_t c = 0; c < count; ++c) {
+      WorkChunk& chunk = chunks_[c];
+      chunk.block_begin = c * blocks / count;
+      chunk.block_end = (c + 1) * blocks / count;
+      const auto first_particle_from = [&](std::size_t block) {
+        if (block >= blocks) return n;
+        return static_cast<std::size_t>(std::lower_bound(row, row + n, block * pairs_per_block) - row);
+      };
+      chunk.particle_begin = c == 0 ? 0 : first_particle_from(chunk.block_begin);
+      chunk.particle_end = c + 1 == count ? n : first_particle_from(chunk.block_end);
+    }
+    tbb::parallel_for(std::size_t{0}, count, [&](std::size_t c) {
+      WorkChunk& chunk = chunks_[c];
+      chunk.remote_particles.clear();
+      chunk.remote_force_lines.clear();
+      if (count == 1) return;
+      const std::size_t pair_begin = std::min(pairs, chunk.block_begin * pairs_per_block);
+      const std::size_t pair_end = std::min(pairs, chunk.block_end * pairs_per_block);
+      const auto remote_particle = [&](std::uint32_t i) { return i < chunk.particle_begin || i >= chunk.particle_end; };
+      for (std::size_t p = pair_begin; p < pair_end; ++p) {
+        if (remote_particle(pair_first_[p])) chunk.remote_particles.push_back(pair_first_[p]);
+        if (remote_particle(pair_second_[p])) chunk.remote_particles.push_back(pair_second_[p]);
+      }
+      const auto add_force = [&](std::uint32_t p) {
+        if (p >= pair_begin && p < pair_end) return;
+        constexpr std::size_t kDoublesPerForce = sizeof(Vec3) / sizeof(double);
+        chunk.remote_force_lines.push_back(static_cast<std::uint32_t>(kDoublesPerForce * p / kDoublesPerLine));
+        chunk.remote_force_lines.push_back(
+            static_cast<std::uint32_t>((kDoublesPerForce * p + kDoublesPerForce - 1) / kDoublesPerLine));
+      };
+      const std::uint32_t* column_begin = list_.column_begin_data();
+      const std::uint32_t* column = list_.column_pair_data();
+      for (std::size_t i = chunk.particle_begin; i < chunk.particle_end; ++i) {
+        for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) add_force(p);
+        for (std::uint32_t k = column_begin[i]; k < column_begin[i + 1]; ++k) add_force(column[k]);
+      }
+      for (auto* records : {&chunk.remote_particles, &chunk.remote_force_lines}) {
+        std::sort(records->begin(), records->end());
+        records->erase(std::unique(records->begin(), records->end()), records->end());
+      }
+    });
+  }
+
+  /// Runs the pair blocks (kBlockBatches batches each: a split of the pairs that does not depend
+  /// on the thread count) chunk by chunk on the arena's threads, then adds the blocks' sums in
+  /// block order: the sums have the same bits on any thread count.
   template <class Body>
-  void parallel_blocks(std::size_t n, Body&& body) {
-    constexpr std::size_t kBlock = 64;
-    const std::size_t blocks = std::max<std::size_t>(1, (n + kBlock - 1) / kBlock);
+  void parallel_blocks(std::size_t batches, Body&& body) {
+    const std::size_t blocks = block_count(batches);
     block_sums_.assign(blocks, BlockSums{});
+    const double* positions = reinterpret_cast<const double*>(position_.data());
+    const double* velocities = reinterpret_cast<const double*>(velocity_.data());
     tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, blocks, 1),
+        tbb::blocked_range<std::size_t>(0, chunks_.size(), 1),
         [&](const tbb::blocked_range<std::size_t>& r) {
-          for (std::size_t b = r.begin(); b != r.end(); ++b) body(b * kBlock, std::min(n, (b + 1) * kBlock), block_sums_[b]);
+          for (std::size_t c = r.begin(); c != r.end(); ++c) {
+            const WorkChunk& chunk = chunks_[c];
+            pull_lines(positions, chunk.remote_particles, kDoublesPerRecord);
+            pull_lines(velocities, chunk.remote_particles, kDoublesPerRecord);
+            for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b)
+              body(b * kBlockBatches, std::min(batches, (b + 1) * kBlockBatches), block_sums_[b]);
+          }
         },
         tbb::static_partitioner());
     const double volume = cell_.volume();
@@ -989,6 +1081,8 @@ class Simulation {
   // bond accounting (laws that can break)
   std::vector<BondBreakEvent> breaks_;
   std::int64_t broken_bonds_ = 0;
+
+  std::vector<WorkChunk> chunks_;
 
   // per-step sums for the servo
   std::vector<BlockSums> block_sums_;
