@@ -22,6 +22,7 @@
 #include <fmt/format.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/task_arena.h>
 
 #include "engine/cell/periodic_cell.h"
@@ -57,6 +58,10 @@ struct SimulationConfig {
   double skin = 0.0;        ///< Verlet skin added to the interaction range, m
   int threads = 1;          ///< TBB worker threads for this scene (≥ 1)
   bool spatial_sort = true; ///< reorder particles by cell-list bin at start (cache locality)
+  /// Skin of the candidate list the neighbour list is rebuilt from, m; the bins are searched
+  /// only when the candidates no longer cover every pair (docs/performance.md). A value ≤ skin
+  /// searches the bins at every rebuild. The results do not depend on it.
+  double candidate_skin = 0.0;
 };
 
 inline BlowUpBounds BlowUpBounds::off() {
@@ -275,6 +280,8 @@ class Simulation {
   [[nodiscard]] std::int64_t step_count() const { return step_count_; }
   [[nodiscard]] double time() const { return static_cast<double>(step_count_) * config_.time_step; }
   [[nodiscard]] std::int64_t rebuild_count() const { return rebuild_count_; }
+  /// Searches of the bins for the candidate list since construction (not checkpointed).
+  [[nodiscard]] std::int64_t candidate_build_count() const { return candidate_build_count_; }
   /// Real position in [0, L), m
   [[nodiscard]] Vec3 position(std::size_t i) const { return hadamard(wrap(scaled(i)), cell_.edges()); }
   [[nodiscard]] Vec3 scaled(std::size_t i) const { return {position_[i].x, position_[i].y, position_[i].z}; }
@@ -379,6 +386,7 @@ class Simulation {
     original_index_ = s.original_index;
     reference_position_ = s.reference_position;
     list_.assign(s.row_begin, s.second, s.shift);
+    candidate_reference_.clear();  // candidates of the state replaced: the next rebuild searches the bins
     cell_.require_thickness(interaction_range());
   }
 
@@ -701,8 +709,8 @@ class Simulation {
     cell_.advance(0.5 * dt);
     const Vec3 inverse_mid{dt / mid_edges.x, dt / mid_edges.y, dt / mid_edges.z};
     last_deformation_rate_ = cell_.deformation_rate();
-    const std::uint32_t* row = list_.row_begins().data();
-    const std::uint32_t* column = list_.column_pair_data();
+    const std::uint32_t* incidence_begin = incidence_begin_.data();
+    const std::uint32_t* incidence = incidence_.data();
     const Vec3* pair_force = pair_force_.data();
     auto* pos = position_.data();
     auto* vel = velocity_.data();
@@ -719,17 +727,20 @@ class Simulation {
           for (std::size_t c = r.begin(); c != r.end(); ++c) {
             const WorkChunk& chunk = chunks_[c];
             pull_lines(pair_force_doubles, chunk.remote_force_lines, kDoublesPerLine);
+            // Register copies: the stores below could alias the captured locals otherwise.
+            const double step = dt;
+            const Vec3 to_scaled = inverse_mid, cell = edges;
             double max2 = 0.0;
             for (std::size_t i = chunk.particle_begin; i < chunk.particle_end; ++i) {
-              Vec3 f = force[i] = gather(i, row, column, pair_force);
+              Vec3 f = force[i] = gather(i, incidence_begin, incidence, pair_force);
               VelocityMass& v = vel[i];
-              v.velocity += f * (inverse_mass[i] * dt);
+              v.velocity += f * (inverse_mass[i] * step);
               PositionRadius& x = pos[i];
-              x.x += v.velocity.x * inverse_mid.x;
-              x.y += v.velocity.y * inverse_mid.y;
-              x.z += v.velocity.z * inverse_mid.z;
-              const Vec3 d{(x.x - reference[i].x) * edges.x, (x.y - reference[i].y) * edges.y,
-                           (x.z - reference[i].z) * edges.z};
+              x.x += v.velocity.x * to_scaled.x;
+              x.y += v.velocity.y * to_scaled.y;
+              x.z += v.velocity.z * to_scaled.z;
+              const Vec3 d{(x.x - reference[i].x) * cell.x, (x.y - reference[i].y) * cell.y,
+                           (x.z - reference[i].z) * cell.z};
               max2 = std::max(max2, norm2(d));
             }
             displacement_chunk_max_[c] = max2;
@@ -805,12 +816,19 @@ class Simulation {
         blow_up_.step_displacement_ratio * min_radius_, time_step_advice()));
   }
 
-  Vec3 gather(std::size_t i, const std::uint32_t* row, const std::uint32_t* column,
+  /// The force on i: its rows' pair forces added, then its columns' subtracted, in the order of
+  /// the list. Entries run in groups of kGatherWidth with a fixed trip count inside, so the loop
+  /// branches once per group rather than once per pair (padding entries subtract the zero slot,
+  /// which leaves every bit of f as it is).
+  Vec3 gather(std::size_t i, const std::uint32_t* incidence_begin, const std::uint32_t* incidence,
               const Vec3* pair_force) const {
+    static constexpr double kSign[2] = {1.0, -1.0};
     Vec3 f{};
-    for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) f += pair_force[p];
-    const std::uint32_t* column_begin = list_.column_begin_data();
-    for (std::uint32_t k = column_begin[i]; k < column_begin[i + 1]; ++k) f -= pair_force[column[k]];
+    for (std::uint32_t k = incidence_begin[i]; k < incidence_begin[i + 1]; k += kGatherWidth)
+      for (std::uint32_t u = 0; u < kGatherWidth; ++u) {
+        const std::uint32_t entry = incidence[k + u];
+        f += pair_force[entry >> 1] * kSign[entry & 1];  // f + (−F) is f − F, bit for bit
+      }
     return f;
   }
 
@@ -829,24 +847,45 @@ class Simulation {
     cell_.require_thickness(interaction_range());
     const std::size_t n = size();
     std::vector<Vec3> scaled_positions(n);
-    for (std::size_t i = 0; i < n; ++i) {
-      const Vec3 s = wrap({position_[i].x, position_[i].y, position_[i].z});
-      position_[i].x = s.x;
-      position_[i].y = s.y;
-      position_[i].z = s.z;
-      scaled_positions[i] = s;
-    }
     std::vector<double> radii(n);
-    for (std::size_t i = 0; i < n; ++i) radii[i] = position_[i].radius;
+    for_ranges(n, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t i = begin; i < end; ++i) {
+        const Vec3 s = wrap({position_[i].x, position_[i].y, position_[i].z});
+        position_[i].x = s.x;
+        position_[i].y = s.y;
+        position_[i].z = s.z;
+        scaled_positions[i] = s;
+        radii[i] = position_[i].radius;
+      }
+    });
     double reach = 0.0;
-    for (const History& h : history_) reach = std::max(reach, Law::reach(h));
+    if constexpr (kCanBreak) {
+      reach = max_over(history_.size(), [&](std::size_t begin, std::size_t end) {
+        double r = 0.0;
+        for (std::size_t p = begin; p < end; ++p) r = std::max(r, Law::reach(history_[p]));
+        return r;
+      });
+    }
     list_range_ = 2.0 * max_radius_ + reach;
     // Build into the spare list (reusing its buffers), then swap: the old list becomes the spare.
-    spare_list_.build(scaled_positions, radii, cell_.edges(), config_.skin + reach);
+    if (config_.candidate_skin > config_.skin) {
+      if (!candidates_cover(scaled_positions, reach)) {
+        candidates_.build(scaled_positions, radii, cell_.edges(), config_.candidate_skin + reach);
+        candidate_reference_ = scaled_positions;
+        candidate_edges_ = cell_.edges();
+        candidate_padding_ = config_.candidate_skin + reach;
+        ++candidate_build_count_;
+      }
+      spare_list_.build_from(candidates_, scaled_positions, radii, cell_.edges(), config_.skin + reach);
+    } else {
+      spare_list_.build(scaled_positions, radii, cell_.edges(), config_.skin + reach);
+    }
     const std::vector<std::int64_t> from = spare_list_.match(list_);
-    std::vector<History> next_history(spare_list_.pair_count(), History{});
-    for (std::size_t p = 0; p < from.size(); ++p)
-      if (from[p] >= 0) next_history[p] = history_[static_cast<std::size_t>(from[p])];
+    std::vector<History> next_history(spare_list_.pair_count());
+    for_ranges(from.size(), [&](std::size_t begin, std::size_t end) {
+      for (std::size_t p = begin; p < end; ++p)
+        next_history[p] = from[p] >= 0 ? history_[static_cast<std::size_t>(from[p])] : History{};
+    });
     std::swap(list_, spare_list_);
     history_ = std::move(next_history);
     prepare_pairs();
@@ -856,20 +895,59 @@ class Simulation {
     ++rebuild_count_;
   }
 
+  /// Calls body(begin, end) on contiguous ranges of [0, n) on the arena's threads, for loops whose
+  /// results do not depend on the split (element-wise work, exact maxima).
+  template <class Body>
+  static void for_ranges(std::size_t n, Body&& body) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024),
+                      [&](const tbb::blocked_range<std::size_t>& r) { body(r.begin(), r.end()); });
+  }
+  /// The largest of body(begin, end) ≥ 0 over contiguous ranges of [0, n) (0 when n = 0).
+  template <class Body>
+  static double max_over(std::size_t n, Body&& body) {
+    return tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, n, 1024), 0.0,
+        [&](const tbb::blocked_range<std::size_t>& r, double m) { return std::max(m, body(r.begin(), r.end())); },
+        [](double a, double b) { return std::max(a, b); });
+  }
+
+  /// Whether the candidate list holds every pair within Ri + Rj + skin + reach of `scaled`
+  /// (wrapped positions). A pair it lacks was farther than Ri + Rj + padding when it was built;
+  /// it has come closer by at most 2 max|δ| + (1 − λmin)(2 Rmax + padding) since, the bound of
+  /// needs_rebuild() taken from the candidates' build.
+  [[nodiscard]] bool candidates_cover(const std::vector<Vec3>& scaled, double reach) const {
+    if (candidates_.particle_count() != scaled.size() || candidate_reference_.size() != scaled.size()) return false;
+    const Vec3& edges = cell_.edges();
+    const double max2 = max_over(scaled.size(), [&](std::size_t begin, std::size_t end) {
+      double m = 0.0;
+      for (std::size_t i = begin; i < end; ++i) {
+        Vec3 d = scaled[i] - candidate_reference_[i];
+        d -= Vec3{std::nearbyint(d.x), std::nearbyint(d.y), std::nearbyint(d.z)};  // across a wrap
+        m = std::max(m, norm2(hadamard(d, edges)));
+      }
+      return m;
+    });
+    double stretch_min = 1.0;
+    for (int k = 0; k < 3; ++k) stretch_min = std::min(stretch_min, edges[k] / candidate_edges_[k]);
+    const double approach = 2.0 * std::sqrt(max2) + (1.0 - stretch_min) * (2.0 * max_radius_ + candidate_padding_);
+    return approach < candidate_padding_ - (config_.skin + reach);
+  }
+
   /// Per-pair constants and force slots for the current list.
   void prepare_pairs() {
     const std::size_t n = size();
     const std::size_t pairs = list_.pair_count();
     // Lane arrays are padded to whole batches with copies of the last pair (read, never written).
     const std::size_t padded = (pairs + kLanes - 1) / kLanes * kLanes;
-    pair_force_.assign(pairs, Vec3{});
+    pair_force_.assign(pairs + 1, Vec3{});  // the last slot stays zero: the gather's padding
     pair_first_.resize(padded);
     pair_second_.resize(padded);
     for (auto& axis : pair_shift_) axis.resize(padded);
     pair_effective_radius_.resize(padded);
     pair_effective_mass_.resize(padded);
     pair_sum_radii_.resize(padded);
-    for (std::size_t i = 0; i < n; ++i) {
+    for_ranges(n, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
       for (std::uint32_t p = list_.row_begin(i); p < list_.row_begin(i + 1); ++p) {
         const std::uint32_t j = list_.second(p);
         pair_first_[p] = static_cast<std::uint32_t>(i);
@@ -883,6 +961,7 @@ class Simulation {
         pair_sum_radii_[p] = position_[i].radius + position_[j].radius;
       }
     }
+    });
     for (std::size_t p = pairs; p < padded; ++p) {
       const std::size_t last = pairs > 0 ? pairs - 1 : 0;
       pair_first_[p] = pairs > 0 ? pair_first_[last] : 0;
@@ -892,7 +971,34 @@ class Simulation {
       pair_effective_mass_[p] = pairs > 0 ? pair_effective_mass_[last] : 1.0;
       pair_sum_radii_[p] = pairs > 0 ? pair_sum_radii_[last] : 0.0;
     }
+    build_incidence();
     plan_chunks();
+  }
+
+  /// Entries of the gather: per particle its row pairs as 2p, then its column pairs as 2p + 1,
+  /// padded with 2·zero_slot + 1 to a multiple of kGatherWidth.
+  static constexpr std::uint32_t kGatherWidth = 8;
+  void build_incidence() {
+    const std::size_t n = size();
+    const std::uint32_t zero_entry = static_cast<std::uint32_t>(2 * list_.pair_count() + 1);
+    const std::uint32_t* row = list_.row_begins().data();
+    const std::uint32_t* column_begin = list_.column_begin_data();
+    const std::uint32_t* column = list_.column_pair_data();
+    incidence_begin_.resize(n + 1);
+    incidence_begin_[0] = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::uint32_t count = (row[i + 1] - row[i]) + (column_begin[i + 1] - column_begin[i]);
+      incidence_begin_[i + 1] = incidence_begin_[i] + (count + kGatherWidth - 1) / kGatherWidth * kGatherWidth;
+    }
+    incidence_.resize(incidence_begin_[n]);
+    for_ranges(n, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t i = begin; i < end; ++i) {
+        std::uint32_t* out = incidence_.data() + incidence_begin_[i];
+        for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) *out++ = 2 * p;
+        for (std::uint32_t k = column_begin[i]; k < column_begin[i + 1]; ++k) *out++ = 2 * column[k] + 1;
+        std::fill(out, incidence_.data() + incidence_begin_[i + 1], zero_entry);
+      }
+    });
   }
 
   // ---- the split of a step between threads (docs/performance.md, "Two threads") ----------------
@@ -1058,8 +1164,14 @@ class Simulation {
   // pairs
   VerletList list_;
   VerletList spare_list_;
+  VerletList candidates_;                  ///< superset of the list, with candidate_skin
+  std::vector<Vec3> candidate_reference_;  ///< wrapped scaled positions at its build
+  Vec3 candidate_edges_;                   ///< m
+  double candidate_padding_ = 0.0;         ///< candidate_skin + reach of its build, m
   std::vector<History> history_;
-  std::vector<Vec3> pair_force_;
+  std::vector<Vec3> pair_force_;             ///< one per pair, then one zero slot
+  std::vector<std::uint32_t> incidence_begin_;  ///< per particle + 1: its range of incidence_
+  std::vector<std::uint32_t> incidence_;        ///< the gather's entries (build_incidence)
   std::vector<std::uint32_t> pair_first_;
   std::vector<std::uint32_t> pair_second_;
   std::vector<double> pair_shift_[3];
@@ -1077,6 +1189,7 @@ class Simulation {
 
   std::int64_t step_count_ = 0;
   std::int64_t rebuild_count_ = 0;
+  std::int64_t candidate_build_count_ = 0;
 
   // bond accounting (laws that can break)
   std::vector<BondBreakEvent> breaks_;

@@ -60,6 +60,19 @@ std::vector<NeighbourBins> neighbour_bins(int count) {
   return table;
 }
 
+/// The nearest image of j seen from i, if it lies within Ri + Rj + range_padding.
+inline bool within_range(const Vec3& si, const Vec3& sj, double range, const Vec3& edges, ImageShift& shift) {
+  Vec3 d = sj - si;
+  const double sx = -std::nearbyint(d.x), sy = -std::nearbyint(d.y), sz = -std::nearbyint(d.z);
+  d += Vec3{sx, sy, sz};
+  const Vec3 l = hadamard(d, edges);
+  if (!(norm2(l) < range * range)) return false;
+  shift.x = static_cast<std::int8_t>(sx);
+  shift.y = static_cast<std::int8_t>(sy);
+  shift.z = static_cast<std::int8_t>(sz);
+  return true;
+}
+
 }  // namespace
 
 void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double>& radii,
@@ -88,24 +101,42 @@ void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double
             for (std::uint32_t m = grid.bin_begin[bin]; m < grid.bin_begin[bin + 1]; ++m) {
               const std::uint32_t j = grid.members[m];
               if (j <= i) continue;
-              Vec3 d = scaled[j] - si;
               ImageShift shift;
-              const double sx = -std::nearbyint(d.x), sy = -std::nearbyint(d.y), sz = -std::nearbyint(d.z);
-              d += Vec3{sx, sy, sz};
-              const Vec3 l = hadamard(d, edges);
-              const double range = radii[i] + radii[j] + range_padding;
-              if (norm2(l) < range * range) {
-                shift.x = static_cast<std::int8_t>(sx);
-                shift.y = static_cast<std::int8_t>(sy);
-                shift.z = static_cast<std::int8_t>(sz);
+              if (within_range(si, scaled[j], radii[i] + radii[j] + range_padding, edges, shift))
                 row.push_back({j, shift});
-              }
             }
           }
       std::sort(row.begin(), row.end(), [](const Candidate& a, const Candidate& b) { return a.j < b.j; });
     }
   });
+  assemble_rows();
+}
 
+void VerletList::build_from(const VerletList& candidates, const std::vector<Vec3>& scaled,
+                            const std::vector<double>& radii, const Vec3& edges, double range_padding) {
+  const std::size_t n = scaled.size();
+  if (candidates.particle_count() != n)
+    throw std::invalid_argument("neighbour list: the candidate list is for another particle count");
+  auto& rows = candidate_rows_;
+  rows.resize(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      auto& row = rows[i];
+      row.clear();
+      const Vec3& si = scaled[i];
+      for (std::uint32_t p = candidates.row_begin_[i]; p < candidates.row_begin_[i + 1]; ++p) {
+        const std::uint32_t j = candidates.second_[p];
+        ImageShift shift;
+        if (within_range(si, scaled[j], radii[i] + radii[j] + range_padding, edges, shift)) row.push_back({j, shift});
+      }
+    }
+  });
+  assemble_rows();
+}
+
+void VerletList::assemble_rows() {
+  const auto& rows = candidate_rows_;
+  const std::size_t n = rows.size();
   row_begin_.assign(n + 1, 0);
   for (std::size_t i = 0; i < n; ++i) row_begin_[i + 1] = row_begin_[i] + static_cast<std::uint32_t>(rows[i].size());
   second_.resize(row_begin_[n]);

@@ -23,6 +23,12 @@ class VerletList {
   void build(const std::vector<Vec3>& scaled, const std::vector<double>& radii, const Vec3& edges,
              double range_padding);
 
+  /// The list build() would make from the same arguments (the same pairs, image shifts and
+  /// order), searched among the pairs of `candidates` instead of the bins: `candidates` must hold
+  /// every pair within Ri + Rj + range_padding of these positions (e.g. a list built with a
+  /// larger padding from positions that have moved little since).
+  void build_from(const VerletList& candidates, const std::vector<Vec3>& scaled, const std::vector<double>& radii,
+                  const Vec3& edges, double range_padding);
   [[nodiscard]] std::size_t pair_count() const { return second_.size(); }
   [[nodiscard]] std::size_t particle_count() const {
     return row_begin_.empty() ? 0 : row_begin_.size() - 1;
@@ -49,6 +55,8 @@ class VerletList {
 
  private:
   void build_columns();
+  /// Rows, pairs and columns from the candidate rows of the last build.
+  void assemble_rows();
 
   /// Per-particle candidate buffers of the last build, kept to reuse their memory.
   struct Candidate {

@@ -92,10 +92,11 @@ BenchResult time_steps(Simulation<Law>& scene, const Material& material, long lo
 
 /// The scene under the peers' loading; with Γ > 0 every touching pair is bonded first.
 BenchResult time_scene(const Packing& packing, const Material& material, long long steps, int threads,
-                       double time_step, double skin, double gamma) {
+                       double time_step, double skin, double candidate_skin, double gamma) {
   SimulationConfig config;
   config.time_step = time_step;
   config.skin = skin;
+  config.candidate_skin = candidate_skin;
   config.threads = threads;
   Simulation<HertzMindlin> scene(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, kBeta)},
                                  config);
@@ -111,7 +112,7 @@ BenchResult time_scene(const Packing& packing, const Material& material, long lo
 }  // namespace
 
 int bench_command(const Arguments& args) {
-  const OptionReader options(args, {"scene", "steps", "threads", "time-step", "skin", "gamma", "tile"}, {"help"});
+  const OptionReader options(args, {"scene", "steps", "threads", "time-step", "skin", "candidate-skin", "gamma", "tile"}, {"help"});
   if (options.flag("help")) {
     fmt::print("usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S] [--skin M] [--gamma J/M2]\n"
                "                   [--tile K]\n"
@@ -127,6 +128,8 @@ int bench_command(const Arguments& args) {
   const int threads = static_cast<int>(options.integer("threads", std::max(1u, std::thread::hardware_concurrency())));
   const double time_step = options.number("time-step", 0.015);
   const double skin = options.number("skin", 1.5e-5);  // m, as the peers' `neighbor 1.5e-5 bin`
+  const double candidate_skin = options.number("candidate-skin", 0.0);  // m
+  if (candidate_skin < 0.0) throw UsageError("--candidate-skin must be ≥ 0 m");
   const double gamma = options.number("gamma", 0.0);   // J/m²: bond every touching pair first
   if (gamma < 0.0) throw UsageError("--gamma must be ≥ 0 J/m²");
   if (steps < 1) throw UsageError("--steps must be at least 1");
@@ -138,10 +141,10 @@ int bench_command(const Arguments& args) {
   const std::optional<double> resident_before = peak_resident_bytes();
   fmt::print("scene {}{} ({} particles), {} steps of {} s\n", scene_path.filename().string(),
              tile > 1 ? fmt::format(" tiled {}×{}×{}", tile, tile, tile) : "", packing.size(), steps, time_step);
-  const BenchResult one = time_scene(packing, material, steps, 1, time_step, skin, gamma);
+  const BenchResult one = time_scene(packing, material, steps, 1, time_step, skin, candidate_skin, gamma);
   fmt::print("threads 1 ns_per_particle_step {:.2f}\n", one.ns_per_particle_step);
   if (threads > 1) {
-    const BenchResult all = time_scene(packing, material, steps, threads, time_step, skin, gamma);
+    const BenchResult all = time_scene(packing, material, steps, threads, time_step, skin, candidate_skin, gamma);
     fmt::print("threads {} ns_per_particle_step {:.2f}\n", threads, all.ns_per_particle_step);
     fmt::print("speed-up {:.2f}\n", one.ns_per_particle_step / all.ns_per_particle_step);
   }

@@ -24,6 +24,7 @@ struct Snapshot {
   std::vector<ImageShift> shifts;
   Vec3 edges;
   std::int64_t rebuilds = 0;
+  std::int64_t candidate_builds = 0;
 };
 
 template <class T>
@@ -31,13 +32,15 @@ bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
-Snapshot compress(int threads) {
+/// `candidate_skin` over the list's skin: 0 searches the bins at every rebuild.
+Snapshot compress(int threads, double candidate_skin = 0.0) {
   const Material material;
   Packing packing = test::random_packing(test::psd_radii(500), 0.45, 41, false);
   test::add_random_velocities(packing, material.density, 3e-5, 42);
   const double dt = 0.1 * material.rayleigh_time(min_radius(packing));
   Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0159)},
-                               SimulationConfig{dt, 0.1 * min_radius(packing), threads, true});
+                               SimulationConfig{dt, 0.1 * min_radius(packing), threads, true,
+                                                candidate_skin * 0.1 * min_radius(packing)});
   sim.set_true_strain_rates({0.03, 0.03, 0.03});  // 1/s, compression
   sim.run(150);
   sim.set_true_strain_rates({0.05, 0.0, 0.02});
@@ -53,6 +56,7 @@ Snapshot compress(int threads) {
   out.shifts = sim.neighbours().shifts();
   out.edges = sim.cell().edges();
   out.rebuilds = sim.rebuild_count();
+  out.candidate_builds = sim.candidate_build_count();
   return out;
 }
 
@@ -80,6 +84,20 @@ TEST(Determinism, SameBitsOnRepeatAndOnOneTwoFourThreads) {
   expect_same_bits(one, compress(1), "repeat on 1 thread");
   expect_same_bits(one, compress(2), "2 threads vs 1");
   expect_same_bits(one, compress(4), "4 threads vs 1");
+}
+
+// The candidate list only narrows where the rebuild searches: the same bits with it as without,
+// on any thread count.
+TEST(Determinism, CandidateListGivesTheSameBitsAsTheBinSearch) {
+  const tbb::global_control allow_four(tbb::global_control::max_allowed_parallelism, 4);
+  const Snapshot bins = compress(1);
+  EXPECT_GT(bins.rebuilds, 1);
+  const Snapshot candidates = compress(1, 4.0);
+  EXPECT_LT(2 * candidates.candidate_builds, candidates.rebuilds) << "most rebuilds must use the candidates";
+  EXPECT_GT(candidates.candidate_builds, 0);
+  expect_same_bits(bins, candidates, "candidates on 1 thread vs bins");
+  expect_same_bits(bins, compress(2, 4.0), "candidates on 2 threads vs bins");
+  expect_same_bits(bins, compress(4, 4.0), "candidates on 4 threads vs bins");
 }
 
 /// A bonded scene: compressed under Hertz, bonded (Γ = 20 J/m²), then compressed axially

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstdint>
 #include <map>
+#include <random>
+#include <stdexcept>
 #include <string>
 #include <utility>
 
@@ -76,10 +78,16 @@ Material soft_material() {
 // MODEL.md §6 takes the shear to 46% axial true strain: compress z, extend x and y at constant
 // volume, in 400 steps, checking after every step (the list must be complete whenever the next
 // force evaluation uses it).
-TEST(NeighbourList, NoContactMissedUpTo46PercentAxialStrain) {
+// Run without and with the candidate list (the bins searched at every rebuild, or only when the
+// candidates no longer cover the list): the parameter is the candidate skin over the list's skin.
+class NeighbourListSearch : public ::testing::TestWithParam<double> {};
+INSTANTIATE_TEST_SUITE_P(BinsOrCandidates, NeighbourListSearch, ::testing::Values(0.0, 4.0));
+
+TEST_P(NeighbourListSearch, NoContactMissedUpTo46PercentAxialStrain) {
   const Packing packing = test::random_packing(test::psd_radii(300), 0.5, 11, true);
   const Material material = soft_material();
-  const SimulationConfig config{1e-3, 0.05 * min_radius(packing), 2, true};
+  const double skin = 0.05 * min_radius(packing);
+  const SimulationConfig config{1e-3, skin, 2, true, GetParam() * skin};
   Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},
                                config);
   sim.set_blow_up_bounds(BlowUpBounds::off());  // geometry only: overlaps of a soft material are arbitrary
@@ -99,13 +107,13 @@ TEST(NeighbourList, NoContactMissedUpTo46PercentAxialStrain) {
 
 // Fluctuating motion as well: each sphere moves ~1/5 of the skin per step, while the cell is
 // compressed along x.
-TEST(NeighbourList, NoContactMissedWithMovingParticles) {
+TEST_P(NeighbourListSearch, NoContactMissedWithMovingParticles) {
   Packing packing = test::random_packing(test::psd_radii(300), 0.45, 12, true);
   const Material material = soft_material();
   const double dt = 1e-3, skin = 0.05 * min_radius(packing);
   test::add_random_velocities(packing, material.density, 0.2 * skin / dt, 13);
   Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},
-                               SimulationConfig{dt, skin, 1, true});
+                               SimulationConfig{dt, skin, 1, true, GetParam() * skin});
   sim.set_blow_up_bounds(BlowUpBounds::off());  // geometry only: overlaps of a soft material are arbitrary
   sim.set_true_strain_rates({0.5, -0.25, -0.25});
   std::size_t fewest_contacts = SIZE_MAX;
@@ -120,14 +128,14 @@ TEST(NeighbourList, NoContactMissedWithMovingParticles) {
 
 // Right after a build the list is exactly the pairs closer than Ri + Rj + skin, each with the
 // branch vector of the nearest image.
-TEST(NeighbourList, FreshListHoldsExactlyThePairsWithinSkin) {
+TEST_P(NeighbourListSearch, FreshListHoldsExactlyThePairsWithinSkin) {
   Packing packing = test::random_packing(test::psd_radii(300), 0.4, 14, true);
   packing.cell_edges.z *= 1.3;  // non-cubic
   for (Vec3& x : packing.positions) x.z *= 1.3;
   const Material material = soft_material();
   const double skin = 0.2 * min_radius(packing);
   Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},
-                               SimulationConfig{1e-3, skin, 2, true});
+                               SimulationConfig{1e-3, skin, 2, true, GetParam() * skin});
   sim.set_blow_up_bounds(BlowUpBounds::off());  // geometry only: overlaps of a soft material are arbitrary
   sim.set_true_strain_rates({-0.2, 0.4, 0.3});
   for (int round = 0; round < 3; ++round) {
@@ -197,6 +205,80 @@ TEST(NeighbourList, SpatialOrderIsAPermutation) {
   ASSERT_EQ(order.size(), packing.size());
   std::sort(order.begin(), order.end());
   for (std::uint32_t k = 0; k < order.size(); ++k) EXPECT_EQ(order[k], k);
+}
+
+}  // namespace
+}  // namespace triax
+
+namespace triax {
+namespace {
+
+std::vector<Vec3> scaled_positions(const Packing& packing) {
+  std::vector<Vec3> out;
+  for (const Vec3& x : packing.positions) {
+    Vec3 s{x.x / packing.cell_edges.x, x.y / packing.cell_edges.y, x.z / packing.cell_edges.z};
+    s -= Vec3{std::floor(s.x), std::floor(s.y), std::floor(s.z)};
+    out.push_back(s);
+  }
+  return out;
+}
+
+void expect_same_list(const VerletList& a, const VerletList& b, const std::string& when) {
+  EXPECT_EQ(a.row_begins(), b.row_begins()) << when;
+  EXPECT_EQ(a.seconds(), b.seconds()) << when;
+  EXPECT_TRUE(a.shifts() == b.shifts()) << when;
+  for (std::size_t j = 0; j + 1 < a.row_begins().size(); ++j) {
+    ASSERT_EQ(a.column_begin(j), b.column_begin(j)) << when;
+    for (std::uint32_t k = a.column_begin(j); k < a.column_begin(j + 1); ++k)
+      ASSERT_EQ(a.column_pair(k), b.column_pair(k)) << when;
+  }
+}
+
+// A list searched among a wider list's pairs is the list the bins give: the same pairs, image
+// shifts and order, after the particles moved (some across the faces of the cell) and the cell
+// was strained, as long as the motion stays inside the wider list's extra padding.
+TEST(NeighbourList, BuildFromCandidatesEqualsTheBinSearch) {
+  const Packing packing = test::random_packing(test::psd_radii(400), 0.45, 21, true);
+  const double padding = 0.1 * min_radius(packing), candidate_padding = 0.5 * min_radius(packing);
+  std::vector<Vec3> scaled = scaled_positions(packing);
+  std::vector<double> radii = packing.radii;
+  Vec3 edges = packing.cell_edges;
+  VerletList candidates;
+  candidates.build(scaled, radii, edges, candidate_padding);
+
+  std::mt19937_64 random(22);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  int wrapped = 0;
+  for (int round = 0; round < 4; ++round) {
+    // Each round: every sphere moves up to 0.04 Rmin on its own and the whole packing by 3% of
+    // the cell (which changes image shifts, not distances); the cell is strained by 0.5% per axis.
+    edges = hadamard(edges, Vec3{1.0 - 0.005, 1.0 + 0.005, 1.0 - 0.005});
+    for (Vec3& s : scaled) {
+      const Vec3 move{unit(random), unit(random), unit(random)};
+      s += hadamard(move * (0.04 / std::sqrt(3.0) * min_radius(packing)), Vec3{1.0 / edges.x, 1.0 / edges.y, 1.0 / edges.z});
+      s += Vec3{0.03, 0.03, 0.03};
+      const Vec3 before = s;
+      s -= Vec3{std::floor(s.x), std::floor(s.y), std::floor(s.z)};
+      wrapped += !(s == before);
+    }
+    VerletList from_bins, from_candidates;
+    from_bins.build(scaled, radii, edges, padding);
+    from_candidates.build_from(candidates, scaled, radii, edges, padding);
+    EXPECT_GT(from_bins.pair_count(), 500u);
+    EXPECT_LT(from_bins.pair_count(), candidates.pair_count());
+    expect_same_list(from_bins, from_candidates, "round " + std::to_string(round));
+  }
+  EXPECT_GT(wrapped, 10) << "the comparison must cover particles crossing a face";
+}
+
+TEST(NeighbourList, BuildFromACandidateListOfAnotherSceneIsRefused) {
+  const Packing packing = test::random_packing(test::psd_radii(100), 0.4, 23, true);
+  const std::vector<Vec3> scaled = scaled_positions(packing);
+  VerletList candidates, list;
+  candidates.build(scaled, packing.radii, packing.cell_edges, 0.0);
+  std::vector<Vec3> fewer(scaled.begin(), scaled.end() - 1);
+  std::vector<double> fewer_radii(packing.radii.begin(), packing.radii.end() - 1);
+  EXPECT_THROW(list.build_from(candidates, fewer, fewer_radii, packing.cell_edges, 0.0), std::invalid_argument);
 }
 
 }  // namespace
