@@ -53,6 +53,10 @@ struct BlowUpBounds {
   static BlowUpBounds off();
 };
 
+/// The candidate skin the runner and `triax bench` use, over the list's skin: the bins are
+/// searched every ~10th rebuild instead of every one (docs/performance.md).
+inline constexpr double kCandidateSkinRatio = 4.0;
+
 struct SimulationConfig {
   double time_step = 0.0;   ///< Δt, s
   double skin = 0.0;        ///< Verlet skin added to the interaction range, m
@@ -726,6 +730,8 @@ class Simulation {
         [&](const tbb::blocked_range<std::size_t>& r) {
           for (std::size_t c = r.begin(); c != r.end(); ++c) {
             const WorkChunk& chunk = chunks_[c];
+            claim_lines(reinterpret_cast<const double*>(pos), chunk.shared_particles, kDoublesPerRecord);
+            claim_lines(reinterpret_cast<const double*>(vel), chunk.shared_particles, kDoublesPerRecord);
             pull_lines(pair_force_doubles, chunk.remote_force_lines, kDoublesPerLine);
             // Register copies: the stores below could alias the captured locals otherwise.
             const double step = dt;
@@ -977,7 +983,7 @@ class Simulation {
 
   /// Entries of the gather: per particle its row pairs as 2p, then its column pairs as 2p + 1,
   /// padded with 2·zero_slot + 1 to a multiple of kGatherWidth.
-  static constexpr std::uint32_t kGatherWidth = 8;
+  static constexpr std::uint32_t kGatherWidth = 4;
   void build_incidence() {
     const std::size_t n = size();
     const std::uint32_t zero_entry = static_cast<std::uint32_t>(2 * list_.pair_count() + 1);
@@ -1022,6 +1028,8 @@ class Simulation {
     std::size_t particle_begin = 0, particle_end = 0;  ///< particles integrated [begin, end)
     std::vector<std::uint32_t> remote_particles;    ///< other chunks' particles its pairs read
     std::vector<std::uint32_t> remote_force_lines;  ///< 64-byte lines of pair_force_ written by others
+    std::vector<std::uint32_t> shared_particles;    ///< its particles that other chunks' pairs read
+    std::vector<std::uint32_t> shared_force_lines;  ///< lines of pair_force_ it writes and others read
   };
 
   /// Reads one double of `base` at every listed record (stride in doubles), all loads independent.
@@ -1031,6 +1039,12 @@ class Simulation {
     for (std::size_t k = 0; k < count; ++k) sink[k % 4] += base[stride * records[k]];
     const double all = (sink[0] + sink[1]) + (sink[2] + sink[3]);
     asm volatile("" : : "x"(all));  // the loads are the point; keep them
+  }
+  /// Asks for every listed record with intent to write (PREFETCHW), all requests independent:
+  /// the lines another core has read since this one last wrote them come back in one pass
+  /// instead of stalling the stores one by one.
+  static void claim_lines(const double* base, const std::vector<std::uint32_t>& records, std::size_t stride) {
+    for (const std::uint32_t r : records) __builtin_prefetch(base + stride * r, 1, 3);
   }
 
   /// One chunk per thread, pair blocks split evenly; the remote records of each chunk.
@@ -1083,6 +1097,29 @@ class Simulation {
         records->erase(std::unique(records->begin(), records->end()), records->end());
       }
     });
+    // What each chunk's records are to the others: the remote records of the others that it writes.
+    constexpr std::size_t kDoublesPerForce = sizeof(Vec3) / sizeof(double);
+    tbb::parallel_for(std::size_t{0}, count, [&](std::size_t c) {
+      WorkChunk& chunk = chunks_[c];
+      chunk.shared_particles.clear();
+      chunk.shared_force_lines.clear();
+      if (count == 1) return;
+      const std::size_t pair_begin = std::min(pairs, chunk.block_begin * pairs_per_block);
+      const std::size_t pair_end = std::min(pairs, chunk.block_end * pairs_per_block);
+      for (std::size_t d = 0; d < count; ++d) {
+        if (d == c) continue;
+        for (const std::uint32_t i : chunks_[d].remote_particles)
+          if (i >= chunk.particle_begin && i < chunk.particle_end) chunk.shared_particles.push_back(i);
+        for (const std::uint32_t line : chunks_[d].remote_force_lines)  // doubles [8 line, 8 line + 8)
+          if (kDoublesPerLine * line < kDoublesPerForce * pair_end &&
+              kDoublesPerLine * (line + 1) > kDoublesPerForce * pair_begin)
+            chunk.shared_force_lines.push_back(line);
+      }
+      for (auto* records : {&chunk.shared_particles, &chunk.shared_force_lines}) {
+        std::sort(records->begin(), records->end());
+        records->erase(std::unique(records->begin(), records->end()), records->end());
+      }
+    });
   }
 
   /// Runs the pair blocks (kBlockBatches batches each: a split of the pairs that does not depend
@@ -1094,6 +1131,7 @@ class Simulation {
     block_sums_.assign(blocks, BlockSums{});
     const double* positions = reinterpret_cast<const double*>(position_.data());
     const double* velocities = reinterpret_cast<const double*>(velocity_.data());
+    const double* pair_forces = reinterpret_cast<const double*>(pair_force_.data());
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, chunks_.size(), 1),
         [&](const tbb::blocked_range<std::size_t>& r) {
@@ -1101,6 +1139,7 @@ class Simulation {
             const WorkChunk& chunk = chunks_[c];
             pull_lines(positions, chunk.remote_particles, kDoublesPerRecord);
             pull_lines(velocities, chunk.remote_particles, kDoublesPerRecord);
+            claim_lines(pair_forces, chunk.shared_force_lines, kDoublesPerLine);
             for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b)
               body(b * kBlockBatches, std::min(batches, (b + 1) * kBlockBatches), block_sums_[b]);
           }

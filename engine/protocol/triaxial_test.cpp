@@ -216,6 +216,7 @@ SimulationConfig scene_config(const CaseDescription& d, int threads) {
   SimulationConfig config;
   config.time_step = d.time_step();
   config.skin = 0.05 * d.psd.min_diameter();
+  config.candidate_skin = kCandidateSkinRatio * config.skin;  // same bits as without (docs/performance.md)
   config.threads = threads;
   return config;
 }

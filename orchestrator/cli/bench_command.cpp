@@ -114,22 +114,22 @@ BenchResult time_scene(const Packing& packing, const Material& material, long lo
 int bench_command(const Arguments& args) {
   const OptionReader options(args, {"scene", "steps", "threads", "time-step", "skin", "candidate-skin", "gamma", "tile"}, {"help"});
   if (options.flag("help")) {
-    fmt::print("usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S] [--skin M] [--gamma J/M2]\n"
-               "                   [--tile K]\n"
+    fmt::print("usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S] [--skin M]\n"
+               "                   [--candidate-skin M] [--gamma J/M2] [--tile K]\n"
                "  Runs the scene (default: the reference jammed-5206 packing) under axial compression at a true\n"
                "  strain rate of 1e-4 1/s with fixed lateral edges, Hertz–Mindlin–Thornton, mu = 0.3, and prints\n"
-               "  ns_per_particle_step for one thread and for T threads (default: all cores). --gamma bonds every\n"
-               "  touching pair first (the modified JKR law). --tile K runs K×K×K periodic copies of the scene\n"
-               "  (K = 2: 41 648 spheres, K = 3: 140 562 from the reference); the peak resident memory is printed.\n");
+               "  ns_per_particle_step for one thread and for T threads (default: all cores). The neighbour list\n"
+               "  is the one `triax run` uses: skin 0.05 d_min of the scene, rebuilt from a candidate list of 4x\n"
+               "  that skin (--skin, --candidate-skin; --candidate-skin 0 searches the bins at every rebuild;\n"
+               "  the peers' input files use --skin 1.5e-5). --gamma bonds every touching pair first (the\n"
+               "  modified JKR law). --tile K runs K×K×K periodic copies of the scene (K = 2: 41 648 spheres,\n"
+               "  K = 3: 140 562 from the reference); the peak resident memory is printed.\n");
     return 0;
   }
   const std::filesystem::path scene_path = options.value("scene") ? std::filesystem::path(*options.value("scene")) : default_scene();
   const long long steps = options.integer("steps", 20000);
   const int threads = static_cast<int>(options.integer("threads", std::max(1u, std::thread::hardware_concurrency())));
   const double time_step = options.number("time-step", 0.015);
-  const double skin = options.number("skin", 1.5e-5);  // m, as the peers' `neighbor 1.5e-5 bin`
-  const double candidate_skin = options.number("candidate-skin", 0.0);  // m
-  if (candidate_skin < 0.0) throw UsageError("--candidate-skin must be ≥ 0 m");
   const double gamma = options.number("gamma", 0.0);   // J/m²: bond every touching pair first
   if (gamma < 0.0) throw UsageError("--gamma must be ≥ 0 J/m²");
   if (steps < 1) throw UsageError("--steps must be at least 1");
@@ -137,10 +137,16 @@ int bench_command(const Arguments& args) {
   const long long tile = options.integer("tile", 1);
   if (tile < 1 || tile > 16) throw UsageError("--tile must be in [1, 16] (K×K×K copies of the scene)");
   const Packing packing = tiled(read_packing(scene_path), static_cast<int>(tile));
+  // m: as `triax run` sets them (engine/protocol/triaxial_test.cpp)
+  const double skin = options.number("skin", 0.1 * min_radius(packing));
+  const double candidate_skin = options.number("candidate-skin", kCandidateSkinRatio * skin);
+  if (!(skin > 0.0)) throw UsageError("--skin must be > 0 m");
+  if (candidate_skin < 0.0) throw UsageError("--candidate-skin must be ≥ 0 m (0: no candidate list)");
   const Material material;
   const std::optional<double> resident_before = peak_resident_bytes();
-  fmt::print("scene {}{} ({} particles), {} steps of {} s\n", scene_path.filename().string(),
-             tile > 1 ? fmt::format(" tiled {}×{}×{}", tile, tile, tile) : "", packing.size(), steps, time_step);
+  fmt::print("scene {}{} ({} particles), {} steps of {} s, skin {:.3g} m, candidate skin {:.3g} m\n",
+             scene_path.filename().string(), tile > 1 ? fmt::format(" tiled {}×{}×{}", tile, tile, tile) : "",
+             packing.size(), steps, time_step, skin, candidate_skin);
   const BenchResult one = time_scene(packing, material, steps, 1, time_step, skin, candidate_skin, gamma);
   fmt::print("threads 1 ns_per_particle_step {:.2f}\n", one.ns_per_particle_step);
   if (threads > 1) {
