@@ -8,3 +8,7 @@ target_compile_definitions(triax_tests PRIVATE TRIAX_SOURCE_DIR="${PROJECT_SOURC
   TRIAX_EXECUTABLE="$<TARGET_FILE:triax>")
 add_dependencies(triax_tests triax)
 gtest_discover_tests(triax_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+if(TRIAX_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
