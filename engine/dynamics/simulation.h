@@ -852,8 +852,12 @@ class Simulation {
   void rebuild_list() {
     cell_.require_thickness(interaction_range());
     const std::size_t n = size();
-    std::vector<Vec3> scaled_positions(n);
-    std::vector<double> radii(n);
+    // Buffers kept from the last rebuild (no allocation, no fresh pages): the new reference
+    // positions are written into the spare one, which then becomes the reference.
+    std::vector<Vec3>& scaled_positions = spare_reference_;
+    std::vector<double>& radii = list_radii_;
+    scaled_positions.resize(n);
+    radii.resize(n);
     for_ranges(n, [&](std::size_t begin, std::size_t end) {
       for (std::size_t i = begin; i < end; ++i) {
         const Vec3 s = wrap({position_[i].x, position_[i].y, position_[i].z});
@@ -886,16 +890,18 @@ class Simulation {
     } else {
       spare_list_.build(scaled_positions, radii, cell_.edges(), config_.skin + reach);
     }
-    const std::vector<std::int64_t> from = spare_list_.match(list_);
-    std::vector<History> next_history(spare_list_.pair_count());
+    std::vector<std::int64_t>& from = history_source_;
+    spare_list_.match(list_, from);
+    std::vector<History>& next_history = spare_history_;
+    next_history.resize(spare_list_.pair_count());
     for_ranges(from.size(), [&](std::size_t begin, std::size_t end) {
       for (std::size_t p = begin; p < end; ++p)
         next_history[p] = from[p] >= 0 ? history_[static_cast<std::size_t>(from[p])] : History{};
     });
     std::swap(list_, spare_list_);
-    history_ = std::move(next_history);
+    std::swap(history_, next_history);
     prepare_pairs();
-    reference_position_ = std::move(scaled_positions);
+    std::swap(reference_position_, scaled_positions);
     reference_edges_ = cell_.edges();
     max_displacement2_ = 0.0;
     ++rebuild_count_;
@@ -1208,6 +1214,11 @@ class Simulation {
   Vec3 candidate_edges_;                   ///< m
   double candidate_padding_ = 0.0;         ///< candidate_skin + reach of its build, m
   std::vector<History> history_;
+  // rebuild buffers, kept to reuse their memory
+  std::vector<History> spare_history_;
+  std::vector<Vec3> spare_reference_;
+  std::vector<double> list_radii_;
+  std::vector<std::int64_t> history_source_;  ///< per new pair: its index in the old list, or −1
   std::vector<Vec3> pair_force_;             ///< one per pair, then one zero slot
   std::vector<std::uint32_t> incidence_begin_;  ///< per particle + 1: its range of incidence_
   std::vector<std::uint32_t> incidence_;        ///< the gather's entries (build_incidence)

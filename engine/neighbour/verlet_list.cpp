@@ -176,9 +176,9 @@ void VerletList::build_columns() {
   for (std::uint32_t p = 0; p < second_.size(); ++p) column_pair_[fill[second_[p]]++] = p;
 }
 
-std::vector<std::int64_t> VerletList::match(const VerletList& previous) const {
-  std::vector<std::int64_t> from(second_.size(), -1);
-  if (previous.particle_count() != particle_count()) return from;
+void VerletList::match(const VerletList& previous, std::vector<std::int64_t>& from) const {
+  from.assign(second_.size(), -1);
+  if (previous.particle_count() != particle_count()) return;
   const std::size_t n = particle_count();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
@@ -190,7 +190,6 @@ std::vector<std::int64_t> VerletList::match(const VerletList& previous) const {
       }
     }
   });
-  return from;
 }
 
 std::vector<std::uint32_t> spatial_order(const std::vector<Vec3>& scaled, const Vec3& edges,

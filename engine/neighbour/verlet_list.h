@@ -51,7 +51,8 @@ class VerletList {
   void assign(std::vector<std::uint32_t> row_begin, std::vector<std::uint32_t> second, std::vector<ImageShift> shift);
 
   /// For each new pair, the index of the same (i, j) pair in `previous`, or -1 if it is new.
-  [[nodiscard]] std::vector<std::int64_t> match(const VerletList& previous) const;
+  /// `from` is resized to the pair count (its memory reused).
+  void match(const VerletList& previous, std::vector<std::int64_t>& from) const;
 
  private:
   void build_columns();
