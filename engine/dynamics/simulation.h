@@ -1073,13 +1073,19 @@ class Simulation {
       chunk.particle_begin = c == 0 ? 0 : first_particle_from(chunk.block_begin);
       chunk.particle_end = c + 1 == count ? n : first_particle_from(chunk.block_end);
     }
+    const auto pair_range = [&](const WorkChunk& chunk) {
+      return std::pair{std::min(pairs, chunk.block_begin * pairs_per_block), std::min(pairs, chunk.block_end * pairs_per_block)};
+    };
+    const auto sort_unique = [](std::vector<std::uint32_t>& records) {
+      std::sort(records.begin(), records.end());
+      records.erase(std::unique(records.begin(), records.end()), records.end());
+    };
     tbb::parallel_for(std::size_t{0}, count, [&](std::size_t c) {
       WorkChunk& chunk = chunks_[c];
       chunk.remote_particles.clear();
       chunk.remote_force_lines.clear();
       if (count == 1) return;
-      const std::size_t pair_begin = std::min(pairs, chunk.block_begin * pairs_per_block);
-      const std::size_t pair_end = std::min(pairs, chunk.block_end * pairs_per_block);
+      const auto [pair_begin, pair_end] = pair_range(chunk);
       const auto remote_particle = [&](std::uint32_t i) { return i < chunk.particle_begin || i >= chunk.particle_end; };
       for (std::size_t p = pair_begin; p < pair_end; ++p) {
         if (remote_particle(pair_first_[p])) chunk.remote_particles.push_back(pair_first_[p]);
@@ -1098,10 +1104,8 @@ class Simulation {
         for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) add_force(p);
         for (std::uint32_t k = column_begin[i]; k < column_begin[i + 1]; ++k) add_force(column[k]);
       }
-      for (auto* records : {&chunk.remote_particles, &chunk.remote_force_lines}) {
-        std::sort(records->begin(), records->end());
-        records->erase(std::unique(records->begin(), records->end()), records->end());
-      }
+      sort_unique(chunk.remote_particles);
+      sort_unique(chunk.remote_force_lines);
     });
     // What each chunk's records are to the others: the remote records of the others that it writes.
     constexpr std::size_t kDoublesPerForce = sizeof(Vec3) / sizeof(double);
@@ -1110,8 +1114,7 @@ class Simulation {
       chunk.shared_particles.clear();
       chunk.shared_force_lines.clear();
       if (count == 1) return;
-      const std::size_t pair_begin = std::min(pairs, chunk.block_begin * pairs_per_block);
-      const std::size_t pair_end = std::min(pairs, chunk.block_end * pairs_per_block);
+      const auto [pair_begin, pair_end] = pair_range(chunk);
       for (std::size_t d = 0; d < count; ++d) {
         if (d == c) continue;
         for (const std::uint32_t i : chunks_[d].remote_particles)
@@ -1121,10 +1124,8 @@ class Simulation {
               kDoublesPerLine * (line + 1) > kDoublesPerForce * pair_begin)
             chunk.shared_force_lines.push_back(line);
       }
-      for (auto* records : {&chunk.shared_particles, &chunk.shared_force_lines}) {
-        std::sort(records->begin(), records->end());
-        records->erase(std::unique(records->begin(), records->end()), records->end());
-      }
+      sort_unique(chunk.shared_particles);
+      sort_unique(chunk.shared_force_lines);
     });
   }
 
