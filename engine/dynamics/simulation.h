@@ -838,15 +838,20 @@ class Simulation {
     return f;
   }
 
-  [[nodiscard]] bool needs_rebuild() const {
-    // A pair outside the list at the last build was farther than Ri + Rj + reach + skin. Its
-    // distance has shrunk by at most 2 max|δ| (fluctuating motion) plus (1 − λmin)·(its
-    // distance), λ = L/L_ref per axis, so the list stays complete while that sum is below the skin.
+  /// How much closer two particles can have come since a list was built at cell edges `built`:
+  /// 2 max|δ| (fluctuating motion) plus (1 − λmin)·`distance`, λ = L/L_built per axis, for a
+  /// pair `distance` (m) apart then. `max_displacement2` is max |L ⊙ (s − s_built)|², m².
+  [[nodiscard]] double largest_approach(double max_displacement2, const Vec3& built, double distance) const {
     const Vec3& edges = cell_.edges();
     double stretch_min = 1.0;
-    for (int k = 0; k < 3; ++k) stretch_min = std::min(stretch_min, edges[k] / reference_edges_[k]);
-    const double affine = (1.0 - stretch_min) * (list_range_ + config_.skin);
-    return 2.0 * std::sqrt(max_displacement2_) + affine >= config_.skin;
+    for (int k = 0; k < 3; ++k) stretch_min = std::min(stretch_min, edges[k] / built[k]);
+    return 2.0 * std::sqrt(max_displacement2) + (1.0 - stretch_min) * distance;
+  }
+
+  [[nodiscard]] bool needs_rebuild() const {
+    // A pair outside the list at the last build was farther than Ri + Rj + reach + skin: the list
+    // stays complete while it cannot have come closer by the skin.
+    return largest_approach(max_displacement2_, reference_edges_, list_range_ + config_.skin) >= config_.skin;
   }
 
   void rebuild_list() {
@@ -925,8 +930,8 @@ class Simulation {
 
   /// Whether the candidate list holds every pair within Ri + Rj + skin + reach of `scaled`
   /// (wrapped positions). A pair it lacks was farther than Ri + Rj + padding when it was built;
-  /// it has come closer by at most 2 max|δ| + (1 − λmin)(2 Rmax + padding) since, the bound of
-  /// needs_rebuild() taken from the candidates' build.
+  /// the bound of needs_rebuild(), taken from the candidates' build, says how much closer it
+  /// can have come since.
   [[nodiscard]] bool candidates_cover(const std::vector<Vec3>& scaled, double reach) const {
     if (candidates_.particle_count() != scaled.size() || candidate_reference_.size() != scaled.size()) return false;
     const Vec3& edges = cell_.edges();
@@ -939,10 +944,8 @@ class Simulation {
       }
       return m;
     });
-    double stretch_min = 1.0;
-    for (int k = 0; k < 3; ++k) stretch_min = std::min(stretch_min, edges[k] / candidate_edges_[k]);
-    const double approach = 2.0 * std::sqrt(max2) + (1.0 - stretch_min) * (2.0 * max_radius_ + candidate_padding_);
-    return approach < candidate_padding_ - (config_.skin + reach);
+    return largest_approach(max2, candidate_edges_, 2.0 * max_radius_ + candidate_padding_) <
+           candidate_padding_ - (config_.skin + reach);
   }
 
   /// Per-pair constants and force slots for the current list.
