@@ -64,6 +64,16 @@ struct BrutePair {
 };
 
 /// Every pair (all N²/2 of them) whose nearest-image gap is below `padding` (m).
+/// Positions of `packing` in cell units, each component wrapped into [0, 1).
+inline std::vector<Vec3> scaled_positions(const Packing& packing) {
+  std::vector<Vec3> out;
+  for (const Vec3& x : packing.positions) {
+    const Vec3 s{x.x / packing.cell_edges.x, x.y / packing.cell_edges.y, x.z / packing.cell_edges.z};
+    out.push_back(s - Vec3{std::floor(s.x), std::floor(s.y), std::floor(s.z)});
+  }
+  return out;
+}
+
 inline std::vector<BrutePair> brute_force_pairs(const std::vector<Vec3>& positions,
                                                 const std::vector<double>& radii, const Vec3& edges,
                                                 double padding) {

@@ -198,9 +198,7 @@ TEST(NeighbourList, RebuildKeepsTangentialHistoryOfEveryPair) {
 // The spatial order is a permutation: every particle appears once.
 TEST(NeighbourList, SpatialOrderIsAPermutation) {
   const Packing packing = test::random_packing(test::psd_radii(300), 0.4, 17, true);
-  std::vector<Vec3> scaled;
-  for (const Vec3& x : packing.positions)
-    scaled.push_back({x.x / packing.cell_edges.x, x.y / packing.cell_edges.y, x.z / packing.cell_edges.z});
+  const std::vector<Vec3> scaled = test::scaled_positions(packing);
   std::vector<std::uint32_t> order = spatial_order(scaled, packing.cell_edges, 4.0 * max_radius(packing));
   ASSERT_EQ(order.size(), packing.size());
   std::sort(order.begin(), order.end());
@@ -212,16 +210,6 @@ TEST(NeighbourList, SpatialOrderIsAPermutation) {
 
 namespace triax {
 namespace {
-
-std::vector<Vec3> scaled_positions(const Packing& packing) {
-  std::vector<Vec3> out;
-  for (const Vec3& x : packing.positions) {
-    Vec3 s{x.x / packing.cell_edges.x, x.y / packing.cell_edges.y, x.z / packing.cell_edges.z};
-    s -= Vec3{std::floor(s.x), std::floor(s.y), std::floor(s.z)};
-    out.push_back(s);
-  }
-  return out;
-}
 
 void expect_same_list(const VerletList& a, const VerletList& b, const std::string& when) {
   EXPECT_EQ(a.row_begins(), b.row_begins()) << when;
@@ -240,7 +228,7 @@ void expect_same_list(const VerletList& a, const VerletList& b, const std::strin
 TEST(NeighbourList, BuildFromCandidatesEqualsTheBinSearch) {
   const Packing packing = test::random_packing(test::psd_radii(400), 0.45, 21, true);
   const double padding = 0.1 * min_radius(packing), candidate_padding = 0.5 * min_radius(packing);
-  std::vector<Vec3> scaled = scaled_positions(packing);
+  std::vector<Vec3> scaled = test::scaled_positions(packing);
   std::vector<double> radii = packing.radii;
   Vec3 edges = packing.cell_edges;
   VerletList candidates;
@@ -273,7 +261,7 @@ TEST(NeighbourList, BuildFromCandidatesEqualsTheBinSearch) {
 
 TEST(NeighbourList, BuildFromACandidateListOfAnotherSceneIsRefused) {
   const Packing packing = test::random_packing(test::psd_radii(100), 0.4, 23, true);
-  const std::vector<Vec3> scaled = scaled_positions(packing);
+  const std::vector<Vec3> scaled = test::scaled_positions(packing);
   VerletList candidates, list;
   candidates.build(scaled, packing.radii, packing.cell_edges, 0.0);
   std::vector<Vec3> fewer(scaled.begin(), scaled.end() - 1);
