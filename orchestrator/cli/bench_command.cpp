@@ -16,6 +16,7 @@
 #include "engine/dynamics/simulation.h"
 #include "engine/io/packing_io.h"
 #include "engine/observables/observables.h"
+#include "engine/protocol/case_description.h"
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
 
@@ -77,7 +78,7 @@ struct BenchResult {
   std::int64_t rebuilds;
 };
 
-constexpr double kBeta = 0.05 / (2 * 3.141592653589793 * 0.5);  // MODEL.md §3.3
+const double kBeta = CaseDescription{}.damping_beta();  // s: the cases' damping (MODEL.md §3.3)
 
 template <class Law>
 BenchResult time_steps(Simulation<Law>& scene, const Material& material, long long steps, std::size_t particles) {

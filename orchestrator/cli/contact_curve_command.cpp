@@ -8,7 +8,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <numbers>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -18,6 +17,7 @@
 
 #include "engine/contact/jkr_bond.h"
 #include "engine/material/material.h"
+#include "engine/protocol/case_description.h"
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
 #include "orchestrator/cli/plotting_scripts.h"
@@ -256,7 +256,7 @@ int contact_curve_command(const Arguments& args) {
                                  "its first overlap is {} m",
                                  path.front().overlap));
 
-  const double damping = 0.05 / (2.0 * std::numbers::pi * 0.5);  // β of MODEL.md §3.3 (not in the elastic output)
+  const double damping = CaseDescription{}.damping_beta();  // β of the cases, s (not in the elastic output)
   const BondedHertzMindlin law{BondedHertzMindlin::Params::from(material, friction, damping, bond_strength)};
   const std::vector<CurveRow> rows =
       drive(law, effective_radius(radius1, radius2),

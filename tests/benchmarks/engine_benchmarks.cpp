@@ -5,33 +5,24 @@
 //   build/release/tests/benchmarks/triax_benchmarks --benchmark_repetitions=5
 #include <benchmark/benchmark.h>
 
-#include <cmath>
 #include <filesystem>
 #include <vector>
 
 #include "engine/contact/hertz_mindlin.h"
 #include "engine/dynamics/simulation.h"
 #include "engine/io/packing_io.h"
+#include "engine/protocol/case_description.h"
 #include "tests/engine/scenes.h"
 
 namespace triax {
 namespace {
 
-constexpr double kBeta = 0.05 / (2 * 3.141592653589793 * 0.5);  // MODEL.md §3.3
+const double kBeta = CaseDescription{}.damping_beta();  // s: the cases' damping (MODEL.md §3.3)
 
 Packing scene() {
   const std::filesystem::path reference = std::filesystem::path(TRIAX_SOURCE_DIR) / "../shared/bench/jammed-5206.csv";
   if (std::filesystem::exists(reference)) return read_packing(reference);
   return test::random_packing(test::psd_radii(5206), 0.45, 7, false);
-}
-
-std::vector<Vec3> scaled_positions(const Packing& packing) {
-  std::vector<Vec3> out;
-  for (const Vec3& x : packing.positions) {
-    Vec3 s{x.x / packing.cell_edges.x, x.y / packing.cell_edges.y, x.z / packing.cell_edges.z};
-    out.push_back(s - Vec3{std::floor(s.x), std::floor(s.y), std::floor(s.z)});
-  }
-  return out;
 }
 
 /// Whole steps (pairs, integration, rebuilds) under axial compression; items are particle-steps.
@@ -58,7 +49,7 @@ BENCHMARK(BM_Step)->Args({1, 1})->Args({1, 0})->Args({2, 1})->Args({2, 0})->ArgN
 /// One neighbour-list build from the bins (candidate list off, or the candidate list's own build).
 void BM_ListFromBins(benchmark::State& state) {
   const Packing packing = scene();
-  const std::vector<Vec3> scaled = scaled_positions(packing);
+  const std::vector<Vec3> scaled = test::scaled_positions(packing);
   VerletList list;
   for (auto _ : state) {
     list.build(scaled, packing.radii, packing.cell_edges, 0.1 * min_radius(packing));
@@ -71,7 +62,7 @@ BENCHMARK(BM_ListFromBins)->Unit(benchmark::kMicrosecond);
 /// The same list searched among a candidate list of 4× the skin (the usual rebuild).
 void BM_ListFromCandidates(benchmark::State& state) {
   const Packing packing = scene();
-  const std::vector<Vec3> scaled = scaled_positions(packing);
+  const std::vector<Vec3> scaled = test::scaled_positions(packing);
   const double skin = 0.1 * min_radius(packing);
   VerletList candidates, list;
   candidates.build(scaled, packing.radii, packing.cell_edges, kCandidateSkinRatio * skin);
