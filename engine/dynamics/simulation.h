@@ -403,11 +403,12 @@ class Simulation {
     max_displacement2_ = 0.0;
   }
 
-  struct PositionRadius {
+  // 32-byte aligned: a record never straddles two cache lines.
+  struct alignas(32) PositionRadius {
     double x, y, z;   ///< scaled position, cell units
     double radius;    ///< m
   };
-  struct VelocityMass {
+  struct alignas(32) VelocityMass {
     Vec3 velocity;    ///< fluctuating velocity, m/s
     double mass;      ///< kg
   };
@@ -730,24 +731,34 @@ class Simulation {
         [&](const tbb::blocked_range<std::size_t>& r) {
           for (std::size_t c = r.begin(); c != r.end(); ++c) {
             const WorkChunk& chunk = chunks_[c];
-            claim_lines(reinterpret_cast<const double*>(pos), chunk.shared_particles, kDoublesPerRecord);
-            claim_lines(reinterpret_cast<const double*>(vel), chunk.shared_particles, kDoublesPerRecord);
-            pull_lines(pair_force_doubles, chunk.remote_force_lines, kDoublesPerLine);
+            typename Transfers::Cursor asked;
+            const auto ask_before = [&](std::size_t unit) {
+              chunk.integration.ask_before(
+                  unit, asked, [&](std::uint32_t line) { __builtin_prefetch(pair_force_doubles + kDoublesPerLine * line, 0, 3); },
+                  [&](std::uint32_t i) {
+                    __builtin_prefetch(pos + i, 1, 3);
+                    __builtin_prefetch(vel + i, 1, 3);
+                  });
+            };
             // Register copies: the stores below could alias the captured locals otherwise.
             const double step = dt;
             const Vec3 to_scaled = inverse_mid, cell = edges;
             double max2 = 0.0;
-            for (std::size_t i = chunk.particle_begin; i < chunk.particle_end; ++i) {
-              Vec3 f = force[i] = gather(i, incidence_begin, incidence, pair_force);
-              VelocityMass& v = vel[i];
-              v.velocity += f * (inverse_mass[i] * step);
-              PositionRadius& x = pos[i];
-              x.x += v.velocity.x * to_scaled.x;
-              x.y += v.velocity.y * to_scaled.y;
-              x.z += v.velocity.z * to_scaled.z;
-              const Vec3 d{(x.x - reference[i].x) * cell.x, (x.y - reference[i].y) * cell.y,
-                           (x.z - reference[i].z) * cell.z};
-              max2 = std::max(max2, norm2(d));
+            for (std::size_t u = 0; u < chunk.spans(); ++u) {
+              ask_before(u);
+              const auto [begin, end] = chunk.span(u);
+              for (std::size_t i = begin; i < end; ++i) {
+                Vec3 f = force[i] = gather(i, incidence_begin, incidence, pair_force);
+                VelocityMass& v = vel[i];
+                v.velocity += f * (inverse_mass[i] * step);
+                PositionRadius& x = pos[i];
+                x.x += v.velocity.x * to_scaled.x;
+                x.y += v.velocity.y * to_scaled.y;
+                x.z += v.velocity.z * to_scaled.z;
+                const Vec3 d{(x.x - reference[i].x) * cell.x, (x.y - reference[i].y) * cell.y,
+                             (x.z - reference[i].z) * cell.z};
+                max2 = std::max(max2, norm2(d));
+              }
             }
             displacement_chunk_max_[c] = max2;
           }
@@ -1019,44 +1030,84 @@ class Simulation {
   // ---- the split of a step between threads (docs/performance.md, "Two threads") ----------------
   /// Pair batches per block: the unit of the pair loop's sums, fixed whatever the thread count.
   static constexpr std::size_t kBlockBatches = 64;
+  /// Particles per span: the integration's unit of transfers.
+  static constexpr std::size_t kSpanParticles = 256;
+  /// Units (blocks, spans) ahead of the running one whose transfers a chunk has asked for.
+  static constexpr std::size_t kTransferLead = 2;
   static constexpr std::size_t kDoublesPerRecord = 4;  ///< PositionRadius, VelocityMass
   static constexpr std::size_t kDoublesPerLine = 64 / sizeof(double);
+  static constexpr std::size_t kDoublesPerForce = sizeof(Vec3) / sizeof(double);
   static std::size_t block_count(std::size_t batches) {
     return std::max<std::size_t>(1, (batches + kBlockBatches - 1) / kBlockBatches);
   }
 
+  /// The records of one phase of a chunk that cross between cores, listed under the unit of work
+  /// (a pair block, a span of particles) that first touches them. `reads` were written by another
+  /// core since this one last read them; `writes` were read by another core since this one last
+  /// wrote them.
+  struct Transfers {
+    std::vector<std::uint32_t> read_begin, reads;    ///< per unit + 1: its range of reads
+    std::vector<std::uint32_t> write_begin, writes;  ///< per unit + 1: its range of writes
+    [[nodiscard]] std::size_t units() const { return read_begin.empty() ? 0 : read_begin.size() - 1; }
+    void clear() {  // no units
+      read_begin.assign(1, 0);
+      write_begin.assign(1, 0);
+      reads.clear();
+      writes.clear();
+    }
+    void close_unit() {
+      read_begin.push_back(static_cast<std::uint32_t>(reads.size()));
+      write_begin.push_back(static_cast<std::uint32_t>(writes.size()));
+    }
+    /// How far a phase has asked for its transfers.
+    struct Cursor {
+      std::uint32_t reads = 0, writes = 0;
+    };
+    /// Before the chunk runs `unit`: asks for every record that the units up to unit +
+    /// kTransferLead touch, and for at least an even share of the whole list, so that the
+    /// requests stay spread over the phase instead of bunched before the units that need them.
+    /// read(record) and write(record) issue the prefetches; none waits for its data.
+    template <class Read, class Write>
+    void ask_before(std::size_t unit, Cursor& asked, Read&& read, Write&& write) const {
+      const std::size_t count = units();
+      if (count == 0) return;
+      const std::size_t ahead = std::min(count, unit + 1 + kTransferLead);
+      const auto due = [&](const std::vector<std::uint32_t>& begin) {
+        const std::size_t even_share = (begin[count] * (unit + 1) + count - 1) / count;
+        return static_cast<std::uint32_t>(std::max<std::size_t>(begin[ahead], even_share));
+      };
+      for (const std::uint32_t end = due(read_begin); asked.reads < end; ++asked.reads) read(reads[asked.reads]);
+      for (const std::uint32_t end = due(write_begin); asked.writes < end; ++asked.writes) write(writes[asked.writes]);
+    }
+  };
+
   /// One thread's share of a step: a contiguous run of pair blocks and the particles whose rows
-  /// start in it. A chunk's pairs also read particles of other chunks (across the two faces of
-  /// its slab of the spatial order), and its particles gather pair forces that other chunks
-  /// wrote. Those records were just written on another core; the chunk pulls them into its own
-  /// cache in one pass, with many loads in flight, before the long dependency chains of the force
-  /// kernel or the gather wait on them one by one. This only changes where data sit, never a
-  /// result, and costs nothing on one thread (no remote records).
+  /// start in it. A chunk's last pairs read the first particles of the next chunk, which then
+  /// gather those pairs' forces (rows run forward in the spatial order, cyclically: row_lists), so
+  /// every chunk has the same share of the records that cross. Those records were written or read
+  /// on another core in the previous phase. Waiting for them one by one inside the force kernel or
+  /// the gather would stall the chunk for each; instead the chunk asks for them with prefetches
+  /// spread over the phase (Transfers::ask_before), and integrates its spans from the last to the
+  /// first, so that the spans with transfers come last (on one thread, with no transfers,
+  /// forward: the hardware prefetchers run on across spans). This only changes where data sit and
+  /// the order of independent updates, never a result.
   struct WorkChunk {
     std::size_t block_begin = 0, block_end = 0;        ///< pair blocks [begin, end)
     std::size_t particle_begin = 0, particle_end = 0;  ///< particles integrated [begin, end)
-    std::vector<std::uint32_t> remote_particles;    ///< other chunks' particles its pairs read
-    std::vector<std::uint32_t> remote_force_lines;  ///< 64-byte lines of pair_force_ written by others
-    std::vector<std::uint32_t> shared_particles;    ///< its particles that other chunks' pairs read
-    std::vector<std::uint32_t> shared_force_lines;  ///< lines of pair_force_ it writes and others read
+    Transfers pair_phase;   ///< per block: particles (position, velocity) read; pair-force lines written
+    Transfers integration;  ///< per span, in integration order: pair-force lines read; particles written
+    [[nodiscard]] std::size_t spans() const {
+      return (particle_end - particle_begin + kSpanParticles - 1) / kSpanParticles;
+    }
+    bool last_span_first = false;  ///< integration order: with transfers, from the last span to the first
+    /// Particles of the integration's unit u.
+    [[nodiscard]] std::pair<std::size_t, std::size_t> span(std::size_t unit) const {
+      const std::size_t begin = particle_begin + (last_span_first ? spans() - 1 - unit : unit) * kSpanParticles;
+      return {begin, std::min(particle_end, begin + kSpanParticles)};
+    }
   };
 
-  /// Reads one double of `base` at every listed record (stride in doubles), all loads independent.
-  static void pull_lines(const double* base, const std::vector<std::uint32_t>& records, std::size_t stride) {
-    double sink[4] = {0.0, 0.0, 0.0, 0.0};
-    const std::size_t count = records.size();
-    for (std::size_t k = 0; k < count; ++k) sink[k % 4] += base[stride * records[k]];
-    const double all = (sink[0] + sink[1]) + (sink[2] + sink[3]);
-    asm volatile("" : : "x"(all));  // the loads are the point; keep them
-  }
-  /// Asks for every listed record with intent to write (PREFETCHW), all requests independent:
-  /// the lines another core has read since this one last wrote them come back in one pass
-  /// instead of stalling the stores one by one.
-  static void claim_lines(const double* base, const std::vector<std::uint32_t>& records, std::size_t stride) {
-    for (const std::uint32_t r : records) __builtin_prefetch(base + stride * r, 1, 3);
-  }
-
-  /// One chunk per thread, pair blocks split evenly; the remote records of each chunk.
+  /// One chunk per thread, pair blocks split evenly; the transfers of each chunk's units.
   void plan_chunks() {
     const std::size_t n = size();
     const std::size_t pairs = list_.pair_count();
@@ -1064,6 +1115,8 @@ class Simulation {
     const std::size_t count = std::min<std::size_t>(static_cast<std::size_t>(std::max(1, config_.threads)), blocks);
     const std::size_t pairs_per_block = kBlockBatches * kLanes;
     const std::uint32_t* row = list_.row_begins().data();
+    const std::uint32_t* column_begin = list_.column_begin_data();
+    const std::uint32_t* column = list_.column_pair_data();
     chunks_.resize(count);
     for (std::size_t c = 0; c < count; ++c) {
       WorkChunk& chunk = chunks_[c];
@@ -1075,60 +1128,71 @@ class Simulation {
       };
       chunk.particle_begin = c == 0 ? 0 : first_particle_from(chunk.block_begin);
       chunk.particle_end = c + 1 == count ? n : first_particle_from(chunk.block_end);
+      chunk.pair_phase.clear();
+      chunk.integration.clear();
+      chunk.last_span_first = count > 1;
     }
-    const auto pair_range = [&](const WorkChunk& chunk) {
-      return std::pair{std::min(pairs, chunk.block_begin * pairs_per_block), std::min(pairs, chunk.block_end * pairs_per_block)};
+    if (count == 1) return;  // nothing crosses
+    const auto pair_range = [&](std::size_t block) {
+      return std::pair{std::min(pairs, block * pairs_per_block), std::min(pairs, (block + 1) * pairs_per_block)};
     };
-    const auto sort_unique = [](std::vector<std::uint32_t>& records) {
-      std::sort(records.begin(), records.end());
-      records.erase(std::unique(records.begin(), records.end()), records.end());
+    const auto line_of = [](std::size_t pair, std::size_t component) {
+      return static_cast<std::uint32_t>((kDoublesPerForce * pair + component) / kDoublesPerLine);
     };
+    const std::size_t lines = (kDoublesPerForce * pair_force_.size() + kDoublesPerLine - 1) / kDoublesPerLine;
+    // Reads: what each unit touches first of the records other chunks write.
     tbb::parallel_for(std::size_t{0}, count, [&](std::size_t c) {
       WorkChunk& chunk = chunks_[c];
-      chunk.remote_particles.clear();
-      chunk.remote_force_lines.clear();
-      if (count == 1) return;
-      const auto [pair_begin, pair_end] = pair_range(chunk);
       const auto remote_particle = [&](std::uint32_t i) { return i < chunk.particle_begin || i >= chunk.particle_end; };
-      for (std::size_t p = pair_begin; p < pair_end; ++p) {
-        if (remote_particle(pair_first_[p])) chunk.remote_particles.push_back(pair_first_[p]);
-        if (remote_particle(pair_second_[p])) chunk.remote_particles.push_back(pair_second_[p]);
+      std::vector<std::uint8_t> seen(n, 0);
+      for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b) {
+        const auto [begin, end] = pair_range(b);
+        for (std::size_t p = begin; p < end; ++p)
+          for (const std::uint32_t i : {pair_first_[p], pair_second_[p]})
+            if (remote_particle(i) && !std::exchange(seen[i], 1)) chunk.pair_phase.reads.push_back(i);
+        chunk.pair_phase.close_unit();
       }
+      const std::size_t own_begin = pair_range(chunk.block_begin).first, own_end = pair_range(chunk.block_end - 1).second;
+      std::vector<std::uint8_t> seen_line(lines, 0);
       const auto add_force = [&](std::uint32_t p) {
-        if (p >= pair_begin && p < pair_end) return;
-        constexpr std::size_t kDoublesPerForce = sizeof(Vec3) / sizeof(double);
-        chunk.remote_force_lines.push_back(static_cast<std::uint32_t>(kDoublesPerForce * p / kDoublesPerLine));
-        chunk.remote_force_lines.push_back(
-            static_cast<std::uint32_t>((kDoublesPerForce * p + kDoublesPerForce - 1) / kDoublesPerLine));
+        if (p >= own_begin && p < own_end) return;
+        for (const std::uint32_t line : {line_of(p, 0), line_of(p, kDoublesPerForce - 1)})
+          if (!std::exchange(seen_line[line], 1)) chunk.integration.reads.push_back(line);
       };
-      const std::uint32_t* column_begin = list_.column_begin_data();
-      const std::uint32_t* column = list_.column_pair_data();
-      for (std::size_t i = chunk.particle_begin; i < chunk.particle_end; ++i) {
-        for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) add_force(p);
-        for (std::uint32_t k = column_begin[i]; k < column_begin[i + 1]; ++k) add_force(column[k]);
+      for (std::size_t u = 0; u < chunk.spans(); ++u) {
+        const auto [begin, end] = chunk.span(u);
+        for (std::size_t i = begin; i < end; ++i) {
+          for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) add_force(p);
+          for (std::uint32_t k = column_begin[i]; k < column_begin[i + 1]; ++k) add_force(column[k]);
+        }
+        chunk.integration.close_unit();
       }
-      sort_unique(chunk.remote_particles);
-      sort_unique(chunk.remote_force_lines);
     });
-    // What each chunk's records are to the others: the remote records of the others that it writes.
-    constexpr std::size_t kDoublesPerForce = sizeof(Vec3) / sizeof(double);
+    // Writes: the records each unit writes that another chunk reads.
+    std::vector<std::uint8_t> read_elsewhere(n, 0), line_read_elsewhere(lines, 0);
+    for (const WorkChunk& chunk : chunks_) {
+      for (const std::uint32_t i : chunk.pair_phase.reads) read_elsewhere[i] = 1;
+      for (const std::uint32_t line : chunk.integration.reads) line_read_elsewhere[line] = 1;
+    }
     tbb::parallel_for(std::size_t{0}, count, [&](std::size_t c) {
       WorkChunk& chunk = chunks_[c];
-      chunk.shared_particles.clear();
-      chunk.shared_force_lines.clear();
-      if (count == 1) return;
-      const auto [pair_begin, pair_end] = pair_range(chunk);
-      for (std::size_t d = 0; d < count; ++d) {
-        if (d == c) continue;
-        for (const std::uint32_t i : chunks_[d].remote_particles)
-          if (i >= chunk.particle_begin && i < chunk.particle_end) chunk.shared_particles.push_back(i);
-        for (const std::uint32_t line : chunks_[d].remote_force_lines)  // doubles [8 line, 8 line + 8)
-          if (kDoublesPerLine * line < kDoublesPerForce * pair_end &&
-              kDoublesPerLine * (line + 1) > kDoublesPerForce * pair_begin)
-            chunk.shared_force_lines.push_back(line);
+      std::vector<std::uint32_t>& writes = chunk.pair_phase.writes;
+      for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b) {
+        const auto [begin, end] = pair_range(b);
+        if (begin < end) {
+          // A line shared with the previous block was listed there.
+          const std::uint32_t first = line_of(begin, 0), last = line_of(end - 1, kDoublesPerForce - 1);
+          for (std::uint32_t line = first; line <= last; ++line)
+            if (line_read_elsewhere[line] && (writes.empty() || writes.back() < line)) writes.push_back(line);
+        }
+        chunk.pair_phase.close_unit();
       }
-      sort_unique(chunk.shared_particles);
-      sort_unique(chunk.shared_force_lines);
+      for (std::size_t u = 0; u < chunk.spans(); ++u) {
+        const auto [begin, end] = chunk.span(u);
+        for (std::size_t i = begin; i < end; ++i)
+          if (read_elsewhere[i]) chunk.integration.writes.push_back(static_cast<std::uint32_t>(i));
+        chunk.integration.close_unit();
+      }
     });
   }
 
@@ -1147,11 +1211,20 @@ class Simulation {
         [&](const tbb::blocked_range<std::size_t>& r) {
           for (std::size_t c = r.begin(); c != r.end(); ++c) {
             const WorkChunk& chunk = chunks_[c];
-            pull_lines(positions, chunk.remote_particles, kDoublesPerRecord);
-            pull_lines(velocities, chunk.remote_particles, kDoublesPerRecord);
-            claim_lines(pair_forces, chunk.shared_force_lines, kDoublesPerLine);
-            for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b)
+            typename Transfers::Cursor asked;
+            const auto ask_before = [&](std::size_t unit) {
+              chunk.pair_phase.ask_before(
+                  unit, asked,
+                  [&](std::uint32_t i) {
+                    __builtin_prefetch(positions + kDoublesPerRecord * i, 0, 3);
+                    __builtin_prefetch(velocities + kDoublesPerRecord * i, 0, 3);
+                  },
+                  [&](std::uint32_t line) { __builtin_prefetch(pair_forces + kDoublesPerLine * line, 1, 3); });
+            };
+            for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b) {
+              ask_before(b - chunk.block_begin);
               body(b * kBlockBatches, std::min(batches, (b + 1) * kBlockBatches), block_sums_[b]);
+            }
           }
         },
         tbb::static_partitioner());

@@ -100,7 +100,7 @@ void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double
             const int bin = grid.linear(xs.bins[cx], ys.bins[cy], zs.bins[cz]);
             for (std::uint32_t m = grid.bin_begin[bin]; m < grid.bin_begin[bin + 1]; ++m) {
               const std::uint32_t j = grid.members[m];
-              if (j <= i) continue;
+              if (j == i || !row_lists(i, j, n)) continue;
               ImageShift shift;
               if (within_range(si, scaled[j], radii[i] + radii[j] + range_padding, edges, shift))
                 row.push_back({j, shift});

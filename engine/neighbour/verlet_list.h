@@ -1,7 +1,9 @@
 #pragma once
-// Cell-list-built Verlet half list for a periodic cuboid: every pair (i < j) whose nearest-image
-// distance is below Ri + Rj + reach + skin, in compressed rows sorted by j, with the periodic image
-// of j stored as an integer shift so the branch vector is exact while the cell deforms.
+// Cell-list-built Verlet half list for a periodic cuboid: every pair whose nearest-image distance
+// is below Ri + Rj + reach + skin, once, in the row that row_lists() names, in compressed rows
+// sorted by j, with the periodic image of j stored as an integer shift so the branch vector is
+// exact while the cell deforms.
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -14,6 +16,17 @@ struct ImageShift {
   std::int8_t x = 0, y = 0, z = 0;
   friend bool operator==(const ImageShift&, const ImageShift&) = default;
 };
+
+/// Whether row i lists the pair {i, j} (i ≠ j) of a list of n particles — else row j does: the
+/// row of the particle from which the other lies less than half the order ahead, cyclically.
+/// In the spatial order (slabs along z), the pairs across a slab's upper face sit in its own last
+/// rows, those across the lower face in the previous slab's — also across the cell's periodic
+/// face — so a split of the rows into runs gives each run the same share of the pairs that reach
+/// into another run.
+[[nodiscard]] constexpr bool row_lists(std::size_t i, std::size_t j, std::size_t n) {
+  const std::size_t ahead = (j + n - i) % n;
+  return ahead < n - ahead || (ahead == n - ahead && i < j);
+}
 
 class VerletList {
  public:

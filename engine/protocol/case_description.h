@@ -76,6 +76,6 @@ struct CaseDescription {
 };
 
 /// The version of the model: part of every cache key; bump when results would change.
-inline constexpr const char* kModelVersion = "triax-model-2";
+inline constexpr const char* kModelVersion = "triax-model-3";
 
 }  // namespace triax

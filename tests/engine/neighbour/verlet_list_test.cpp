@@ -32,6 +32,7 @@ std::map<PairKey, ListedPair> listed_pairs(const Simulation<HertzMindlin>& sim) 
   std::size_t entries = 0;
   sim.for_each_pair([&](std::size_t i, std::uint32_t j, std::uint32_t, const Vec3& l, double overlap,
                         const HertzMindlin::History&) {
+    EXPECT_TRUE(row_lists(i, j, sim.size())) << "pair (" << i << ", " << j << ") is in the other row";
     const bool forward = i < j;
     out[{forward ? i : j, forward ? j : i}] = {forward ? l : -l, overlap};
     ++entries;
@@ -193,6 +194,45 @@ TEST(NeighbourList, RebuildKeepsTangentialHistoryOfEveryPair) {
     EXPECT_EQ(it->second.tangential_force, h.tangential_force);
     EXPECT_EQ(it->second.tangential_stiffness, h.tangential_stiffness);
   }
+}
+
+// Every pair has exactly one row: the particle from which the other lies less than half the
+// order ahead, cyclically (the lower index when both are exactly half the order apart).
+TEST(NeighbourList, RowListsNamesOneRowOfEveryPair) {
+  for (std::size_t n = 2; n <= 13; ++n)
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t j = 0; j < n; ++j)
+        if (i != j) {
+          EXPECT_NE(row_lists(i, j, n), row_lists(j, i, n)) << "n " << n << ", pair (" << i << ", " << j << ")";
+        }
+  EXPECT_TRUE(row_lists(0, 4, 10));   // 4 ahead of 0
+  EXPECT_FALSE(row_lists(0, 6, 10));  // 0 is 4 ahead of 6, across the end of the order
+  EXPECT_TRUE(row_lists(6, 0, 10));
+  EXPECT_TRUE(row_lists(0, 5, 10));   // half the order apart: the lower index
+  EXPECT_FALSE(row_lists(5, 0, 10));
+  EXPECT_TRUE(row_lists(5205, 3, 5206));
+}
+
+// In the spatial order, the two halves of the rows hold about the same number of the pairs that
+// reach into the other half: one slab face each (the middle one and the cell's periodic one).
+TEST(NeighbourList, TwoHalvesOfTheRowsShareThePairsBetweenThem) {
+  const Packing packing = test::random_packing(test::psd_radii(2000), 0.5, 18, true);
+  const Material material = soft_material();
+  const double skin = 0.1 * min_radius(packing);
+  const Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},
+                                     SimulationConfig{1e-3, skin, 1, true});
+  const VerletList& list = sim.neighbours();
+  const std::size_t half = sim.size() / 2;
+  std::size_t from_first = 0, from_second = 0;
+  for (std::size_t i = 0; i < sim.size(); ++i)
+    for (std::uint32_t p = list.row_begin(i); p < list.row_begin(i + 1); ++p) {
+      const bool i_first = i < half, j_first = list.second(p) < half;
+      if (i_first != j_first) ++(i_first ? from_first : from_second);
+    }
+  const double across = static_cast<double>(from_first + from_second);
+  ASSERT_GT(across, 200.0);
+  EXPECT_GT(from_first / across, 0.35) << from_first << " of " << across;
+  EXPECT_GT(from_second / across, 0.35) << from_second << " of " << across;
 }
 
 // The spatial order is a permutation: every particle appears once.
