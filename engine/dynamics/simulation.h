@@ -54,7 +54,7 @@ struct BlowUpBounds {
 };
 
 /// The candidate skin the runner and `triax bench` use, over the list's skin: the bins are
-/// searched every ~10th rebuild instead of every one (docs/performance.md).
+/// searched at about every third rebuild instead of every one (docs/performance.md).
 inline constexpr double kCandidateSkinRatio = 4.0;
 
 struct SimulationConfig {

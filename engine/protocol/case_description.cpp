@@ -33,6 +33,8 @@ double CaseDescription::time_step() const {
   return fidelity.time_step_factor * material.rayleigh_time(0.5 * psd.min_diameter());
 }
 
+double CaseDescription::neighbour_skin() const { return kSkinPerMinDiameter * psd.min_diameter(); }
+
 std::string CaseDescription::preparation_canonical_text() const {
   std::string text = fmt::format("model={}\n", kModelVersion);
   text += fmt::format("material.young_modulus={:.17g}\nmaterial.poisson_ratio={:.17g}\nmaterial.density={:.17g}\n",

@@ -67,6 +67,8 @@ struct CaseDescription {
   [[nodiscard]] double generation_cell_edge() const;
   /// Δt = c · Δt_R of the smallest sphere, s
   [[nodiscard]] double time_step() const;
+  /// Neighbour-list skin of the case's scenes, m: kSkinPerMinDiameter of the smallest diameter.
+  [[nodiscard]] double neighbour_skin() const;
 
   /// Canonical text of everything the prepared sample (stages 1–4 up to the bonding moment)
   /// depends on: density class, seed, PSD, material, generation and preparation knobs.
@@ -74,6 +76,9 @@ struct CaseDescription {
   /// Canonical text of everything the whole case depends on (preparation + Γ, σc, shear).
   [[nodiscard]] std::string case_canonical_text() const;
 };
+
+/// Neighbour-list skin over the smallest sphere diameter, for every scene of a case.
+inline constexpr double kSkinPerMinDiameter = 0.05;
 
 /// The version of the model: part of every cache key; bump when results would change.
 inline constexpr const char* kModelVersion = "triax-model-3";

@@ -215,7 +215,7 @@ SimulationState<History> load(const CheckpointReader& reader, Run& run, std::str
 SimulationConfig scene_config(const CaseDescription& d, int threads) {
   SimulationConfig config;
   config.time_step = d.time_step();
-  config.skin = 0.05 * d.psd.min_diameter();
+  config.skin = d.neighbour_skin();
   config.candidate_skin = kCandidateSkinRatio * config.skin;  // same bits as without (docs/performance.md)
   config.threads = threads;
   return config;

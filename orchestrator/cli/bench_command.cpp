@@ -139,7 +139,7 @@ int bench_command(const Arguments& args) {
   if (tile < 1 || tile > 16) throw UsageError("--tile must be in [1, 16] (K×K×K copies of the scene)");
   const Packing packing = tiled(read_packing(scene_path), static_cast<int>(tile));
   // m: as `triax run` sets them (engine/protocol/triaxial_test.cpp)
-  const double skin = options.number("skin", 0.1 * min_radius(packing));
+  const double skin = options.number("skin", kSkinPerMinDiameter * 2.0 * min_radius(packing));
   const double candidate_skin = options.number("candidate-skin", kCandidateSkinRatio * skin);
   if (!(skin > 0.0)) throw UsageError("--skin must be > 0 m");
   if (candidate_skin < 0.0) throw UsageError("--candidate-skin must be ≥ 0 m (0: no candidate list)");

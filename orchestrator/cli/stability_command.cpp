@@ -128,7 +128,7 @@ ShearProbe shear_probe(const SimulationState<typename Law::History>& state, cons
                        const ScanOptions& o, double factor) {
   SimulationConfig config;
   config.time_step = factor * d.material.rayleigh_time(0.5 * d.psd.min_diameter());
-  config.skin = 0.05 * d.psd.min_diameter();
+  config.skin = d.neighbour_skin();
   config.threads = o.threads;
   Simulation<Law> sim(state, make_law<Law>(d, d.shear_friction, d.damping_beta()), config);
   ServoSettings settings;
@@ -231,7 +231,7 @@ EnergyProbe energy_probe(const SimulationState<HertzMindlin::History>& state, co
                          const ScanOptions& o, double factor) {
   SimulationConfig config;
   config.time_step = factor * d.material.rayleigh_time(0.5 * d.psd.min_diameter());
-  config.skin = 0.05 * d.psd.min_diameter();
+  config.skin = d.neighbour_skin();
   config.threads = o.threads;
   Simulation<HertzMindlin> sim(state, make_law<HertzMindlin>(d, 0.0, 0.0), config);
   sim.rebuild();  // without the bonds' reach

@@ -344,10 +344,10 @@ void validate_cell_thickness(const CaseDescription& description, Diagnostics& di
                              const toml::source_region& where) {
   const std::int64_t count = description.fidelity.particle_count;
   const double minimum_edge = minimum_cell_edge(description);
-  const double reach = 0.5 * minimum_edge - description.psd.max_diameter() - assumed_neighbour_skin(description);
+  const double reach = 0.5 * minimum_edge - description.psd.max_diameter() - description.neighbour_skin();
   const std::string range_text = fmt::format(
       "2 × (largest diameter {:.4g} mm + neighbour skin {:.3g} mm{}) = {:.4g} mm",
-      description.psd.max_diameter() / kMetrePerMillimetre, assumed_neighbour_skin(description) / kMetrePerMillimetre,
+      description.psd.max_diameter() / kMetrePerMillimetre, description.neighbour_skin() / kMetrePerMillimetre,
       reach > 1e-3 * minimum_edge ? fmt::format(" + bond reach {:.3g} mm", reach / kMetrePerMillimetre) : "",
       minimum_edge / kMetrePerMillimetre);
   const double compressed_edge = smallest_cell_edge(description) * std::exp(description.fidelity.final_axial_strain);
@@ -574,8 +574,6 @@ CaseFileError::CaseFileError(std::vector<std::string> errors)
 
 double default_generation_friction(DensityClass density) { return density == DensityClass::loose ? 0.3 : 0.1; }
 
-double assumed_neighbour_skin(const CaseDescription& description) { return 0.05 * description.psd.min_diameter(); }
-
 double minimum_cell_edge(const CaseDescription& description) {
   const double largest_diameter = description.psd.max_diameter();
   double bond_reach = 0.0;  // m; the largest pair has the largest |α_break| (it grows as R*^(1/3))
@@ -583,7 +581,7 @@ double minimum_cell_edge(const CaseDescription& description) {
     const JkrBond bond(description.material.effective_modulus(), 0.25 * largest_diameter, description.bond_strength);
     bond_reach = -bond.break_overlap();
   }
-  return 2.0 * (largest_diameter + bond_reach + assumed_neighbour_skin(description));
+  return 2.0 * (largest_diameter + bond_reach + description.neighbour_skin());
 }
 
 double smallest_cell_edge(const CaseDescription& description) {

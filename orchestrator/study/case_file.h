@@ -53,10 +53,6 @@ inline constexpr std::int64_t kMinimumParticleCount = 50;
 /// sizes the smallest cell of a test from it.
 inline constexpr double kDensestSolidFraction = 0.64;
 
-/// Neighbour skin the validation assumes, m: 5 % of the smallest diameter, as the triaxial runner
-/// sets it (engine/protocol/triaxial_test.cpp). Keep the two equal.
-double assumed_neighbour_skin(const CaseDescription& description);
-
 /// Smallest edge the periodic cell may have during this case's test, m: twice the interaction
 /// range, 2 (largest diameter + bond reach at Γ + neighbour skin) (PeriodicCell::require_thickness).
 double minimum_cell_edge(const CaseDescription& description);

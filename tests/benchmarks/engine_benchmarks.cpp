@@ -32,7 +32,7 @@ void BM_Step(benchmark::State& state) {
   const Material material;
   SimulationConfig config;
   config.time_step = 0.015;  // s, as the peers' input files
-  config.skin = 0.1 * min_radius(packing);
+  config.skin = kSkinPerMinDiameter * 2.0 * min_radius(packing);
   config.candidate_skin = state.range(1) != 0 ? kCandidateSkinRatio * config.skin : 0.0;
   config.threads = static_cast<int>(state.range(0));
   Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, kBeta)}, config);
@@ -52,7 +52,7 @@ void BM_ListFromBins(benchmark::State& state) {
   const std::vector<Vec3> scaled = test::scaled_positions(packing);
   VerletList list;
   for (auto _ : state) {
-    list.build(scaled, packing.radii, packing.cell_edges, 0.1 * min_radius(packing));
+    list.build(scaled, packing.radii, packing.cell_edges, kSkinPerMinDiameter * 2.0 * min_radius(packing));
     benchmark::DoNotOptimize(list.pair_count());
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(packing.size()));
@@ -63,7 +63,7 @@ BENCHMARK(BM_ListFromBins)->Unit(benchmark::kMicrosecond);
 void BM_ListFromCandidates(benchmark::State& state) {
   const Packing packing = scene();
   const std::vector<Vec3> scaled = test::scaled_positions(packing);
-  const double skin = 0.1 * min_radius(packing);
+  const double skin = kSkinPerMinDiameter * 2.0 * min_radius(packing);
   VerletList candidates, list;
   candidates.build(scaled, packing.radii, packing.cell_edges, kCandidateSkinRatio * skin);
   for (auto _ : state) {
