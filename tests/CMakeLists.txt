@@ -9,6 +9,12 @@ target_compile_definitions(triax_tests PRIVATE TRIAX_SOURCE_DIR="${PROJECT_SOURC
 add_dependencies(triax_tests triax)
 gtest_discover_tests(triax_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
+# A study on a real one-node Slurm cluster (docs/cluster.md); skipped where Slurm is not installed,
+# except under CI=true. Alone on the machine: its jobs need both cores.
+add_test(NAME cluster.SlurmArrayStudyEqualsLocalRun
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cluster/slurm_study_test.sh $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cluster.SlurmArrayStudyEqualsLocalRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE)
+
 if(TRIAX_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()

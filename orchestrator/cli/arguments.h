@@ -1,5 +1,6 @@
 #pragma once
 // A small option reader for the subcommands: `--name value`, `--flag`, positionals.
+#include <filesystem>
 #include <map>
 #include <optional>
 #include <set>
@@ -26,5 +27,9 @@ class OptionReader {
   std::map<std::string, std::string> values_;
   std::set<std::string> flags_seen_;
 };
+
+/// The results database a `triax study` command means: --db, else FILE_OR_DB itself when it is a
+/// database (.sqlite, .db), else <--results or "results">/<the study's name>.sqlite.
+std::filesystem::path study_database(const std::string& file_or_db, const OptionReader& options);
 
 }  // namespace triax::cli

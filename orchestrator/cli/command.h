@@ -1,6 +1,7 @@
 #pragma once
 // The subcommands of `triax`. Each takes its arguments (after the subcommand name) and returns
 // the process exit code; errors for the user are thrown as UsageError.
+#include <filesystem>
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -30,6 +31,13 @@ int bench_command(const Arguments& args);
 int stability_command(const Arguments& args);
 int run_command(const Arguments& args);
 int study_command(const Arguments& args);
+// The cluster runner's parts of `triax study` (cluster_command.cpp, docs/cluster.md).
+int study_submit(const Arguments& args);
+int study_task(const Arguments& args);
+int study_merge(const Arguments& args);
+/// The latest cluster submission of the study database `db`: its jobs, their states, the shards'
+/// progress. Prints nothing when the study never ran on a cluster.
+void print_cluster_status(const std::filesystem::path& db);
 int query_command(const Arguments& args);
 int contact_curve_command(const Arguments& args);
 int fit_command(const Arguments& args);

@@ -20,6 +20,15 @@
 #include "orchestrator/study/study_file.h"
 
 namespace triax::cli {
+
+std::filesystem::path study_database(const std::string& file_or_db, const OptionReader& options) {
+  if (options.value("db")) return *options.value("db");
+  const std::filesystem::path path(file_or_db);
+  if (path.extension() == ".sqlite" || path.extension() == ".db") return path;
+  const std::filesystem::path results = options.value("results") ? *options.value("results") : "results";
+  return default_database_path(path, results);
+}
+
 namespace {
 
 constexpr const char* kStudyUsage =
@@ -28,22 +37,18 @@ constexpr const char* kStudyUsage =
     "       triax study status FILE|DB [--db PATH] [--csv]\n"
     "       triax study estimate FILE [--threads N] [--db PATH] [--csv]\n"
     "       triax study export DB DIR     (one CSV per table)\n"
+    "       triax study submit FILE --slurm [--tasks N] [--cpus-per-task C] [--partition P] [--time T]\n"
+    "                            [--dry-run] [--retry-failed] [--db PATH] [--results DIR] [--checkpoint-interval STEPS]\n"
+    "       triax study merge FILE|DB [--db PATH] [--fit]\n"
     "  run     runs or continues the study: finished nodes are cache hits, interrupted ones continue\n"
     "          from their checkpoint, failed ones run again only with --retry-failed.\n"
     "          A node being run is held under a lease (default 30 s, renewed while it runs); after a\n"
     "          crash its node is taken up again once the lease has expired.\n"
-    "  status  a table of the study's nodes: state, attempts, wall time, failure.\n"
+    "  status  a table of the study's nodes: state, attempts, wall time, failure; for a study run on a\n"
+    "          cluster, also its latest submission's jobs, their Slurm states and the shards' progress.\n"
     "  estimate  before running: each node's steps and core time, the study's wall time on N threads\n"
     "          (nodes already done in the database cost nothing), and the expected error of its\n"
     "          fidelity presets against paper fidelity (docs/cost-estimate.md).\n";
-
-std::filesystem::path database_for(const std::string& file_or_db, const OptionReader& options) {
-  if (options.value("db")) return *options.value("db");
-  const std::filesystem::path path(file_or_db);
-  if (path.extension() == ".sqlite" || path.extension() == ".db") return path;
-  const std::filesystem::path results = options.value("results") ? *options.value("results") : "results";
-  return default_database_path(path, results);
-}
 
 /// `requested` threads, 0 meaning all cores.
 int thread_count(int requested) {
@@ -94,7 +99,7 @@ int study_run(const Arguments& args) {
   try {  // the estimate before the run (a malformed file is reported by run_study below)
     const int threads = thread_count(run.threads);
     const StudyEstimate estimate = estimate_against(expand(read_study_file(run.study_path)),
-                                                    database_for(run.study_path.string(), options), threads);
+                                                    study_database(run.study_path.string(), options), threads);
     fmt::print(stderr, "estimated {} on {} threads for {} nodes to run (between {} and {}; triax study estimate)\n",
                duration(estimate.wall_seconds.typical), threads,
                estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), duration(estimate.wall_seconds.low),
@@ -127,13 +132,14 @@ int study_status(const Arguments& args) {
     if (!options.flag("help")) throw UsageError("expected a study file or a database");
     return 0;
   }
-  const std::filesystem::path db = database_for(options.positionals()[0], options);
+  const std::filesystem::path db = study_database(options.positionals()[0], options);
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {} (run the study first)", db.string()));
   const ResultsStore store = ResultsStore::open_read_only(db);
   const QueryResult result = store.query(
       "SELECT s.study, n.label, n.kind, n.status, n.attempts, CASE WHEN n.wall_seconds IS NULL THEN '' ELSE printf('%.1f', n.wall_seconds) END AS wall_s, n.started_at, "
       "n.finished_at, n.failure FROM nodes n JOIN study_nodes s ON s.key = n.key "
       "ORDER BY s.study, s.position");
+  if (!options.flag("csv")) print_cluster_status(db);
   print_table(result, options.flag("csv"));
   return 0;
 }
@@ -181,7 +187,7 @@ int study_estimate(const Arguments& args) {
     return 2;
   }
   const StageGraph graph = expand(study);
-  const std::filesystem::path db = database_for(file.string(), options);
+  const std::filesystem::path db = study_database(file.string(), options);
   const long long requested = options.integer("threads", 0);
   if (requested < 0) throw UsageError("--threads must be at least 1 (0 = all cores)");
   const int threads = thread_count(static_cast<int>(requested));
@@ -231,7 +237,7 @@ int study_export(const Arguments& args) {
 int study_command(const Arguments& args) {
   if (args.empty() || args[0] == "--help") {
     fmt::print("{}", kStudyUsage);
-    if (args.empty()) throw UsageError("expected run, status, estimate or export");
+    if (args.empty()) throw UsageError("expected run, status, estimate, export, submit or merge");
     return 0;
   }
   const Arguments rest(args.begin() + 1, args.end());
@@ -239,7 +245,10 @@ int study_command(const Arguments& args) {
   if (args[0] == "status") return study_status(rest);
   if (args[0] == "export") return study_export(rest);
   if (args[0] == "estimate") return study_estimate(rest);
-  throw UsageError(fmt::format("unknown study command '{}' (run, status, estimate, export)", args[0]));
+  if (args[0] == "submit") return study_submit(rest);
+  if (args[0] == "merge") return study_merge(rest);
+  if (args[0] == "task") return study_task(rest);
+  throw UsageError(fmt::format("unknown study command '{}' (run, status, estimate, export, submit, merge)", args[0]));
 }
 
 int query_command(const Arguments& args) {

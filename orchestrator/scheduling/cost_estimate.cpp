@@ -69,6 +69,7 @@ StudyEstimate estimate_study(const StageGraph& graph, const std::set<std::string
     if (node.kind == StageKind::fit || !node.description) continue;
     NodeEstimate estimate;
     estimate.label = node.label;
+    estimate.key = node.key;
     estimate.kind = node.kind;
     estimate.cached = done_keys.count(node.key) > 0;
     estimate.particles = node.description->fidelity.particle_count;

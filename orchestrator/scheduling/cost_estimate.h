@@ -28,6 +28,7 @@ struct StepRange {
 };
 
 struct NodeEstimate {
+  std::string key;  ///< the node's content key
   std::string label;
   StageKind kind = StageKind::triaxial_case;
   bool cached = false;      ///< already done in the database: costs nothing

@@ -4,10 +4,11 @@
 #include <unistd.h>
 
 #include <atomic>
-#include <map>
-#include <sstream>
 #include <chrono>
+#include <condition_variable>
+#include <map>
 #include <mutex>
+#include <set>
 #include <thread>
 
 #include <fmt/format.h>
@@ -18,6 +19,7 @@
 #include "engine/protocol/triaxial_test.h"
 #include "orchestrator/store/case_records.h"
 #include "orchestrator/store/results_store.h"
+#include "orchestrator/scheduling/task_progress.h"
 #include "orchestrator/store/store_error.h"
 #include "orchestrator/study/stage_graph.h"
 #include "orchestrator/study/study_file.h"
@@ -30,6 +32,8 @@ using Clock = std::chrono::steady_clock;
 std::string short_key(const std::string& key) { return key.substr(0, 12); }
 
 struct Paths {
+  explicit Paths(const std::filesystem::path& results_dir)
+      : preparations(results_dir / "preparations"), cases(results_dir / "cases") {}
   std::filesystem::path preparations, cases;
   std::filesystem::path prepared_sample(const std::string& key) const {
     return preparations / (short_key(key) + ".prepared");
@@ -42,10 +46,14 @@ struct Paths {
   }
 };
 
-std::string owner_name() {
+std::string host_name() {
   char host[256] = {0};
   gethostname(host, sizeof host - 1);
-  return fmt::format("{}:{}:{}", host, ::getpid(), std::chrono::system_clock::now().time_since_epoch().count());
+  return host;
+}
+
+std::string owner_name() {
+  return fmt::format("{}:{}:{}", host_name(), ::getpid(), std::chrono::system_clock::now().time_since_epoch().count());
 }
 
 /// Shared by the workers of one run.
@@ -137,6 +145,10 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
   const std::filesystem::path h5_path = shared.paths.output(node.label, node.key);
   const bool resuming = std::filesystem::exists(run.checkpoint_path) && std::filesystem::exists(h5_path);
   if (!resuming) std::filesystem::remove(run.checkpoint_path);
+  if (resuming)
+    run.resumed = [&](std::int64_t step) {
+      shared.say(fmt::format("{}: continuing from its checkpoint at step {}", node.label, step), false);
+    };
   CaseOutput output = open_case_output(h5_path, resuming, d,
                                        {{"name", node.label}, {"study", shared.study.name}, {"key", node.key}});
   record_into(output, d, run);
@@ -147,6 +159,17 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
   store.complete_case(node.key, shared.owner, make_case_record(d), make_summary_record(summary, rows),
                       downsample_shear_curve(rows), {wall, h5_path.string()});
   std::filesystem::remove(run.checkpoint_path);
+}
+
+/// "  [label stage εa 0.123/0.25]" per running node; the caller holds report_mutex.
+std::string running_text(const Shared& shared) {
+  std::string running;
+  for (const auto& [key, r] : shared.running) {
+    running += fmt::format("  [{} {}", r.label, stage_name(r.stage));
+    if (r.stage == StageId::shear) running += fmt::format(" εa {:.3f}/{:.2f}", r.strain, r.final_strain);
+    running += "]";
+  }
+  return running;
 }
 
 void status_line(Shared& shared) {
@@ -161,19 +184,16 @@ void status_line(Shared& shared) {
     const auto s = static_cast<long long>(seconds);
     eta = s >= 3600 ? fmt::format("{}h{:02}m", s / 3600, s / 60 % 60) : fmt::format("{}m{:02}s", s / 60, s % 60);
   }
-  std::string running;
-  for (const auto& [key, r] : shared.running) {
-    running += fmt::format("  [{} {}", r.label, stage_name(r.stage));
-    if (r.stage == StageId::shear) running += fmt::format(" εa {:.3f}/{:.2f}", r.strain, r.final_strain);
-    running += "]";
-  }
+  const std::string running = running_text(shared);
   shared.say(fmt::format("{}/{} nodes done, {} failed, elapsed {:.0f}s, ETA {}{}", done, shared.total,
                          shared.failed_now.load(), elapsed, eta, running),
              true);
 }
 
 void worker(Shared& shared) {
-  ResultsStore store = ResultsStore::open(shared.options.database_path);
+  StoreOptions store_options;
+  store_options.journal = shared.options.journal;
+  ResultsStore store = ResultsStore::open(shared.options.database_path, store_options);
   while (!shared.stop) {
     std::optional<NodeRecord> node = store.claim_next(shared.study.name, shared.owner, shared.options.lease_seconds);
     if (!node) {
@@ -196,7 +216,6 @@ void worker(Shared& shared) {
         if (n.status == NodeStatus::pending || n.status == NodeStatus::running) waiting = true;
       }
       if (!waiting) return;
-      status_line(shared);
       std::this_thread::sleep_for(std::chrono::milliseconds(500));
       continue;
     }
@@ -250,18 +269,9 @@ std::filesystem::path default_database_path(const std::filesystem::path& study_p
   return results_dir / (read_study_file(study_path).name + ".sqlite");
 }
 
-StudyRunReport run_study(const StudyRunOptions& options_in) {
-  StudyRunOptions options = options_in;
-  const StudyDefinition study = read_study_file(options.study_path);  // validates before anything runs
-  const StageGraph graph = expand(study);
-  if (options.database_path.empty()) options.database_path = options.results_dir / (study.name + ".sqlite");
-  const int threads = options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-
-  Shared shared(options, graph, study, {options.results_dir / "preparations", options.results_dir / "cases"},
-                owner_name(), threads);
-  std::filesystem::create_directories(shared.paths.preparations);
-  std::filesystem::create_directories(shared.paths.cases);
-
+std::vector<NodeSpec> node_specs(const StudyDefinition& study, const StageGraph& graph,
+                                 const std::filesystem::path& results_dir) {
+  const Paths paths(results_dir);
   std::vector<NodeSpec> specs;
   for (const StageNode& n : graph.nodes) {
     if (n.kind == StageKind::fit) continue;  // the analysis stage is run by `triax fit`
@@ -276,16 +286,63 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
       return escaped;
     }());
     spec.depends_on = n.depends_on.empty() ? std::string() : n.depends_on.front();
-    spec.output_path = n.kind == StageKind::preparation ? shared.paths.prepared_sample(n.key).string()
-                                                         : shared.paths.output(n.label, n.key).string();
+    spec.output_path = n.kind == StageKind::preparation ? paths.prepared_sample(n.key).string()
+                                                         : paths.output(n.label, n.key).string();
     specs.push_back(spec);
   }
+  return specs;
+}
+
+std::filesystem::path prepared_sample_path(const std::filesystem::path& results_dir, const std::string& key) {
+  return Paths(results_dir).prepared_sample(key);
+}
+
+StudyRunReport run_study(const StudyRunOptions& options_in) {
+  StudyRunOptions options = options_in;
+  const StudyDefinition study = read_study_file(options.study_path);  // validates before anything runs
+  const StageGraph graph = expand(study);
+  if (options.database_path.empty()) options.database_path = options.results_dir / (study.name + ".sqlite");
+  const int threads = options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+
+  Shared shared(options, graph, study, Paths(options.results_dir), owner_name(), threads);
+  std::filesystem::create_directories(shared.paths.preparations);
+  std::filesystem::create_directories(shared.paths.cases);
+
+  std::vector<NodeSpec> specs = node_specs(study, graph, options.results_dir);
+  // A share: its nodes, and the preparations they start from, which were made elsewhere.
+  std::set<std::string> share(options.share.begin(), options.share.end()), made_elsewhere;
+  if (!share.empty()) {
+    for (const std::string& key : share) {
+      const StageNode* node = graph.find(key);
+      if (!node)
+        throw std::runtime_error(fmt::format("the share names node {}, which is not in the graph of study '{}'", key,
+                                             study.name));
+      for (const std::string& dependency : node->depends_on)
+        if (!share.count(dependency)) made_elsewhere.insert(dependency);
+    }
+    std::erase_if(specs, [&](const NodeSpec& spec) { return !share.count(spec.key) && !made_elsewhere.count(spec.key); });
+  }
   {
-    ResultsStore store = ResultsStore::open(options.database_path);
+    StoreOptions store_options;
+    store_options.journal = options.journal;
+    ResultsStore store = ResultsStore::open(options.database_path, store_options);
     store.register_study(study.name, options.study_path, study.source_text, specs);
+    std::string missing;
+    for (const std::string& key : made_elsewhere) {
+      const std::filesystem::path sample = shared.paths.prepared_sample(key);
+      if (std::filesystem::exists(sample))
+        store.mark_done_elsewhere(key, sample.string());
+      else
+        missing += fmt::format("\n  {} ({}): no {}", graph.find(key)->label, short_key(key), sample.string());
+    }
+    if (!missing.empty())
+      throw std::runtime_error(fmt::format("the preparations this share starts from have not been made:{}\n"
+                                           "(did the preparations job fail? see its log)",
+                                           missing));
     if (options.retry_failed) store.reset_failed(study.name);
     store.reset_interrupted();
     for (const NodeRecord& n : store.nodes(study.name)) {
+      if (made_elsewhere.count(n.key)) continue;
       ++shared.total;
       if (n.status == NodeStatus::done) ++shared.done_before;
     }
@@ -296,12 +353,64 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
 
   const auto started = Clock::now();
   const double cpu_before = process_cpu_seconds();
-  tbb::task_arena arena(threads);
-  arena.execute([&] {
-    tbb::task_group workers;
-    for (int w = 0; w < threads; ++w) workers.run([&] { worker(shared); });
-    workers.wait();
+  TaskProgress progress;
+  progress.task = options.task_name;
+  progress.host = host_name();
+  progress.pid = ::getpid();
+  if (const char* job = std::getenv("SLURM_JOB_ID")) progress.job_id = job;
+  progress.started_unix = unix_now();
+  const auto write_progress = [&](const char* state) {
+    if (options.progress_path.empty()) return;
+    {
+      std::lock_guard lock(shared.report_mutex);
+      progress.state = state;
+      progress.nodes = shared.total;
+      progress.done = shared.done_before + shared.completed.load();
+      progress.failed = shared.failed_now.load();
+      progress.running = running_text(shared);
+      progress.updated_unix = unix_now();
+    }
+    write_task_progress(options.progress_path, progress);
+  };
+  // The monitor: a status line every second (the report decides what to show) and the progress file.
+  std::mutex monitor_mutex;
+  std::condition_variable monitor_wake;
+  bool monitor_stop = false;
+  std::thread monitor([&] {
+    std::unique_lock lock(monitor_mutex);
+    for (int tick = 0; !monitor_wake.wait_for(lock, std::chrono::seconds(1), [&] { return monitor_stop; }); ++tick) {
+      status_line(shared);
+      if (tick % 2 == 0) {
+        try {
+          write_progress("running");
+        } catch (const std::exception& e) {
+          shared.say(fmt::format("warning: {}", e.what()), false);
+        }
+      }
+    }
   });
+  const auto stop_monitor = [&] {
+    {
+      std::lock_guard lock(monitor_mutex);
+      monitor_stop = true;
+    }
+    monitor_wake.notify_all();
+    if (monitor.joinable()) monitor.join();
+  };
+  try {
+    write_progress("running");
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+      tbb::task_group workers;
+      for (int w = 0; w < threads; ++w) workers.run([&] { worker(shared); });
+      workers.wait();
+    });
+  } catch (...) {
+    stop_monitor();
+    throw;
+  }
+  stop_monitor();
+  write_progress("finished");
 
   StudyRunReport report;
   report.threads = threads;
@@ -312,8 +421,11 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
   const double until_last_start = std::chrono::duration<double>(shared.last_start - started).count();
   report.busy_until_last_start =
       until_last_start > 0 ? shared.busy_core_seconds_at_last_start / (until_last_start * threads) : 1.0;
-  ResultsStore store = ResultsStore::open(options.database_path);
+  StoreOptions store_options;
+  store_options.journal = options.journal;
+  ResultsStore store = ResultsStore::open(options.database_path, store_options);
   for (const NodeRecord& n : store.nodes(study.name)) {
+    if (made_elsewhere.count(n.key)) continue;
     ++report.nodes;
     if (n.status == NodeStatus::failed) ++report.failed;
     if (n.status == NodeStatus::pending || n.status == NodeStatus::running) ++report.left;

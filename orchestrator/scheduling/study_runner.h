@@ -8,6 +8,10 @@
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <vector>
+
+#include "orchestrator/store/results_store.h"
+#include "orchestrator/study/stage_graph.h"
 
 namespace triax {
 
@@ -21,6 +25,14 @@ struct StudyRunOptions {
   std::int64_t checkpoint_interval = 50000;  ///< steps between checkpoints within a stage
   /// Progress lines for people; `interactive` = a terminal (rewrite one line) or a log.
   std::function<void(const std::string& line, bool transient)> report;
+
+  // A cluster task (docs/cluster.md):
+  /// Keys of the only nodes to run; empty: the whole study. The preparations they start from and
+  /// that are not in the share must have their prepared samples under results_dir already.
+  std::vector<std::string> share;
+  Journal journal = Journal::wal;         ///< of the database: rollback for a task's shard
+  std::filesystem::path progress_path;    ///< empty: none; else rewritten every 2 s (TaskProgress)
+  std::string task_name;                  ///< written into the progress file, e.g. "task-002"
 };
 
 struct StudyRunReport {
@@ -40,6 +52,14 @@ struct StudyRunReport {
 /// Runs (or continues) the study. Throws CaseFileError for an invalid study file (before any
 /// database is touched) and StoreError for database failures.
 StudyRunReport run_study(const StudyRunOptions& options);
+
+/// The nodes of `graph` as the results database records them (the fit excepted: `triax fit`
+/// runs the analysis), with their result files under `results_dir`.
+std::vector<NodeSpec> node_specs(const StudyDefinition& study, const StageGraph& graph,
+                                 const std::filesystem::path& results_dir);
+
+/// Where the prepared sample of the preparation `key` is kept under `results_dir`.
+std::filesystem::path prepared_sample_path(const std::filesystem::path& results_dir, const std::string& key);
 
 /// Default database path of a study file: <results_dir>/<study name>.sqlite.
 std::filesystem::path default_database_path(const std::filesystem::path& study_path,

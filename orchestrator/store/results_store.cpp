@@ -200,14 +200,23 @@ ResultsStore ResultsStore::open(const std::filesystem::path& path, StoreOptions 
   Connection connection(path, Connection::Mode::read_write_create, options.busy_timeout_seconds);
   // Refuse a newer database before changing anything in it, its journal mode included.
   require_known_schema_version(connection, stored_schema_version(connection));
-  // WAL: readers never block the writer, and a commit is one append to the log.
-  const std::string journal_mode = connection.scalar_text("PRAGMA journal_mode = WAL").value_or("");
-  if (journal_mode != "wal")
-    throw StoreError(path, fmt::format("cannot switch the database to WAL journal mode (it stays in '{}' mode); "
-                                       "WAL needs a local file system with shared memory, not a network share",
-                                       journal_mode));
-  // NORMAL: in WAL mode a commit is atomic and survives a crash of the process; only a power loss
-  // can undo the latest commits. Completions raise it to FULL (sqlite::Durability).
+  if (options.journal == Journal::wal) {
+    // WAL: readers never block the writer, and a commit is one append to the log.
+    const std::string journal_mode = connection.scalar_text("PRAGMA journal_mode = WAL").value_or("");
+    if (journal_mode != "wal")
+      throw StoreError(path, fmt::format("cannot switch the database to WAL journal mode (it stays in '{}' mode); "
+                                         "WAL needs a local file system with shared memory, not a network share",
+                                         journal_mode));
+  } else {
+    // A rollback journal needs no memory shared between processes, so it is safe on a network file
+    // system for a file that one process writes.
+    const std::string journal_mode = connection.scalar_text("PRAGMA journal_mode = DELETE").value_or("");
+    if (journal_mode != "delete")
+      throw StoreError(path, fmt::format("cannot switch the database to a rollback journal (it stays in '{}' mode)",
+                                         journal_mode));
+  }
+  // NORMAL: a commit is atomic and survives a crash of the process; only a power loss can undo the
+  // latest commits. Completions raise it to FULL (sqlite::Durability).
   connection.execute("PRAGMA synchronous = NORMAL");
   connection.execute("PRAGMA foreign_keys = ON");
   create_or_upgrade_schema(connection);
@@ -494,7 +503,7 @@ std::int64_t ResultsStore::reset_failed(std::string_view study) {
   require_study(connection_, study);
   // The failure text stays until the next claim, so a person can still read why it failed.
   Statement reset = connection_.prepare(R"sql(
-    UPDATE nodes SET status = 'pending', finished_at = NULL
+    UPDATE nodes SET status = 'pending'
     WHERE status = 'failed' AND key IN (SELECT key FROM study_nodes WHERE study = ?1))sql");
   reset.bind(1, study);
   reset.run();
@@ -514,6 +523,84 @@ std::int64_t ResultsStore::reset_interrupted() {
   const std::int64_t count = connection_.changes();
   transaction.commit();
   return count;
+}
+
+void ResultsStore::mark_done_elsewhere(std::string_view key, std::string_view output_path) {
+  require_writable(fmt::format("mark node {} as done elsewhere", key));
+  Transaction transaction(connection_);
+  Statement mark = connection_.prepare(
+      "UPDATE nodes SET status = 'done', output_path = coalesce(?2, output_path) WHERE key = ?1 AND status = 'pending'");
+  mark.bind(1, key).bind_text_or_null(2, output_path);
+  mark.run();
+  transaction.commit();
+}
+
+ShardFold ResultsStore::fold_shard(const std::filesystem::path& shard) {
+  require_writable(fmt::format("fold the shard {}", shard.string()));
+  std::error_code error;
+  if (!std::filesystem::is_regular_file(shard, error))
+    throw StoreError(path(), fmt::format("cannot fold the shard {}: no such file", shard.string()));
+  {
+    sqlite::Connection probe(shard, sqlite::Connection::Mode::read_only, options_.busy_timeout_seconds);
+    const int version = stored_schema_version(probe);
+    if (version != kSchemaVersion)
+      throw StoreError(path(), fmt::format("cannot fold the shard {}: its schema version is {}, this database's {}",
+                                           shard.string(), version, kSchemaVersion));
+  }
+  Statement attach = connection_.prepare("ATTACH DATABASE ?1 AS shard");
+  attach.bind(1, shard.string());
+  attach.run();
+  struct DetachShard {  // also when the fold throws
+    Connection& connection;
+    ~DetachShard() {
+      try {
+        connection.execute("DETACH DATABASE shard");
+      } catch (const StoreError&) {  // nothing to do about it on the way out
+      }
+    }
+  } detach{connection_};
+
+  ShardFold fold;
+  {
+    Transaction transaction(connection_, Durability::full);
+    connection_.execute(R"sql(
+      DROP TABLE IF EXISTS temp.fold_done;
+      DROP TABLE IF EXISTS temp.fold_failed;
+      CREATE TEMP TABLE fold_done AS
+        SELECT s.key FROM shard.nodes AS s LEFT JOIN main.nodes AS m ON m.key = s.key
+        WHERE s.status = 'done' AND s.attempts >= 1 AND (m.key IS NULL OR m.status <> 'done');
+      CREATE TEMP TABLE fold_failed AS
+        SELECT s.key FROM shard.nodes AS s LEFT JOIN main.nodes AS m ON m.key = s.key
+        WHERE s.status = 'failed' AND s.attempts >= 1
+          AND (m.key IS NULL OR (m.status IN ('pending', 'failed')
+                                 AND coalesce(m.finished_at, '') < coalesce(s.finished_at, '')));
+      INSERT INTO main.nodes (key, kind, study, label, parameters_json, depends_on, output_path, checkpoint_path)
+        SELECT s.key, s.kind, s.study, s.label, s.parameters_json,
+               CASE WHEN s.depends_on IN (SELECT key FROM main.nodes) THEN s.depends_on END,
+               s.output_path, s.checkpoint_path
+        FROM shard.nodes AS s
+        WHERE s.key IN (SELECT key FROM fold_done UNION SELECT key FROM fold_failed)
+          AND s.key NOT IN (SELECT key FROM main.nodes);
+      UPDATE main.nodes AS m SET
+          status = s.status, attempts = m.attempts + s.attempts, failure = s.failure, lease_owner = NULL,
+          lease_expires = NULL, started_at = s.started_at, finished_at = s.finished_at,
+          wall_seconds = s.wall_seconds, output_path = coalesce(s.output_path, m.output_path)
+        FROM shard.nodes AS s
+        WHERE m.key = s.key AND m.key IN (SELECT key FROM fold_done UNION SELECT key FROM fold_failed);
+      DELETE FROM main.case_curves WHERE key IN (SELECT key FROM fold_done);
+      DELETE FROM main.case_summaries WHERE key IN (SELECT key FROM fold_done);
+      DELETE FROM main.cases WHERE key IN (SELECT key FROM fold_done);
+      INSERT INTO main.cases SELECT * FROM shard.cases WHERE key IN (SELECT key FROM fold_done);
+      INSERT INTO main.case_summaries SELECT * FROM shard.case_summaries WHERE key IN (SELECT key FROM fold_done);
+      INSERT INTO main.case_curves SELECT * FROM shard.case_curves WHERE key IN (SELECT key FROM fold_done);
+    )sql");
+    fold.done = std::stoll(connection_.scalar_text("SELECT count(*) FROM fold_done").value_or("0"));
+    fold.failed = std::stoll(connection_.scalar_text("SELECT count(*) FROM fold_failed").value_or("0"));
+    connection_.execute("DROP TABLE temp.fold_done; DROP TABLE temp.fold_failed");
+    require_known_dependencies(connection_);
+    if (fold.changed()) transaction.commit();
+  }
+  return fold;
 }
 
 // ---- the analysis stage --------------------------------------------------------------------------

@@ -96,7 +96,22 @@ struct QueryResult {
   std::vector<std::vector<std::string>> rows;
 };
 
+/// How a database keeps its transactions atomic (PRAGMA journal_mode).
+enum class Journal {
+  wal,       ///< write-ahead log: readers never block the writer; needs memory shared by its users
+  rollback,  ///< rollback journal: no shared memory, for a file one process writes on a network
+             ///< file system (a cluster task's shard, docs/cluster.md)
+};
+
+/// What fold_shard changed: nodes whose state it copied.
+struct ShardFold {
+  std::int64_t done = 0;    ///< nodes (with their case rows) that became done
+  std::int64_t failed = 0;  ///< nodes that became failed
+  [[nodiscard]] bool changed() const { return done + failed > 0; }
+};
+
 struct StoreOptions {
+  Journal journal = Journal::wal;
   double busy_timeout_seconds = 30.0;  ///< how long a writer waits for another one's lock, s
   /// Unix time, s. Empty: the system clock. Tests inject one to expire leases.
   std::function<double()> clock;
@@ -168,7 +183,22 @@ class ResultsStore {
   /// when `owner` does not hold it.
   void complete_node(std::string_view key, std::string_view owner, const NodeOutcome& outcome);
 
-  /// --retry-failed: the failed nodes of `study` become pending again. Returns how many.
+  /// A node whose result was made elsewhere (the preparation a cluster task starts from, whose
+  /// prepared sample exists): a pending node becomes done without counting an attempt, so that
+  /// fold_shard leaves it alone. A node in any other state is not changed.
+  void mark_done_elsewhere(std::string_view key, std::string_view output_path);
+
+  /// Folds a cluster task's shard database into this one, in one durable transaction
+  /// (docs/cluster.md): for each node the shard ran itself (attempts ≥ 1), a done node not done
+  /// here is copied with its case rows, and a failed node pending here, or failed here before the
+  /// shard's finished_at, takes the shard's failure. A done node here is never changed; nodes
+  /// unknown here are added. Folding the same shard again changes nothing. `shard` must not be
+  /// written meanwhile: pass a private copy. Throws StoreError when it is not a results database
+  /// of this schema version.
+  ShardFold fold_shard(const std::filesystem::path& shard);
+
+  /// --retry-failed: the failed nodes of `study` become pending again (their failure and
+  /// finished_at stay, for people and for fold_shard). Returns how many.
   std::int64_t reset_failed(std::string_view study);
   /// Running nodes whose lease has expired, whoever held them, become pending again (their worker
   /// died). Returns how many.

@@ -1,0 +1,456 @@
+// `triax study submit|task|merge` and the cluster part of `triax study status`: a study run as
+// Slurm jobs, each writing its own shard, folded into the study database (docs/cluster.md).
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "orchestrator/cli/arguments.h"
+#include "orchestrator/cli/command.h"
+#include "orchestrator/cli/table.h"
+#include "orchestrator/cluster/shard_merge.h"
+#include "orchestrator/cluster/slurm.h"
+#include "orchestrator/cluster/submission.h"
+#include "orchestrator/scheduling/study_runner.h"
+#include "orchestrator/scheduling/task_progress.h"
+#include "orchestrator/store/results_store.h"
+#include "orchestrator/study/case_file.h"
+#include "orchestrator/study/stage_graph.h"
+#include "orchestrator/study/study_file.h"
+
+namespace triax::cli {
+namespace {
+
+using cluster::SubmissionPlan;
+using cluster::SubmittedJob;
+
+std::string seconds_text(double seconds) {
+  if (seconds < 10.0) return fmt::format("{:.2f} s", seconds);
+  if (seconds < 120.0) return fmt::format("{:.0f} s", seconds);
+  if (seconds < 7200.0) return fmt::format("{:.0f} min", seconds / 60.0);
+  return fmt::format("{:.1f} h", seconds / 3600.0);
+}
+
+/// Prints what a merge did, one line per shard.
+void print_merge(const cluster::MergeReport& report, const std::filesystem::path& cluster_dir) {
+  for (const cluster::ShardOutcome& shard : report.shards) {
+    const std::string name = std::filesystem::relative(shard.shard, cluster_dir).string();
+    if (shard.folded)
+      fmt::print("merged {}: {} done, {} failed{}\n", name, shard.fold.done, shard.fold.failed,
+                 shard.fold.changed() ? "" : " (nothing new)");
+    else
+      fmt::print("left {}: {}\n", name, shard.why);
+  }
+}
+
+/// The submissions of `cluster_dir` whose jobs are still in Slurm's queue, as "001 (cases 12_1 RUNNING, …)".
+std::vector<std::string> live_submissions(const std::filesystem::path& cluster_dir) {
+  std::vector<std::string> live;
+  for (const std::filesystem::path& folder : cluster::submission_folders(cluster_dir)) {
+    const std::vector<SubmittedJob> jobs = cluster::read_jobs(folder);
+    std::vector<std::string> ids;
+    for (const SubmittedJob& job : jobs) ids.push_back(job.job_id);
+    std::string listed;
+    for (const auto& [id, state] : cluster::job_states(ids))
+      if (cluster::is_live(state.state)) listed += fmt::format("{}{} {}", listed.empty() ? "" : ", ", id, state.state);
+    if (!listed.empty()) live.push_back(fmt::format("{} ({})", folder.filename().string(), listed));
+  }
+  return live;
+}
+
+/// Nodes of the study to run: cases not done (nor failed, unless retried) and the preparations
+/// they need that are not done.
+std::set<std::string> nodes_to_run(const StageGraph& graph, const std::map<std::string, NodeStatus>& status,
+                                   bool retry_failed, std::vector<std::string>& blocked) {
+  const auto state = [&](const std::string& key) {
+    const auto found = status.find(key);
+    return found == status.end() ? NodeStatus::pending : found->second;
+  };
+  std::set<std::string> run;
+  for (const StageNode* node : graph.of_kind(StageKind::triaxial_case)) {
+    const NodeStatus own = state(node->key);
+    if (own == NodeStatus::done || (own == NodeStatus::failed && !retry_failed)) continue;
+    bool startable = true;
+    for (const std::string& dependency : node->depends_on) {
+      const NodeStatus of_dependency = state(dependency);
+      if (of_dependency == NodeStatus::failed && !retry_failed) startable = false;
+      else if (of_dependency != NodeStatus::done) run.insert(dependency);
+    }
+    if (startable) run.insert(node->key);
+    else blocked.push_back(node->label);
+  }
+  return run;
+}
+
+std::filesystem::path this_executable() {
+  std::error_code error;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", error);
+  if (error) throw std::runtime_error("cannot find this triax executable (/proc/self/exe) for the job scripts");
+  return self;
+}
+
+constexpr const char* kSubmitUsage =
+    "usage: triax study submit FILE --slurm [--tasks N] [--cpus-per-task C] [--partition P] [--time T]\n"
+    "                          [--dry-run] [--retry-failed] [--db PATH] [--results DIR]\n"
+    "                          [--checkpoint-interval STEPS]\n"
+    "  Runs the study as Slurm jobs (docs/cluster.md): the preparations still missing as one job, the\n"
+    "  cases still missing as an array job of N tasks (default: one per case, at most 64) that starts\n"
+    "  once they succeeded, and a last job that merges the tasks' shards into the study database and\n"
+    "  fits. Finished shards of earlier submissions are merged first, so a resubmission runs only what\n"
+    "  is missing (interrupted cases continue from their checkpoints).\n"
+    "  --cpus-per-task C  cores (TBB threads) of each job (default 1)\n"
+    "  --partition P      Slurm partition (default: the cluster's)\n"
+    "  --time T           time limit of each job, Slurm's notation, e.g. 2:00:00 (default: the partition's)\n"
+    "  --dry-run          print the plan and the batch scripts; write and submit nothing\n";
+
+}  // namespace
+
+int study_submit(const Arguments& args) {
+  const OptionReader options(args, {"tasks", "cpus-per-task", "partition", "time", "db", "results", "checkpoint-interval"},
+                             {"slurm", "dry-run", "retry-failed", "help"});
+  if (options.flag("help") || options.positionals().size() != 1) {
+    fmt::print("{}", kSubmitUsage);
+    if (!options.flag("help")) throw UsageError("expected one study file");
+    return 0;
+  }
+  if (!options.flag("slurm"))
+    throw UsageError("say which scheduler: --slurm (the one triax submits to; `triax study run` runs on this machine)");
+  const long long tasks_requested = options.integer("tasks", 0);
+  if (tasks_requested < 0 || tasks_requested > 100000)
+    throw UsageError(fmt::format("--tasks = {}: give 1 to 100000 array tasks (or leave it out: one per case, at most 64)",
+                                 tasks_requested));
+  const long long cpus = options.integer("cpus-per-task", 1);
+  if (cpus < 1 || cpus > 1024) throw UsageError(fmt::format("--cpus-per-task = {}: give 1 to 1024 cores", cpus));
+  const long long checkpoint_interval = options.integer("checkpoint-interval", 50000);
+  if (checkpoint_interval < 1)
+    throw UsageError(fmt::format("--checkpoint-interval = {}: give at least 1 step", checkpoint_interval));
+  const bool dry_run = options.flag("dry-run");
+
+  const std::filesystem::path study_file = options.positionals()[0];
+  StudyDefinition study;
+  try {
+    study = read_study_file(study_file);
+  } catch (const CaseFileError& e) {
+    fmt::print(stderr, "{}\n", e.what());
+    return 2;
+  }
+  if (!dry_run) {
+    const std::string missing = cluster::missing_slurm_commands();
+    if (!missing.empty()) {
+      fmt::print(stderr, "triax study submit --slurm: {}\n", missing);
+      return 2;
+    }
+  }
+  const StageGraph graph = expand(study);
+  const std::filesystem::path db = std::filesystem::absolute(study_database(study_file.string(), options));
+  const std::filesystem::path results =
+      std::filesystem::absolute(options.value("results") ? *options.value("results") : "results");
+  const std::filesystem::path cluster_dir = cluster::cluster_folder(db);
+
+  if (cluster::find_on_path("squeue")) {
+    const std::vector<std::string> live = live_submissions(cluster_dir);
+    if (!live.empty()) {
+      std::string list;
+      for (const std::string& submission : live) list += "\n  " + submission;
+      fmt::print(stderr,
+                 "study {} still has jobs in Slurm's queue:{}\nWait for them to end (triax study status {}) or "
+                 "cancel them (scancel), then submit again: two submissions must not run the same cases at once.\n",
+                 study.name, list, db.string());
+      return 2;
+    }
+  }
+
+  // The state to plan from: the study database with every finished shard folded in.
+  std::map<std::string, NodeStatus> status;
+  if (!dry_run) {
+    ResultsStore store = ResultsStore::open(db);
+    const cluster::MergeReport merged = cluster::merge_shards(store, cluster_dir, cluster::slurm_liveness());
+    print_merge(merged, cluster_dir);
+    store.register_study(study.name, study_file, study.source_text, node_specs(study, graph, results));
+    if (options.flag("retry-failed")) store.reset_failed(study.name);
+    store.reset_interrupted();
+    for (const NodeRecord& node : store.nodes(study.name)) status[node.key] = node.status;
+  } else if (std::filesystem::exists(db)) {
+    for (const NodeRecord& node : ResultsStore::open_read_only(db).nodes(study.name)) status[node.key] = node.status;
+    if (!cluster::submission_folders(cluster_dir).empty())
+      fmt::print("(dry run: the shards of earlier submissions are not merged, so their finished nodes count as "
+                 "missing here)\n");
+  }
+  std::vector<std::string> blocked;
+  const std::set<std::string> to_run = nodes_to_run(graph, status, options.flag("retry-failed"), blocked);
+  for (const std::string& label : blocked)
+    fmt::print("not submitted: {} (its preparation failed; --retry-failed runs it again)\n", label);
+  const std::size_t case_count = graph.of_kind(StageKind::triaxial_case).size();
+  std::size_t cases_to_run = 0;
+  for (const std::string& key : to_run) cases_to_run += graph.find(key)->kind == StageKind::triaxial_case ? 1 : 0;
+  if (to_run.empty()) {
+    fmt::print("study {}: nothing to submit: {} of {} cases are done{}.\n", study.name, case_count - blocked.size(),
+               case_count, blocked.empty() ? "" : ", the rest cannot start");
+    return 0;
+  }
+
+  const int tasks = tasks_requested > 0 ? static_cast<int>(tasks_requested)
+                                        : static_cast<int>(std::min<std::size_t>(std::max<std::size_t>(cases_to_run, 1), 64));
+  SubmissionPlan plan = cluster::plan_shares(graph, to_run, tasks);
+  const std::filesystem::path folder = cluster::next_submission_folder(cluster_dir);
+  plan.study = study.name;
+  plan.study_file = folder / "study.toml";
+  plan.database = db;
+  plan.results_dir = results;
+  plan.threads = static_cast<int>(cpus);
+  plan.checkpoint_interval = checkpoint_interval;
+  cluster::SlurmSettings settings;
+  settings.triax = this_executable();
+  settings.folder = folder;
+  settings.working_dir = std::filesystem::current_path();
+  settings.partition = options.value("partition").value_or("");
+  settings.time_limit = options.value("time").value_or("");
+  settings.cpus_per_task = static_cast<int>(cpus);
+  const cluster::JobScripts scripts = cluster::job_scripts(plan, settings);
+
+  QueryResult table;
+  table.columns = {"share", "nodes", "estimated_core_s"};
+  for (std::size_t t = 0; t < plan.preparations.size(); ++t)
+    table.rows.push_back({cluster::share_name(cluster::Part::prepare, static_cast<int>(t)),
+                          std::to_string(plan.preparations[t].size()), fmt::format("{:.3g}", plan.preparation_core_seconds[t])});
+  for (std::size_t t = 0; t < plan.cases.size(); ++t)
+    table.rows.push_back({cluster::share_name(cluster::Part::cases, static_cast<int>(t)), std::to_string(plan.cases[t].size()),
+                          fmt::format("{:.3g}", plan.case_core_seconds[t])});
+  fmt::print("study {}: {} preparations and {} of {} cases to run, as submission {}\n", study.name,
+             to_run.size() - cases_to_run, cases_to_run, case_count, folder.string());
+  print_table(table, false);
+
+  if (dry_run) {
+    if (!plan.preparations.empty()) fmt::print("\n---- prepare.sbatch (sbatch prepare.sbatch)\n{}", scripts.prepare);
+    if (!plan.cases.empty())
+      fmt::print("\n---- cases.sbatch (sbatch{} cases.sbatch)\n{}",
+                 plan.preparations.empty() ? "" : " --dependency=afterok:<prepare> --kill-on-invalid-dep=yes",
+                 scripts.cases);
+    fmt::print("\n---- merge.sbatch (sbatch --dependency=afterany:<the jobs above> merge.sbatch)\n{}", scripts.merge);
+    fmt::print("\n(dry run: nothing written, nothing submitted)\n");
+    return 0;
+  }
+
+  std::filesystem::create_directories(folder / "logs");
+  std::filesystem::create_directories(folder / "shards");
+  {
+    std::ofstream copy(plan.study_file);
+    copy << study.source_text;
+    if (!copy.flush()) throw std::runtime_error(fmt::format("{}: cannot write", plan.study_file.string()));
+  }
+  cluster::write_plan(folder / "plan.tsv", plan);
+  const auto write_script = [&](const char* name, const std::string& text) {
+    const std::filesystem::path path = folder / name;
+    std::ofstream out(path);
+    out << text;
+    if (!out.flush()) throw std::runtime_error(fmt::format("{}: cannot write", path.string()));
+    std::filesystem::permissions(path, std::filesystem::perms::owner_exec, std::filesystem::perm_options::add);
+    return path;
+  };
+  std::vector<std::string> submitted;
+  try {
+    std::string after;  // the jobs the merge waits for
+    std::string prepare_id;
+    if (!plan.preparations.empty()) {
+      prepare_id = cluster::sbatch(write_script("prepare.sbatch", scripts.prepare), {});
+      submitted.push_back(prepare_id);
+      cluster::append_job(folder, {"prepare", prepare_id, unix_now(), static_cast<int>(plan.preparations.size())});
+      after += ":" + prepare_id;
+    }
+    if (!plan.cases.empty()) {
+      std::vector<std::string> dependency;
+      if (!prepare_id.empty()) dependency = {"--dependency=afterok:" + prepare_id, "--kill-on-invalid-dep=yes"};
+      const std::string cases_id = cluster::sbatch(write_script("cases.sbatch", scripts.cases), dependency);
+      submitted.push_back(cases_id);
+      cluster::append_job(folder, {"cases", cases_id, unix_now(), static_cast<int>(plan.cases.size())});
+      after += ":" + cases_id;
+    }
+    const std::string merge_id = cluster::sbatch(write_script("merge.sbatch", scripts.merge), {"--dependency=afterany" + after});
+    submitted.push_back(merge_id);
+    cluster::append_job(folder, {"merge", merge_id, unix_now(), 0});
+  } catch (const std::exception& e) {
+    cluster::scancel(submitted);
+    fmt::print(stderr, "{}\n{}", e.what(),
+               submitted.empty() ? "nothing was submitted\n"
+                                 : fmt::format("cancelled the jobs already submitted ({})\n", fmt::join(submitted, ", ")));
+    return 1;
+  }
+  fmt::print("submitted: {}\nfollow it with: {} study status {}\n", fmt::join(submitted, ", "), settings.triax.string(),
+             db.string());
+  return 0;
+}
+
+int study_task(const Arguments& args) {
+  const OptionReader options(args, {"part", "index", "threads"}, {"help"});
+  if (options.flag("help") || options.positionals().size() != 1) {
+    fmt::print("usage: triax study task SUBMISSION_FOLDER --part prepare|cases [--index I] [--threads N]\n"
+               "  One job of a cluster submission, as its batch script runs it (docs/cluster.md): the share of\n"
+               "  plan.tsv named by --part and --index, on a TBB pool of N threads, into its own shard database.\n");
+    if (!options.flag("help")) throw UsageError("expected a submission folder");
+    return 0;
+  }
+  const std::filesystem::path folder = std::filesystem::absolute(options.positionals()[0]);
+  const SubmissionPlan plan = cluster::read_plan(folder / "plan.tsv");
+  const std::string part_name = options.value("part").value_or("");
+  if (part_name != "prepare" && part_name != "cases")
+    throw UsageError(fmt::format("--part = '{}': give prepare or cases", part_name));
+  const cluster::Part part = part_name == "prepare" ? cluster::Part::prepare : cluster::Part::cases;
+  const std::vector<std::vector<std::string>>& shares = part == cluster::Part::prepare ? plan.preparations : plan.cases;
+  const long long index = options.integer("index", -1);
+  if (index < 0 || index >= static_cast<long long>(shares.size()))
+    throw UsageError(fmt::format("--index = {}: the {} job of this submission has array tasks 0 to {}", index, part_name,
+                                 static_cast<long long>(shares.size()) - 1));
+  StudyRunOptions run;
+  run.share = shares[static_cast<std::size_t>(index)];
+  const std::string share = cluster::share_name(part, static_cast<int>(index));
+  run.study_path = plan.study_file;
+  run.results_dir = plan.results_dir;
+  run.database_path = cluster::shard_path(folder, share);
+  run.journal = Journal::rollback;
+  run.progress_path = cluster::progress_path(folder, share);
+  run.task_name = share;
+  run.threads = static_cast<int>(options.integer("threads", plan.threads));
+  run.checkpoint_interval = plan.checkpoint_interval;
+  run.report = [last = std::chrono::steady_clock::now() - std::chrono::hours(1)](const std::string& line,
+                                                                                bool transient) mutable {
+    const auto now = std::chrono::steady_clock::now();
+    if (transient && now - last < std::chrono::seconds(10)) return;
+    if (transient) last = now;
+    fmt::print(stderr, "{}\n", line);
+  };
+  fmt::print(stderr, "{} of submission {}: {} nodes on {} threads, shard {}\n", share, folder.string(),
+             run.share.size(), run.threads, run.database_path.string());
+  StudyRunReport report;
+  try {
+    report = run_study(run);
+  } catch (const std::exception& e) {
+    TaskProgress failed;
+    failed.task = share;
+    failed.state = "failed";
+    failed.pid = ::getpid();
+    failed.message = e.what();
+    if (const char* job = std::getenv("SLURM_JOB_ID")) failed.job_id = job;
+    failed.nodes = static_cast<std::int64_t>(run.share.size());
+    failed.started_unix = failed.updated_unix = unix_now();
+    write_task_progress(run.progress_path, failed);
+    fmt::print(stderr, "{}: {}\n", share, e.what());
+    return 1;
+  }
+  fmt::print(stderr, "{}: {} nodes, {} done before, {} completed now, {} failed, {} left; wall {:.1f} s\n", share,
+             report.nodes, report.already_done, report.completed, report.failed, report.left, report.wall_seconds);
+  return report.failed > 0 || report.left > 0 ? 1 : 0;
+}
+
+int study_merge(const Arguments& args) {
+  const OptionReader options(args, {"db", "results"}, {"fit", "help"});
+  if (options.flag("help") || options.positionals().size() != 1) {
+    fmt::print("usage: triax study merge FILE|DB [--db PATH] [--results DIR] [--fit]\n"
+               "  Folds the shard databases of the study's finished cluster tasks into its database, by content\n"
+               "  key (docs/cluster.md): running it again changes nothing. Shards of tasks still in Slurm's queue\n"
+               "  are left for a later merge. --fit: then run the analysis (`triax fit`) once every case is done,\n"
+               "  if the merge brought anything new or the study has no fits yet.\n");
+    if (!options.flag("help")) throw UsageError("expected a study file or its database");
+    return 0;
+  }
+  const std::filesystem::path db = study_database(options.positionals()[0], options);
+  if (!std::filesystem::exists(db))
+    throw UsageError(fmt::format("no database {}: `triax study submit` creates it", db.string()));
+  const std::filesystem::path cluster_dir = cluster::cluster_folder(db);
+  const std::vector<std::filesystem::path> submissions = cluster::submission_folders(cluster_dir);
+  if (submissions.empty()) {
+    fmt::print("{}: no cluster runs to merge (no submissions in {})\n", db.string(), cluster_dir.string());
+    return 0;
+  }
+  const std::string study = cluster::read_plan(submissions.back() / "plan.tsv").study;
+  cluster::MergeReport merged;
+  std::int64_t cases = 0, done = 0, failed = 0;
+  bool has_fits = false;
+  {
+    ResultsStore store = ResultsStore::open(db);
+    merged = cluster::merge_shards(store, cluster_dir, cluster::slurm_liveness());
+    for (const NodeRecord& node : store.nodes(study)) {
+      if (node.kind != NodeKind::triaxial_case) continue;
+      ++cases;
+      done += node.status == NodeStatus::done ? 1 : 0;
+      failed += node.status == NodeStatus::failed ? 1 : 0;
+    }
+    has_fits = store.query(fmt::format("SELECT 1 FROM fits WHERE study = '{}' LIMIT 1", study)).rows.size() == 1;
+  }
+  print_merge(merged, cluster_dir);
+  fmt::print("study {}: {} of {} cases done, {} failed; this merge brought {} done and {} failed nodes\n", study, done,
+             cases, failed, merged.total.done, merged.total.failed);
+  if (!options.flag("fit")) return 0;
+  if (done < cases) {
+    fmt::print("fit: not yet, {} cases are not done; `triax study submit` runs what is missing\n", cases - done);
+    return 0;
+  }
+  if (!merged.total.changed() && has_fits) {
+    fmt::print("fit: up to date (nothing new since the last fit)\n");
+    return 0;
+  }
+  return fit_command({db.string(), "--study", study, "--quiet"});
+}
+
+void print_cluster_status(const std::filesystem::path& db) {
+  const std::filesystem::path cluster_dir = cluster::cluster_folder(db);
+  const std::vector<std::filesystem::path> submissions = cluster::submission_folders(cluster_dir);
+  if (submissions.empty()) return;
+  const std::filesystem::path folder = submissions.back();
+  const std::vector<SubmittedJob> jobs = cluster::read_jobs(folder);
+  SubmissionPlan plan;
+  try {
+    plan = cluster::read_plan(folder / "plan.tsv");
+  } catch (const std::exception& e) {
+    fmt::print("cluster: {}\n", e.what());
+    return;
+  }
+  std::vector<std::string> ids;
+  for (const SubmittedJob& job : jobs) ids.push_back(job.job_id);
+  const bool slurm = cluster::find_on_path("squeue").has_value();
+  const std::map<std::string, cluster::JobState> states = slurm ? cluster::job_states(ids) : std::map<std::string, cluster::JobState>{};
+  fmt::print("cluster: submission {} of {} ({}), {} jobs{}\n", folder.filename().string(), submissions.size(),
+             folder.string(), jobs.size(), slurm ? "" : "; Slurm's commands are not on PATH, states from the progress files");
+  QueryResult table;
+  table.columns = {"job", "share", "state", "waited", "host", "nodes", "done", "failed", "running_or_note"};
+  const auto add_row = [&](const SubmittedJob& job, const std::string& id, const std::string& share) {
+    const std::optional<TaskProgress> progress = read_task_progress(cluster::progress_path(folder, share));
+    std::string state = "?";
+    const auto found = states.find(id);
+    if (found != states.end()) {
+      state = found->second.state;
+      if (found->second.state == "PENDING" && !found->second.reason.empty()) state += " (" + found->second.reason + ")";
+    } else if (progress) {
+      state = progress->state == "running" ? "ended without its final report (killed?)" : "ended (" + progress->state + ")";
+    } else if (slurm) {
+      state = "not known to Slurm any more";
+    }
+    std::vector<std::string> row{id, share, state, "", "", "", "", "", ""};
+    if (progress) {
+      if (progress->started_unix > 0) row[3] = seconds_text(std::max(0.0, progress->started_unix - job.submitted_unix));
+      row[4] = progress->host;
+      row[5] = std::to_string(progress->nodes);
+      row[6] = std::to_string(progress->done);
+      row[7] = std::to_string(progress->failed);
+      row[8] = !progress->message.empty() ? progress->message : progress->running;
+    }
+    table.rows.push_back(std::move(row));
+  };
+  for (const SubmittedJob& job : jobs) {
+    if (job.part == "prepare" || job.part == "cases") {
+      const cluster::Part part = job.part == "prepare" ? cluster::Part::prepare : cluster::Part::cases;
+      for (int t = 0; t < job.array_size; ++t)
+        add_row(job, fmt::format("{}_{}", job.job_id, t), cluster::share_name(part, t));
+    } else {
+      const auto found = states.find(job.job_id);
+      table.rows.push_back({job.job_id, "merge", found != states.end() ? found->second.state : "ended", "", "", "", "", "", ""});
+    }
+  }
+  print_table(table, false);
+  fmt::print("(the table below is the study database; shards reach it with `triax study merge`)\n\n");
+}
+
+}  // namespace triax::cli

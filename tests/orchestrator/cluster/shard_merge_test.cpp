@@ -1,0 +1,215 @@
+// Folding cluster shards into a study database (docs/cluster.md): only nodes a shard ran itself
+// are folded, a done node is never replaced, a failure yields to a later success and never
+// returns after a retry, folding again changes no byte, a task killed inside a completion leaves
+// nothing to fold, and the shard itself is never written by the merge. The databases are read
+// through raw sqlite3 connections, not through the store under test.
+#include "orchestrator/cluster/shard_merge.h"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <iterator>
+#include <sstream>
+
+#include "orchestrator/cluster/submission.h"
+#include "tests/orchestrator/store/store_fixtures.h"
+
+namespace triax {
+namespace {
+
+using namespace triax::test;  // NOLINT: the store fixtures
+
+std::string bytes_of(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+/// A shard as a cluster task leaves it: the preparation p made elsewhere, case a done, case b
+/// claimed and left running (its task was killed), written with a rollback journal.
+fs::path typical_shard(const fs::path& path, double q_peak = 1.5e6) {
+  StoreOptions options;
+  options.journal = Journal::rollback;
+  ResultsStore shard = ResultsStore::open(path, options);
+  shard.register_study("s", "s.toml", "", {preparation_node("p"), case_node("a", "p"), case_node("b", "p")});
+  shard.mark_done_elsewhere("p", "results/preparations/p.prepared");
+  EXPECT_TRUE(shard.claim_node("a", "task", 60.0));
+  SummaryRecord summary;
+  summary.peak_q_pa = q_peak;
+  shard.complete_case("a", "task", example_case_record(), summary, downsample_shear_curve(synthetic_shear(400, 100), 30),
+                      {.wall_seconds = 3.0, .output_path = "results/cases/a.h5"});
+  EXPECT_TRUE(shard.claim_node("b", "task", 60.0));
+  return path;
+}
+
+ResultsStore study_database(const fs::path& path) {
+  ResultsStore study = ResultsStore::open(path);
+  study.register_study("s", "s.toml", "", {preparation_node("p"), case_node("a", "p"), case_node("b", "p")});
+  return study;
+}
+
+TEST(ShardFold, CopiesOnlyTheNodesTheShardRanAndTheirCaseRows) {
+  const ScratchFolder folder;
+  const fs::path shard = typical_shard(folder.file("shard.sqlite"));
+  EXPECT_EQ(raw_scalar(shard, "PRAGMA journal_mode"), "delete");
+  const fs::path database = folder.file("study.sqlite");
+  ResultsStore study = study_database(database);
+
+  const ShardFold fold = study.fold_shard(shard);
+  EXPECT_EQ(fold.done, 1);
+  EXPECT_EQ(fold.failed, 0);
+  EXPECT_EQ(raw_scalar(database, "SELECT group_concat(key || ' ' || status || ' ' || attempts, ', ') FROM "
+                                 "(SELECT * FROM nodes ORDER BY key)"),
+            "a done 1, b pending 0, p pending 0");  // p was made elsewhere, b never finished
+  EXPECT_EQ(raw_scalar(database, "SELECT output_path || ' ' || wall_seconds FROM nodes WHERE key = 'a'"),
+            "results/cases/a.h5 3.0");
+  EXPECT_EQ(raw_scalar(database, "SELECT peak_q_pa FROM case_summaries WHERE key = 'a'"), "1500000.0");
+  EXPECT_EQ(raw_scalar(database, "SELECT count(*) FROM case_curves WHERE key = 'a'"), "30");
+  EXPECT_EQ(raw_scalar(database, "SELECT density FROM cases WHERE key = 'a'"), "loose");
+  EXPECT_EQ(raw_scalar(database, "PRAGMA foreign_key_check"), "");
+}
+
+TEST(ShardFold, FoldingAgainChangesNoByte) {
+  const ScratchFolder folder;
+  const fs::path shard = typical_shard(folder.file("shard.sqlite"));
+  const fs::path database = folder.file("study.sqlite");
+  EXPECT_TRUE(study_database(database).fold_shard(shard).changed());
+  const std::string after_first = bytes_of(database);  // the store is closed: the WAL is checkpointed
+  EXPECT_FALSE(ResultsStore::open(database).fold_shard(shard).changed());
+  EXPECT_EQ(bytes_of(database), after_first);
+}
+
+TEST(ShardFold, NeverReplacesADoneNode) {
+  const ScratchFolder folder;
+  const fs::path first = typical_shard(folder.file("first.sqlite"), 1.5e6);
+  const fs::path second = typical_shard(folder.file("second.sqlite"), 9.9e6);  // the same key, other numbers
+  ResultsStore study = study_database(folder.file("study.sqlite"));
+  EXPECT_EQ(study.fold_shard(first).done, 1);
+  EXPECT_EQ(study.fold_shard(second).done, 0);
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT peak_q_pa FROM case_summaries WHERE key = 'a'"), "1500000.0");
+}
+
+TEST(ShardFold, AFailureYieldsToALaterSuccessAndNeverReturnsAfterARetry) {
+  const ScratchFolder folder;
+  const ManualClock clock;
+  StoreOptions options = clock.options();
+  options.journal = Journal::rollback;
+  const fs::path failed_shard = folder.file("failed.sqlite");
+  {
+    ResultsStore shard = ResultsStore::open(failed_shard, options);
+    shard.register_study("s", "s.toml", "", {case_node("c")});
+    ASSERT_TRUE(shard.claim_node("c", "task", 60.0));
+    shard.release_failed("c", "task", "servo diverged", 2.0);
+  }
+  StoreOptions study_options = clock.options();
+  ResultsStore study = ResultsStore::open(folder.file("study.sqlite"), study_options);
+  study.register_study("s", "s.toml", "", {case_node("c")});
+  EXPECT_EQ(study.fold_shard(failed_shard).failed, 1);
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT status || ': ' || failure FROM nodes WHERE key = 'c'"),
+            "failed: servo diverged");
+  EXPECT_FALSE(study.fold_shard(failed_shard).changed());
+
+  // --retry-failed makes it pending; the old failure must not come back with the next merge.
+  EXPECT_EQ(study.reset_failed("s"), 1);
+  EXPECT_FALSE(study.fold_shard(failed_shard).changed());
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT status FROM nodes WHERE key = 'c'"), "pending");
+
+  // A later shard that finished it wins.
+  clock.set(clock.seconds->load() + 100.0);
+  const fs::path done_shard = folder.file("done.sqlite");
+  {
+    ResultsStore shard = ResultsStore::open(done_shard, options);
+    shard.register_study("s", "s.toml", "", {case_node("c")});
+    ASSERT_TRUE(shard.claim_node("c", "task", 60.0));
+    shard.complete_case("c", "task", example_case_record(), SummaryRecord{}, {}, {.wall_seconds = 1.0, .output_path = {}});
+  }
+  EXPECT_EQ(study.fold_shard(done_shard).done, 1);
+  EXPECT_FALSE(study.fold_shard(failed_shard).changed());  // done stays done
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT status || ' ' || attempts FROM nodes WHERE key = 'c'"), "done 2");
+}
+
+TEST(ShardFold, AddsNodesTheStudyDatabaseDoesNotKnow) {
+  const ScratchFolder folder;
+  const fs::path shard = typical_shard(folder.file("shard.sqlite"));
+  ResultsStore study = ResultsStore::open(folder.file("empty.sqlite"));
+  EXPECT_EQ(study.fold_shard(shard).done, 1);
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT status || ' ' || label FROM nodes WHERE key = 'a'"), "done case a");
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT count(*) FROM nodes"), "1");
+}
+
+TEST(ShardFold, RefusesAFileThatIsNotAShard) {
+  const ScratchFolder folder;
+  ResultsStore study = ResultsStore::open(folder.file("study.sqlite"));
+  EXPECT_NE(error_of([&] { study.fold_shard(folder.file("absent.sqlite")); }).find("no such file"), std::string::npos);
+  raw_execute(folder.file("other.sqlite"), "CREATE TABLE t (x); INSERT INTO t VALUES (1)");
+  EXPECT_NE(error_of([&] { study.fold_shard(folder.file("other.sqlite")); }).find("not a triax results database"),
+            std::string::npos);
+}
+
+/// A submission folder of the cluster layout with one shard, `cases-000`.
+fs::path submission_with_shard(const fs::path& cluster) {
+  const fs::path submission = cluster / "001";
+  fs::create_directories(submission / "shards");
+  return cluster::shard_path(submission, cluster::share_name(cluster::Part::cases, 0));
+}
+
+TEST(ShardMerge, ATaskKilledInsideACompletionLeavesNothingToFoldAndItsShardUntouched) {
+  const ScratchFolder folder;
+  const fs::path cluster = folder.file("s.cluster");
+  const fs::path shard = submission_with_shard(cluster);
+  {
+    StoreOptions options;
+    options.journal = Journal::rollback;
+    ResultsStore::open(shard, options).register_study("s", "s.toml", "", {case_node("a")});
+  }
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    StoreOptions options;
+    options.journal = Journal::rollback;
+    options.before_completion_commit = [] { raise(SIGKILL); };
+    try {
+      ResultsStore store = ResultsStore::open(shard, options);
+      if (store.claim_node("a", "doomed", 60.0))
+        store.complete_case("a", "doomed", example_case_record(), SummaryRecord{},
+                            downsample_shear_curve(synthetic_shear(400, 100), 30), {.wall_seconds = 1.0, .output_path = {}});
+    } catch (...) {
+    }
+    _exit(2);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL);
+  // Killed mid-transaction: the shard has its hot journal beside it.
+  ASSERT_TRUE(fs::exists(shard.string() + "-journal"));
+  const std::string shard_bytes = bytes_of(shard), journal_bytes = bytes_of(shard.string() + "-journal");
+
+  ResultsStore study = ResultsStore::open(folder.file("s.sqlite"));
+  study.register_study("s", "s.toml", "", {case_node("a")});
+  const cluster::MergeReport report = cluster::merge_shards(study, cluster, {});
+  ASSERT_EQ(report.shards.size(), 1u);
+  EXPECT_TRUE(report.shards[0].folded) << report.shards[0].why;
+  EXPECT_FALSE(report.total.changed());
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT status FROM nodes WHERE key = 'a'"), "pending");
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT count(*) FROM case_curves"), "0");
+  EXPECT_EQ(bytes_of(shard), shard_bytes);
+  EXPECT_EQ(bytes_of(shard.string() + "-journal"), journal_bytes);
+}
+
+TEST(ShardMerge, LeavesTheShardsOfLiveTasksForLater) {
+  const ScratchFolder folder;
+  const fs::path cluster = folder.file("s.cluster");
+  typical_shard(submission_with_shard(cluster));
+  ResultsStore study = study_database(folder.file("s.sqlite"));
+  const cluster::MergeReport left = cluster::merge_shards(study, cluster, [](const fs::path&, const std::string&) { return true; });
+  ASSERT_EQ(left.shards.size(), 1u);
+  EXPECT_FALSE(left.shards[0].folded);
+  EXPECT_NE(left.shards[0].why.find("still running"), std::string::npos);
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT status FROM nodes WHERE key = 'a'"), "pending");
+  EXPECT_EQ(cluster::merge_shards(study, cluster, {}).total.done, 1);
+}
+
+}  // namespace
+}  // namespace triax
