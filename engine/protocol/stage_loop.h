@@ -86,6 +86,14 @@ class StageFailure : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Thrown when a run stops because StageHooks::stop_requested said so, after its checkpoint (when
+/// checkpoints are on) has saved the state of that very step: not a failure, the run continues
+/// from there.
+class RunStopped : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 /// Reference lengths of the shear (εa, εv are measured from them).
 struct StrainOrigin {
   double axial_edge = 0.0;  ///< Lz0, m
@@ -143,6 +151,9 @@ struct StageHooks {
   std::function<void(const SeriesRow&)> record;       ///< each recorded row
   std::function<void(const Progress&)> progress;      ///< after each record
   std::function<void(const StageCursor&)> checkpoint;  ///< asked every checkpoint_interval steps
+  /// Polled at every record, after the step's record: true = checkpoint now, then throw RunStopped
+  /// (e.g. on SIGTERM at a cluster job's time limit).
+  std::function<bool()> stop_requested;
   std::function<void(const BondBreakEvent&, double axial_strain)> bond_break;  ///< each bond that breaks
   std::function<void(const std::string&)> warning;  ///< something the user should know
   /// Polled at every record: the threads the scene may use now (e.g. more at a sweep's tail).
@@ -258,8 +269,13 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
         throw StageFailure(fmt::format("{}: servo did not reach a steady state at {:.6g} Pa within {} steps",
                                        stage_name(stage), rule.target_pressure, rule.max_steps));
     }
-    if (hooks.checkpoint && hooks.checkpoint_interval > 0 && steps % hooks.checkpoint_interval == 0)
-      hooks.checkpoint(cursor);
+    const bool checkpoint_now = hooks.checkpoint && hooks.checkpoint_interval > 0 && steps % hooks.checkpoint_interval == 0;
+    if (checkpoint_now) hooks.checkpoint(cursor);
+    if (record_now && hooks.stop_requested && hooks.stop_requested()) {
+      if (hooks.checkpoint && !checkpoint_now) hooks.checkpoint(cursor);
+      throw RunStopped(fmt::format("stopped on request at step {} ({}){}", sim.step_count(), stage_name(stage),
+                                   hooks.checkpoint ? ", checkpointed there" : ", without a checkpoint"));
+    }
   }
 }
 

@@ -1,7 +1,11 @@
 // `triax study submit|task|merge` and the cluster part of `triax study status`: a study run as
 // Slurm jobs, each writing its own shard, folded into the study database (docs/cluster.md).
+#include <signal.h>
 #include <unistd.h>
 
+#include <atomic>
+
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -27,6 +31,20 @@ namespace {
 
 using cluster::SubmissionPlan;
 using cluster::SubmittedJob;
+
+// SIGTERM (scancel, a job's time limit; SIGKILL follows after Slurm's KillWait) or SIGINT: the
+// running cases checkpoint at their next record and the task ends.
+std::atomic<bool> termination_requested{false};
+static_assert(std::atomic<bool>::is_always_lock_free, "set from a signal handler");
+extern "C" void request_termination(int) { termination_requested.store(true); }
+
+void stop_on_termination_signals() {
+  struct sigaction action {};
+  action.sa_handler = request_termination;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGTERM, &action, nullptr);
+  sigaction(SIGINT, &action, nullptr);
+}
 
 std::string seconds_text(double seconds) {
   if (seconds < 10.0) return fmt::format("{:.2f} s", seconds);
@@ -322,6 +340,8 @@ int study_task(const Arguments& args) {
     if (transient) last = now;
     fmt::print(stderr, "{}\n", line);
   };
+  run.stop_requested = [] { return termination_requested.load(std::memory_order_relaxed); };
+  stop_on_termination_signals();
   fmt::print(stderr, "{} of submission {}: {} nodes on {} threads, shard {}\n", share, folder.string(),
              run.share.size(), run.threads, run.database_path.string());
   StudyRunReport report;
@@ -342,6 +362,11 @@ int study_task(const Arguments& args) {
   }
   fmt::print(stderr, "{}: {} nodes, {} done before, {} completed now, {} failed, {} left; wall {:.1f} s\n", share,
              report.nodes, report.already_done, report.completed, report.failed, report.left, report.wall_seconds);
+  if (report.stopped) {
+    fmt::print(stderr, "{}: stopped by a signal; the cases it was running are checkpointed, and submitting the "
+                       "study again continues them\n", share);
+    return 128 + SIGTERM;
+  }
   return report.failed > 0 || report.left > 0 ? 1 : 0;
 }
 
@@ -366,6 +391,7 @@ int study_merge(const Arguments& args) {
     return 0;
   }
   const std::string study = cluster::read_plan(submissions.back() / "plan.tsv").study;
+  const auto started = std::chrono::steady_clock::now();
   cluster::MergeReport merged;
   std::int64_t cases = 0, done = 0, failed = 0;
   bool has_fits = false;
@@ -381,8 +407,10 @@ int study_merge(const Arguments& args) {
     has_fits = store.query(fmt::format("SELECT 1 FROM fits WHERE study = '{}' LIMIT 1", study)).rows.size() == 1;
   }
   print_merge(merged, cluster_dir);
-  fmt::print("study {}: {} of {} cases done, {} failed; this merge brought {} done and {} failed nodes\n", study, done,
-             cases, failed, merged.total.done, merged.total.failed);
+  fmt::print("study {}: {} of {} cases done, {} failed; this merge brought {} done and {} failed nodes "
+             "({} shards in {:.3f} s)\n",
+             study, done, cases, failed, merged.total.done, merged.total.failed, merged.shards.size(),
+             std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
   if (!options.flag("fit")) return 0;
   if (done < cases) {
     fmt::print("fit: not yet, {} cases are not done; `triax study submit` runs what is missing\n", cases - done);

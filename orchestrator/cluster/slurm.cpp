@@ -175,8 +175,11 @@ std::map<std::string, JobState> job_states(const std::vector<std::string>& job_i
       const std::vector<std::string> f = split(line, '|');
       if (f.size() >= 3 && !states.count(f[0])) states[f[0]] = {split(f[1], ' ').front(), f[2], "sacct"};
     }
-  // The controller remembers ended jobs for a few minutes (MinJobAge).
+  // The controller remembers ended jobs for a few minutes (MinJobAge); asked for every job but a
+  // single one the queue or accounting already answered for (an array's ended tasks leave the queue
+  // one by one).
   for (const std::string& id : job_ids) {
+    if (states.count(id)) continue;
     const CommandOutput shown = run_command({"scontrol", "-o", "show", "job", id});
     if (shown.exit_code != 0) continue;
     for (const std::string& line : lines_of(shown.out)) {

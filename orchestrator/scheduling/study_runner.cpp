@@ -126,6 +126,7 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
     std::lock_guard lock(shared.report_mutex);
     shared.running[node.key].stage = stage;
   };
+  if (shared.options.stop_requested) run.hooks.stop_requested = shared.options.stop_requested;
   run.hooks.warning = [&](const std::string& message) { shared.say(fmt::format("{}: warning: {}", node.label, message), false); };
 
   if (stage_node->kind == StageKind::preparation) {
@@ -194,7 +195,7 @@ void worker(Shared& shared) {
   StoreOptions store_options;
   store_options.journal = shared.options.journal;
   ResultsStore store = ResultsStore::open(shared.options.database_path, store_options);
-  while (!shared.stop) {
+  while (!shared.stop && !(shared.options.stop_requested && shared.options.stop_requested())) {
     std::optional<NodeRecord> node = store.claim_next(shared.study.name, shared.owner, shared.options.lease_seconds);
     if (!node) {
       // Nothing claimable: the study is finished, or waits on nodes other workers (or another
@@ -236,6 +237,10 @@ void worker(Shared& shared) {
                              std::chrono::duration<double>(Clock::now() - started).count()),
                  false);
     } catch (const LeaseLost& e) {
+      shared.say(fmt::format("{}: {}", node->label, e.what()), false);
+    } catch (const RunStopped& e) {
+      // Left running under its lease: the next run continues it from the checkpoint just written.
+      shared.stop = true;
       shared.say(fmt::format("{}: {}", node->label, e.what()), false);
     } catch (const std::exception& e) {
       ++shared.failed_now;
@@ -410,7 +415,8 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
     throw;
   }
   stop_monitor();
-  write_progress("finished");
+  const bool stopped = shared.stop || (options.stop_requested && options.stop_requested());
+  write_progress(stopped ? "stopped" : "finished");
 
   StudyRunReport report;
   report.threads = threads;
@@ -432,6 +438,7 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
   }
   report.already_done = shared.done_before;
   report.completed = shared.completed;
+  report.stopped = stopped;
   return report;
 }
 

@@ -32,7 +32,10 @@ struct StudyRunOptions {
   std::vector<std::string> share;
   Journal journal = Journal::wal;         ///< of the database: rollback for a task's shard
   std::filesystem::path progress_path;    ///< empty: none; else rewritten every 2 s (TaskProgress)
-  std::string task_name;                  ///< written into the progress file, e.g. "task-002"
+  std::string task_name;                  ///< written into the progress file, e.g. "cases-002"
+  /// Polled while nodes run: true = each running node checkpoints at its next record and stops
+  /// (it stays `running` under its lease, to be continued later), and no new node starts.
+  std::function<bool()> stop_requested;
 };
 
 struct StudyRunReport {
@@ -41,6 +44,7 @@ struct StudyRunReport {
   std::int64_t completed = 0;    ///< finished by this run
   std::int64_t failed = 0;       ///< failed during this run or earlier (not retried)
   std::int64_t left = 0;         ///< neither done nor failed at the end (held by another runner)
+  bool stopped = false;          ///< stop_requested ended the run early
   double wall_seconds = 0.0;
   double preparation_core_seconds = 0.0;  ///< wall time × threads spent in preparations
   double case_core_seconds = 0.0;         ///< wall time × threads spent in cases

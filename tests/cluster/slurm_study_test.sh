@@ -2,7 +2,8 @@
 # A study on a real one-node Slurm cluster (docs/cluster.md), against a local run of the same study:
 #   1. submitted as arrays of 3 tasks, the merged database holds the local run's results, bit for bit;
 #   2. one array task cancelled mid-case (scancel), the study resubmitted: only the missing cases run,
-#      the cancelled case continues from its checkpoint, and the results are complete and equal again;
+#      the cancelled case continues from the checkpoint its task wrote on SIGTERM, and the results are
+#      complete and equal again;
 #   3. merging again changes neither the content nor a byte of the database.
 # Usage: slurm_study_test.sh TRIAX SOURCE_DIR. Needs root, Slurm (slurm-wlm, munge) and the cluster
 # starter ../shared/slurm/local-cluster.sh beside the source folder; where one is missing the test
@@ -107,8 +108,14 @@ echo "cases done after the cancel: $done_after_cancel of 6"
 grep -q "0 preparations and $((6 - done_after_cancel)) of 6 cases to run" submit-b2.log ||
   fail "the resubmission does not run exactly the $((6 - done_after_cancel)) missing cases"
 wait_for_jobs b/cluster-small.cluster/002 300
-grep -h "continuing from its checkpoint" b/cluster-small.cluster/002/logs/cases-*.log ||
-  fail "no case of the resubmission continued from the cancelled task's checkpoint"
+# scancel sends SIGTERM: the task checkpoints the step it is at and ends; the resubmission
+# continues from that very step.
+stopped_at=$(grep -ho "stopped on request at step [0-9]*" "$folder/logs/cases-${victim}.log" | grep -o "[0-9]*$" || true)
+[[ -n $stopped_at ]] || fail "the cancelled task did not checkpoint on SIGTERM"
+continued_at=$(grep -ho "continuing from its checkpoint at step [0-9]*" b/cluster-small.cluster/002/logs/cases-*.log |
+  grep -o "[0-9]*$" || true)
+echo "the cancelled task stopped at step $stopped_at; the resubmission continued from step $continued_at"
+[[ $continued_at == "$stopped_at" ]] || fail "the resubmission did not continue from the cancelled task's checkpoint"
 /usr/bin/python3 "$compare" local/cluster-small.sqlite b/cluster-small.sqlite
 
 before=$(sha256sum b/cluster-small.sqlite | cut -d' ' -f1)

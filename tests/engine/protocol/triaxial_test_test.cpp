@@ -116,6 +116,49 @@ INSTANTIATE_TEST_SUITE_P(Cuts, Resume,
                                                      static_cast<int>(StageId::compression_to_confinement)},
                                            std::pair{static_cast<int>(StageId::shear), static_cast<int>(StageId::shear)}));
 
+TEST(TriaxialTest, AStopRequestCheckpointsThatStepAndTheResumedRunEqualsTheUninterruptedOne) {
+  const CaseDescription d = small_case(20.0);
+  RunOptions plain;
+  plain.hooks.record_interval = 250;
+  std::vector<SeriesRow> reference;
+  run_triaxial_test(d, plain, &reference);
+  // A recorded step in the middle of the shear.
+  const std::int64_t middle =
+      middle_of_stages(reference, static_cast<int>(StageId::shear), static_cast<int>(StageId::shear));
+  std::int64_t stop_at = -1;
+  for (const SeriesRow& row : reference)
+    if (stop_at < 0 && row.stage == static_cast<int>(StageId::shear) && row.step >= middle) stop_at = row.step;
+  ASSERT_GT(stop_at, 0);
+
+  const std::filesystem::path checkpoint = scratch("stop.ckp");
+  std::filesystem::remove(checkpoint);
+  RunOptions stopping = plain;
+  stopping.checkpoint_path = checkpoint;
+  stopping.checkpoint_interval = 1'000'000'007;  // never reached: only the stop checkpoints
+  std::int64_t last_recorded = -1;
+  stopping.hooks.record = [&](const SeriesRow& row) { last_recorded = row.step; };
+  stopping.hooks.stop_requested = [&] { return last_recorded >= stop_at; };
+  std::vector<SeriesRow> before_stop;
+  EXPECT_THROW(run_triaxial_test(d, stopping, &before_stop), RunStopped);
+  ASSERT_TRUE(std::filesystem::exists(checkpoint));
+
+  RunOptions resume = plain;
+  resume.checkpoint_path = checkpoint;
+  resume.checkpoint_interval = stopping.checkpoint_interval;
+  std::int64_t resumed_from = -1;
+  resume.resumed = [&](std::int64_t step) { resumed_from = step; };
+  std::vector<SeriesRow> after_stop;
+  run_triaxial_test(d, resume, &after_stop);
+  std::filesystem::remove(checkpoint);
+  EXPECT_EQ(resumed_from, stop_at);  // not a step earlier: nothing is computed twice
+  std::vector<SeriesRow> joined;
+  for (const SeriesRow& row : reference)
+    if (row.step <= stop_at) joined.push_back(row);
+  for (const SeriesRow& row : after_stop)
+    if (row.step > stop_at) joined.push_back(row);
+  expect_same_rows(reference, joined);
+}
+
 TEST(TriaxialTest, CaseFromAPreparedSampleEqualsTheCaseFromScratch) {
   const std::filesystem::path prepared = scratch("prepared.ckp");
   std::filesystem::remove(prepared);
