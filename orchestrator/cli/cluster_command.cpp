@@ -80,8 +80,9 @@ std::vector<std::string> live_submissions(const std::filesystem::path& cluster_d
   return live;
 }
 
-/// Nodes of the study to run: cases not done (nor failed, unless retried) and the preparations
-/// they need that are not done.
+/// Nodes of the study to run: cases neither done, nor failed (unless retried), nor held by a live
+/// lease of a runner on the study database (`triax study run`), and the preparations they need
+/// that are not done. `blocked` gets the labels of the cases left out that are not done.
 std::set<std::string> nodes_to_run(const StageGraph& graph, const std::map<std::string, NodeStatus>& status,
                                    bool retry_failed, std::vector<std::string>& blocked) {
   const auto state = [&](const std::string& key) {
@@ -92,6 +93,10 @@ std::set<std::string> nodes_to_run(const StageGraph& graph, const std::map<std::
   for (const StageNode* node : graph.of_kind(StageKind::triaxial_case)) {
     const NodeStatus own = state(node->key);
     if (own == NodeStatus::done || (own == NodeStatus::failed && !retry_failed)) continue;
+    if (own == NodeStatus::running) {  // expired leases were reset before: this one is live
+      blocked.push_back(node->label + " (being run by `triax study run` on the study database)");
+      continue;
+    }
     bool startable = true;
     for (const std::string& dependency : node->depends_on) {
       const NodeStatus of_dependency = state(dependency);
@@ -99,7 +104,7 @@ std::set<std::string> nodes_to_run(const StageGraph& graph, const std::map<std::
       else if (of_dependency != NodeStatus::done) run.insert(dependency);
     }
     if (startable) run.insert(node->key);
-    else blocked.push_back(node->label);
+    else blocked.push_back(node->label + " (its preparation failed; --retry-failed runs it again)");
   }
   return run;
 }
@@ -193,7 +198,10 @@ int study_submit(const Arguments& args) {
     store.reset_interrupted();
     for (const NodeRecord& node : store.nodes(study.name)) status[node.key] = node.status;
   } else if (std::filesystem::exists(db)) {
-    for (const NodeRecord& node : ResultsStore::open_read_only(db).nodes(study.name)) status[node.key] = node.status;
+    for (const NodeRecord& node : ResultsStore::open_read_only(db).nodes(study.name)) {
+      const bool expired = node.status == NodeStatus::running && node.lease_expires && *node.lease_expires <= unix_now();
+      status[node.key] = expired ? NodeStatus::pending : node.status;  // as reset_interrupted would
+    }
     if (!cluster::submission_folders(cluster_dir).empty())
       fmt::print("(dry run: the shards of earlier submissions are not merged, so their finished nodes count as "
                  "missing here)\n");
@@ -201,7 +209,7 @@ int study_submit(const Arguments& args) {
   std::vector<std::string> blocked;
   const std::set<std::string> to_run = nodes_to_run(graph, status, options.flag("retry-failed"), blocked);
   for (const std::string& label : blocked)
-    fmt::print("not submitted: {} (its preparation failed; --retry-failed runs it again)\n", label);
+    fmt::print("not submitted: {}\n", label);
   const std::size_t case_count = graph.of_kind(StageKind::triaxial_case).size();
   std::size_t cases_to_run = 0;
   for (const std::string& key : to_run) cases_to_run += graph.find(key)->kind == StageKind::triaxial_case ? 1 : 0;

@@ -10,7 +10,7 @@
 namespace triax {
 
 struct TaskProgress {
-  std::string task;              ///< which share, e.g. "prepare" or "task-002"
+  std::string task;              ///< which share, e.g. "prepare-000" or "cases-002"
   std::string state;             ///< "running", "finished" or "failed"
   std::string host;              ///< machine it runs on
   std::int64_t pid = 0;          ///< its process id there
