@@ -41,6 +41,7 @@ extern "C" void request_termination(int) { termination_requested.store(true); }
 void stop_on_termination_signals() {
   struct sigaction action {};
   action.sa_handler = request_termination;
+  action.sa_flags = SA_RESTART;
   sigemptyset(&action.sa_mask);
   sigaction(SIGTERM, &action, nullptr);
   sigaction(SIGINT, &action, nullptr);
@@ -65,29 +66,75 @@ void print_merge(const cluster::MergeReport& report, const std::filesystem::path
   }
 }
 
-/// The submissions of `cluster_dir` whose jobs are still in Slurm's queue, as "001 (cases 12_1 RUNNING, …)".
-std::vector<std::string> live_submissions(const std::filesystem::path& cluster_dir) {
+/// The submissions of `cluster_dir` whose jobs are still in Slurm's queue, as "001 (12_1 RUNNING, …)",
+/// leaving out the job `except` (the merge job asking about its own submission). Throws UsageError
+/// when Slurm does not answer: then no one can tell.
+std::vector<std::string> live_submissions(const std::filesystem::path& cluster_dir, const std::string& except = {}) {
   std::vector<std::string> live;
   for (const std::filesystem::path& folder : cluster::submission_folders(cluster_dir)) {
     const std::vector<SubmittedJob> jobs = cluster::read_jobs(folder);
     std::vector<std::string> ids;
     for (const SubmittedJob& job : jobs) ids.push_back(job.job_id);
+    const auto states = cluster::job_states(ids);
+    if (!states)
+      throw UsageError("Slurm's controller does not answer (squeue fails), so whether the study's jobs still run "
+                       "cannot be told; try again when it answers");
     std::string listed;
-    for (const auto& [id, state] : cluster::job_states(ids))
-      if (cluster::is_live(state.state)) listed += fmt::format("{}{} {}", listed.empty() ? "" : ", ", id, state.state);
+    for (const auto& [id, state] : *states)
+      if (cluster::is_live(state.state) && id != except)
+        listed += fmt::format("{}{} {}", listed.empty() ? "" : ", ", id, state.state);
     if (!listed.empty()) live.push_back(fmt::format("{} ({})", folder.filename().string(), listed));
   }
   return live;
+}
+
+/// Throws UsageError when a merge job of the study (other than this process's own job) is running:
+/// two merges would write the study database from two machines at once.
+void refuse_while_merging(const std::filesystem::path& cluster_dir, const std::filesystem::path& db) {
+  if (!cluster::find_on_path("squeue")) return;
+  const char* own = std::getenv("SLURM_JOB_ID");
+  for (const std::filesystem::path& folder : cluster::submission_folders(cluster_dir))
+    for (const SubmittedJob& job : cluster::read_jobs(folder)) {
+      if (job.part != "merge" || (own && job.job_id == own)) continue;
+      const auto states = cluster::job_states({job.job_id});
+      if (!states)
+        throw UsageError("Slurm's controller does not answer (squeue fails), so whether a merge job of the study is "
+                         "running cannot be told; try again when it answers");
+      const auto found = states->find(job.job_id);
+      if (found != states->end() && cluster::is_live(found->second.state) && found->second.state != "PENDING")
+        throw UsageError(fmt::format("the merge job {} of {} is {}: let it finish (it merges the same shards)",
+                                     job.job_id, db.string(), found->second.state));
+    }
+}
+
+/// Throws UsageError naming the study's live submissions, if any (where Slurm's commands exist).
+void refuse_while_jobs_run(const std::filesystem::path& cluster_dir, const std::filesystem::path& db,
+                           const std::string& doing, const std::string& except = {}) {
+  if (!cluster::find_on_path("squeue") || cluster::submission_folders(cluster_dir).empty()) return;
+  const std::vector<std::string> live = live_submissions(cluster_dir, except);
+  if (live.empty()) return;
+  std::string list;
+  for (const std::string& submission : live) list += "\n  submission " + submission;
+  throw UsageError(fmt::format("{} still has jobs in Slurm's queue:{}\nWait for them to end (triax study status {}) "
+                               "or cancel them (scancel), then {}: the study's cases must not run twice at once, "
+                               "nor its database be written from two machines.",
+                               db.string(), list, db.string(), doing));
 }
 
 /// Nodes of the study to run: cases neither done, nor failed (unless retried), nor held by a live
 /// lease of a runner on the study database (`triax study run`), and the preparations they need
 /// that are not done. `blocked` gets the labels of the cases left out that are not done.
 std::set<std::string> nodes_to_run(const StageGraph& graph, const std::map<std::string, NodeStatus>& status,
-                                   bool retry_failed, std::vector<std::string>& blocked) {
+                                   bool retry_failed, const std::filesystem::path& results,
+                                   std::vector<std::string>& blocked) {
   const auto state = [&](const std::string& key) {
     const auto found = status.find(key);
-    return found == status.end() ? NodeStatus::pending : found->second;
+    const NodeStatus stored = found == status.end() ? NodeStatus::pending : found->second;
+    // A preparation recorded done whose prepared sample has gone is made again.
+    if (stored == NodeStatus::done && graph.find(key)->kind == StageKind::preparation &&
+        !std::filesystem::exists(prepared_sample_path(results, key)))
+      return NodeStatus::pending;
+    return stored;
   };
   std::set<std::string> run;
   for (const StageNode* node : graph.of_kind(StageKind::triaxial_case)) {
@@ -98,15 +145,31 @@ std::set<std::string> nodes_to_run(const StageGraph& graph, const std::map<std::
       continue;
     }
     bool startable = true;
+    std::string why;
     for (const std::string& dependency : node->depends_on) {
       const NodeStatus of_dependency = state(dependency);
-      if (of_dependency == NodeStatus::failed && !retry_failed) startable = false;
-      else if (of_dependency != NodeStatus::done) run.insert(dependency);
+      if (of_dependency == NodeStatus::failed && !retry_failed) {
+        startable = false;
+        why = "its preparation failed; --retry-failed runs it again";
+      } else if (of_dependency == NodeStatus::running) {
+        startable = false;
+        why = "its preparation is being made by `triax study run` on the study database";
+      } else if (of_dependency != NodeStatus::done) {
+        run.insert(dependency);
+      }
     }
     if (startable) run.insert(node->key);
-    else blocked.push_back(node->label + " (its preparation failed; --retry-failed runs it again)");
+    else blocked.push_back(fmt::format("{} ({})", node->label, why));
   }
   return run;
+}
+
+/// The study database of a cluster run keeps a rollback journal: the merge job writes it from a
+/// compute node, while the login node reads it (docs/cluster.md).
+StoreOptions cluster_database_options() {
+  StoreOptions options;
+  options.journal = Journal::rollback;
+  return options;
 }
 
 std::filesystem::path this_executable() {
@@ -174,23 +237,12 @@ int study_submit(const Arguments& args) {
       std::filesystem::absolute(options.value("results") ? *options.value("results") : "results");
   const std::filesystem::path cluster_dir = cluster::cluster_folder(db);
 
-  if (cluster::find_on_path("squeue")) {
-    const std::vector<std::string> live = live_submissions(cluster_dir);
-    if (!live.empty()) {
-      std::string list;
-      for (const std::string& submission : live) list += "\n  " + submission;
-      fmt::print(stderr,
-                 "study {} still has jobs in Slurm's queue:{}\nWait for them to end (triax study status {}) or "
-                 "cancel them (scancel), then submit again: two submissions must not run the same cases at once.\n",
-                 study.name, list, db.string());
-      return 2;
-    }
-  }
+  refuse_while_jobs_run(cluster_dir, db, "submit again");
 
   // The state to plan from: the study database with every finished shard folded in.
   std::map<std::string, NodeStatus> status;
   if (!dry_run) {
-    ResultsStore store = ResultsStore::open(db);
+    ResultsStore store = ResultsStore::open(db, cluster_database_options());
     const cluster::MergeReport merged = cluster::merge_shards(store, cluster_dir, cluster::slurm_liveness());
     print_merge(merged, cluster_dir);
     store.register_study(study.name, study_file, study.source_text, node_specs(study, graph, results));
@@ -207,15 +259,24 @@ int study_submit(const Arguments& args) {
                  "missing here)\n");
   }
   std::vector<std::string> blocked;
-  const std::set<std::string> to_run = nodes_to_run(graph, status, options.flag("retry-failed"), blocked);
+  const std::set<std::string> to_run = nodes_to_run(graph, status, options.flag("retry-failed"), results, blocked);
   for (const std::string& label : blocked)
     fmt::print("not submitted: {}\n", label);
   const std::size_t case_count = graph.of_kind(StageKind::triaxial_case).size();
   std::size_t cases_to_run = 0;
   for (const std::string& key : to_run) cases_to_run += graph.find(key)->kind == StageKind::triaxial_case ? 1 : 0;
   if (to_run.empty()) {
-    fmt::print("study {}: nothing to submit: {} of {} cases are done{}.\n", study.name, case_count - blocked.size(),
-               case_count, blocked.empty() ? "" : ", the rest cannot start");
+    std::size_t done = 0, failed = 0;
+    for (const StageNode* node : graph.of_kind(StageKind::triaxial_case)) {
+      const auto found = status.find(node->key);
+      if (found != status.end()) {
+        done += found->second == NodeStatus::done ? 1 : 0;
+        failed += found->second == NodeStatus::failed ? 1 : 0;
+      }
+    }
+    fmt::print("study {}: nothing to submit: {} of {} cases are done{}{}.\n", study.name, done, case_count,
+               failed > 0 ? fmt::format(", {} failed (--retry-failed runs them again)", failed) : "",
+               blocked.empty() ? "" : fmt::format(", {} cannot start yet", blocked.size()));
     return 0;
   }
 
@@ -398,13 +459,22 @@ int study_merge(const Arguments& args) {
     fmt::print("{}: no cluster runs to merge (no submissions in {})\n", db.string(), cluster_dir.string());
     return 0;
   }
-  const std::string study = cluster::read_plan(submissions.back() / "plan.tsv").study;
+  // The study: that of the latest readable plan (a submission cut short may have none).
+  std::string study;
+  for (auto folder = submissions.rbegin(); folder != submissions.rend() && study.empty(); ++folder) {
+    try {
+      study = cluster::read_plan(*folder / "plan.tsv").study;
+    } catch (const std::runtime_error&) {
+    }
+  }
+  if (study.empty()) throw UsageError(fmt::format("no readable plan.tsv in the submissions of {}", cluster_dir.string()));
+  refuse_while_merging(cluster_dir, db);
   const auto started = std::chrono::steady_clock::now();
   cluster::MergeReport merged;
   std::int64_t cases = 0, done = 0, failed = 0;
   bool has_fits = false;
   {
-    ResultsStore store = ResultsStore::open(db);
+    ResultsStore store = ResultsStore::open(db, cluster_database_options());
     merged = cluster::merge_shards(store, cluster_dir, cluster::slurm_liveness());
     for (const NodeRecord& node : store.nodes(study)) {
       if (node.kind != NodeKind::triaxial_case) continue;
@@ -412,23 +482,36 @@ int study_merge(const Arguments& args) {
       done += node.status == NodeStatus::done ? 1 : 0;
       failed += node.status == NodeStatus::failed ? 1 : 0;
     }
-    has_fits = store.query(fmt::format("SELECT 1 FROM fits WHERE study = '{}' LIMIT 1", study)).rows.size() == 1;
+    std::string quoted;  // the name as an SQL string literal
+    for (char c : study) quoted += c == '\'' ? std::string("''") : std::string(1, c);
+    has_fits = store.query(fmt::format("SELECT 1 FROM fits WHERE study = '{}' LIMIT 1", quoted)).rows.size() == 1;
   }
   print_merge(merged, cluster_dir);
   fmt::print("study {}: {} of {} cases done, {} failed; this merge brought {} done and {} failed nodes "
              "({} shards in {:.3f} s)\n",
              study, done, cases, failed, merged.total.done, merged.total.failed, merged.shards.size(),
              std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
-  if (!options.flag("fit")) return 0;
+  std::int64_t unreadable = 0;  // finished shards that could not be folded: say so in the exit code
+  for (const cluster::ShardOutcome& shard : merged.shards)
+    if (!shard.folded && shard.why.find("still running") == std::string::npos) ++unreadable;
+  if (unreadable > 0)
+    fmt::print(stderr, "{} shards could not be merged (see above); their nodes run again with the next submission\n",
+               unreadable);
+  const int merged_code = unreadable > 0 ? 1 : 0;
+  if (!options.flag("fit")) return merged_code;
   if (done < cases) {
     fmt::print("fit: not yet, {} cases are not done; `triax study submit` runs what is missing\n", cases - done);
-    return 0;
+    return merged_code;
   }
   if (!merged.total.changed() && has_fits) {
     fmt::print("fit: up to date (nothing new since the last fit)\n");
-    return 0;
+    return merged_code;
   }
-  return fit_command({db.string(), "--study", study, "--quiet"});
+  return std::max(merged_code, fit_command({db.string(), "--study", study, "--quiet"}));
+}
+
+void refuse_while_cluster_jobs_run(const std::filesystem::path& db, const std::string& doing) {
+  refuse_while_jobs_run(cluster::cluster_folder(db), db, doing);
 }
 
 void print_cluster_status(const std::filesystem::path& db) {
@@ -447,9 +530,13 @@ void print_cluster_status(const std::filesystem::path& db) {
   std::vector<std::string> ids;
   for (const SubmittedJob& job : jobs) ids.push_back(job.job_id);
   const bool slurm = cluster::find_on_path("squeue").has_value();
-  const std::map<std::string, cluster::JobState> states = slurm ? cluster::job_states(ids) : std::map<std::string, cluster::JobState>{};
+  const auto answered = slurm ? cluster::job_states(ids) : std::nullopt;
+  const std::map<std::string, cluster::JobState> states = answered.value_or(std::map<std::string, cluster::JobState>{});
   fmt::print("cluster: submission {} of {} ({}), {} jobs{}\n", folder.filename().string(), submissions.size(),
-             folder.string(), jobs.size(), slurm ? "" : "; Slurm's commands are not on PATH, states from the progress files");
+             folder.string(), jobs.size(),
+             !slurm      ? "; Slurm's commands are not on PATH, states from the progress files"
+             : !answered ? "; Slurm's controller does not answer, states from the progress files"
+                         : "");
   QueryResult table;
   table.columns = {"job", "share", "state", "waited", "host", "nodes", "done", "failed", "running_or_note"};
   const auto add_row = [&](const SubmittedJob& job, const std::string& id, const std::string& share) {
@@ -461,7 +548,7 @@ void print_cluster_status(const std::filesystem::path& db) {
       if (found->second.state == "PENDING" && !found->second.reason.empty()) state += " (" + found->second.reason + ")";
     } else if (progress) {
       state = progress->state == "running" ? "ended without its final report (killed?)" : "ended (" + progress->state + ")";
-    } else if (slurm) {
+    } else if (answered) {
       state = "not known to Slurm any more";
     }
     std::vector<std::string> row{id, share, state, "", "", "", "", "", ""};

@@ -38,6 +38,9 @@ int study_merge(const Arguments& args);
 /// The latest cluster submission of the study database `db`: its jobs, their states, the shards'
 /// progress. Prints nothing when the study never ran on a cluster.
 void print_cluster_status(const std::filesystem::path& db);
+/// Throws UsageError when the study of database `db` has jobs in Slurm's queue (`doing`: what to
+/// do once they ended, for the message).
+void refuse_while_cluster_jobs_run(const std::filesystem::path& db, const std::string& doing);
 int query_command(const Arguments& args);
 int contact_curve_command(const Arguments& args);
 int fit_command(const Arguments& args);

@@ -96,6 +96,11 @@ int study_run(const Arguments& args) {
     if (terminal) fmt::print(stderr, "\r\033[K{}{}", line, transient ? "" : "\n");
     else fmt::print(stderr, "{}\n", line);
   };
+  try {
+    refuse_while_cluster_jobs_run(std::filesystem::absolute(study_database(run.study_path.string(), options)),
+                                  "run it here");
+  } catch (const CaseFileError&) {  // a malformed file is reported by run_study below
+  }
   try {  // the estimate before the run (a malformed file is reported by run_study below)
     const int threads = thread_count(run.threads);
     const StudyEstimate estimate = estimate_against(expand(read_study_file(run.study_path)),

@@ -101,24 +101,24 @@ MergeReport merge_shards(ResultsStore& study, const std::filesystem::path& clust
 }
 
 LivenessCheck slurm_liveness(double completing_wait_seconds, double stale_seconds) {
-  // squeue answers 0 only when the controller does; asked once per merge.
-  const bool can_ask = find_on_path("squeue").has_value() && run_command({"squeue", "-h", "-o", "%i"}).exit_code == 0;
-  // The states of a submission's jobs, asked once per submission.
-  auto known = std::make_shared<std::map<std::filesystem::path, std::map<std::string, JobState>>>();
+  // The states of a submission's jobs, asked once per submission (nothing: Slurm did not answer).
+  using States = std::optional<std::map<std::string, JobState>>;
+  auto known = std::make_shared<std::map<std::filesystem::path, States>>();
+  const bool slurm = find_on_path("squeue").has_value();
   return [=](const std::filesystem::path& submission, const std::string& share) {
     const std::vector<SubmittedJob> jobs = read_jobs(submission);
     const std::string job = job_of_share(jobs, share);
-    if (!job.empty() && can_ask) {
-      const auto ask = [&] {
-        std::vector<std::string> ids;
-        for (const SubmittedJob& submitted : jobs) ids.push_back(submitted.job_id);
-        return (*known)[submission] = job_states(ids);
-      };
-      std::map<std::string, JobState> states = known->count(submission) ? known->at(submission) : ask();
+    const auto ask = [&] {
+      std::vector<std::string> ids;
+      for (const SubmittedJob& submitted : jobs) ids.push_back(submitted.job_id);
+      return (*known)[submission] = job_states(ids);
+    };
+    if (!job.empty() && slurm) {
+      States states = known->count(submission) ? known->at(submission) : ask();
       const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(completing_wait_seconds);
-      for (;;) {
-        const auto found = states.find(job);
-        if (found == states.end() || !is_live(found->second.state)) return false;
+      while (states) {
+        const auto found = states->find(job);
+        if (found == states->end() || !is_live(found->second.state)) return false;
         // COMPLETING: the task's processes are being ended; wait for them rather than copy a
         // file that may still change.
         if (found->second.state.rfind("COMPLETING", 0) != 0 || std::chrono::steady_clock::now() > deadline) return true;
@@ -126,6 +126,7 @@ LivenessCheck slurm_liveness(double completing_wait_seconds, double stale_second
         states = ask();
       }
     }
+    // No Slurm to ask: live while its progress file says running and changed lately.
     const std::optional<TaskProgress> progress = read_task_progress(progress_path(submission, share));
     return progress && progress->state == "running" && unix_now() - progress->updated_unix < stale_seconds;
   };

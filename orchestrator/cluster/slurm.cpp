@@ -1,5 +1,6 @@
 #include "orchestrator/cluster/slurm.h"
 
+#include <fcntl.h>
 #include <poll.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -52,9 +53,10 @@ std::string joined(const std::vector<std::string>& parts, const char* separator)
 CommandOutput run_command(const std::vector<std::string>& argv) {
   CommandOutput output;
   if (argv.empty()) return output;
+  // Close-on-exec: a command another thread starts meanwhile must not inherit these pipes.
   int out_pipe[2], err_pipe[2];
-  if (pipe(out_pipe) != 0) return output;
-  if (pipe(err_pipe) != 0) {
+  if (pipe2(out_pipe, O_CLOEXEC) != 0) return output;
+  if (pipe2(err_pipe, O_CLOEXEC) != 0) {
     close(out_pipe[0]);
     close(out_pipe[1]);
     return output;
@@ -157,11 +159,13 @@ bool is_live(const std::string& state) {
   return !state.empty();
 }
 
-std::map<std::string, JobState> job_states(const std::vector<std::string>& job_ids) {
+std::optional<std::map<std::string, JobState>> job_states(const std::vector<std::string>& job_ids) {
   std::map<std::string, JobState> states;
+  // The queue: one line per array task (-r), "12_3|RUNNING|None|node1". squeue fails for a list of
+  // ids none of which it knows any more, so whether the controller answers is asked apart.
+  if (run_command({"squeue", "-h", "--me", "-o", "%i"}).exit_code != 0) return std::nullopt;
   if (job_ids.empty()) return states;
   const std::string ids = joined(job_ids, ",");
-  // The queue: one line per array task (-r), "12_3|RUNNING|None|node1".
   const CommandOutput queue = run_command({"squeue", "-h", "-r", "-j", ids, "-o", "%i|%T|%r|%N"});
   if (queue.exit_code == 0)
     for (const std::string& line : lines_of(queue.out)) {

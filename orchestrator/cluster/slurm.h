@@ -40,8 +40,9 @@ struct JobState {
 
 /// States by job id ("12" for a job, "12_3" for an array task) of the jobs `job_ids` and their
 /// array tasks: squeue for jobs in the queue, then sacct where accounting is on, then scontrol for
-/// jobs that ended recently. Jobs none of them knows are absent.
-std::map<std::string, JobState> job_states(const std::vector<std::string>& job_ids);
+/// jobs that ended recently. Jobs none of them knows are absent (they ended long ago). Nothing
+/// when squeue did not answer (no controller): then no one can tell which jobs still run.
+std::optional<std::map<std::string, JobState>> job_states(const std::vector<std::string>& job_ids);
 
 /// True for a state in which the job may still run (PENDING, RUNNING, CONFIGURING, …).
 bool is_live(const std::string& state);

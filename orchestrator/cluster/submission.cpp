@@ -169,7 +169,8 @@ JobScripts job_scripts(const SubmissionPlan& plan, const SlurmSettings& settings
   one_core.cpus_per_task = 1;
   scripts.merge = preface + "# Folds the shards into the study database, then fits once every case is done.\n" +
                   sbatch_header(fmt::format("triax-{}-merge", plan.study), logs / "merge-%j.log", one_core) +
-                  fmt::format("exec {} study merge {} --fit\n", triax, shell_quoted(plan.database.string()));
+                  fmt::format("exec {} study merge {} --db {} --fit\n", triax, shell_quoted(plan.study_file.string()),
+                              shell_quoted(plan.database.string()));
   return scripts;
 }
 

@@ -332,17 +332,26 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
     store_options.journal = options.journal;
     ResultsStore store = ResultsStore::open(options.database_path, store_options);
     store.register_study(study.name, options.study_path, study.source_text, specs);
-    std::string missing;
-    for (const std::string& key : made_elsewhere) {
-      const std::filesystem::path sample = shared.paths.prepared_sample(key);
-      if (std::filesystem::exists(sample))
+    // A network file system may show a file written on another machine a little late.
+    std::set<std::string> waiting_for = made_elsewhere;
+    const auto give_up = Clock::now() + std::chrono::duration<double>(options.prepared_sample_wait_seconds);
+    for (bool first = true; !waiting_for.empty() && (first || Clock::now() < give_up); first = false) {
+      if (!first) std::this_thread::sleep_for(std::chrono::seconds(1));
+      std::erase_if(waiting_for, [&](const std::string& key) {
+        const std::filesystem::path sample = shared.paths.prepared_sample(key);
+        if (!std::filesystem::exists(sample)) return false;
         store.mark_done_elsewhere(key, sample.string());
-      else
-        missing += fmt::format("\n  {} ({}): no {}", graph.find(key)->label, short_key(key), sample.string());
+        return true;
+      });
     }
+    std::string missing;
+    for (const std::string& key : waiting_for)
+      missing += fmt::format("\n  {} ({}): no {}", graph.find(key)->label, short_key(key),
+                             shared.paths.prepared_sample(key).string());
     if (!missing.empty())
-      throw std::runtime_error(fmt::format("the preparations this share starts from have not been made:{}\n"
-                                           "(did the preparations job fail? see its log)",
+      throw std::runtime_error(fmt::format("the preparations this share starts from are not there:{}\n"
+                                           "(did the preparations job fail, or were the files removed? submitting the "
+                                           "study again makes the missing ones)",
                                            missing));
     if (options.retry_failed) store.reset_failed(study.name);
     store.reset_interrupted();
@@ -364,8 +373,10 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
   progress.pid = ::getpid();
   if (const char* job = std::getenv("SLURM_JOB_ID")) progress.job_id = job;
   progress.started_unix = unix_now();
+  std::mutex progress_mutex;  // one writer of the progress file at a time
   const auto write_progress = [&](const char* state) {
     if (options.progress_path.empty()) return;
+    std::lock_guard writing(progress_mutex);
     {
       std::lock_guard lock(shared.report_mutex);
       progress.state = state;
@@ -384,12 +395,13 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
   std::thread monitor([&] {
     std::unique_lock lock(monitor_mutex);
     for (int tick = 0; !monitor_wake.wait_for(lock, std::chrono::seconds(1), [&] { return monitor_stop; }); ++tick) {
-      status_line(shared);
-      if (tick % 2 == 0) {
+      try {  // a report that cannot be made must not end the run
+        status_line(shared);
+        if (tick % 2 == 0) write_progress("running");
+      } catch (const std::exception& e) {
         try {
-          write_progress("running");
-        } catch (const std::exception& e) {
           shared.say(fmt::format("warning: {}", e.what()), false);
+        } catch (const std::exception&) {
         }
       }
     }
@@ -415,7 +427,8 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
     throw;
   }
   stop_monitor();
-  const bool stopped = shared.stop || (options.stop_requested && options.stop_requested());
+  const bool stopped = shared.stop || (options.stop_requested && options.stop_requested() &&
+                                        shared.done_before + shared.completed + shared.failed_now < shared.total);
   write_progress(stopped ? "stopped" : "finished");
 
   StudyRunReport report;

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,9 +31,12 @@ struct StudyRunOptions {
   /// Keys of the only nodes to run; empty: the whole study. The preparations they start from and
   /// that are not in the share must have their prepared samples under results_dir already.
   std::vector<std::string> share;
-  Journal journal = Journal::wal;         ///< of the database: rollback for a task's shard
+  std::optional<Journal> journal;         ///< none: keep the database's own; rollback for a task's shard
   std::filesystem::path progress_path;    ///< empty: none; else rewritten every 2 s (TaskProgress)
   std::string task_name;                  ///< written into the progress file, e.g. "cases-002"
+  /// How long to look for the prepared samples a share starts from (a network file system may show
+  /// a file written on another machine late), s.
+  double prepared_sample_wait_seconds = 30.0;
   /// Polled while nodes run: true = each running node checkpoints at its next record and stops
   /// (it stays `running` under its lease, to be continued later), and no new node starts.
   std::function<bool()> stop_requested;

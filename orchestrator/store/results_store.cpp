@@ -200,21 +200,23 @@ ResultsStore ResultsStore::open(const std::filesystem::path& path, StoreOptions 
   Connection connection(path, Connection::Mode::read_write_create, options.busy_timeout_seconds);
   // Refuse a newer database before changing anything in it, its journal mode included.
   require_known_schema_version(connection, stored_schema_version(connection));
-  if (options.journal == Journal::wal) {
-    // WAL: readers never block the writer, and a commit is one append to the log.
-    const std::string journal_mode = connection.scalar_text("PRAGMA journal_mode = WAL").value_or("");
-    if (journal_mode != "wal")
-      throw StoreError(path, fmt::format("cannot switch the database to WAL journal mode (it stays in '{}' mode); "
-                                         "WAL needs a local file system with shared memory, not a network share",
-                                         journal_mode));
-  } else {
-    // A rollback journal needs no memory shared between processes, so it is safe on a network file
-    // system for a file that one process writes.
-    const std::string journal_mode = connection.scalar_text("PRAGMA journal_mode = DELETE").value_or("");
-    if (journal_mode != "delete")
-      throw StoreError(path, fmt::format("cannot switch the database to a rollback journal (it stays in '{}' mode)",
-                                         journal_mode));
-  }
+  // WAL for a new file: readers never block the writer, and a commit is one append to the log. A
+  // rollback journal needs no memory shared between processes, so a file used from several
+  // machines one after another keeps one (docs/cluster.md).
+  const std::string current = connection.scalar_text("PRAGMA journal_mode").value_or("");
+  const bool fresh = stored_schema_version(connection) == 0;
+  const Journal wanted = options.journal.value_or(fresh || current == "wal" ? Journal::wal : Journal::rollback);
+  const char* mode = wanted == Journal::wal ? "wal" : "delete";
+  const std::string journal_mode =
+      connection.scalar_text(fmt::format("PRAGMA journal_mode = {}", mode)).value_or("");
+  if (journal_mode != mode)
+    throw StoreError(path, wanted == Journal::wal
+                               ? fmt::format("cannot switch the database to WAL journal mode (it stays in '{}' mode); "
+                                             "WAL needs a local file system with shared memory, not a network share",
+                                             journal_mode)
+                               : fmt::format("cannot switch the database to a rollback journal (it stays in '{}' "
+                                             "mode): is another process using it?",
+                                             journal_mode));
   // NORMAL: a commit is atomic and survives a crash of the process; only a power loss can undo the
   // latest commits. Completions raise it to FULL (sqlite::Durability).
   connection.execute("PRAGMA synchronous = NORMAL");
@@ -573,7 +575,7 @@ ShardFold ResultsStore::fold_shard(const std::filesystem::path& shard) {
         SELECT s.key FROM shard.nodes AS s LEFT JOIN main.nodes AS m ON m.key = s.key
         WHERE s.status = 'failed' AND s.attempts >= 1
           AND (m.key IS NULL OR (m.status IN ('pending', 'failed')
-                                 AND coalesce(m.finished_at, '') < coalesce(s.finished_at, '')));
+                                 AND coalesce(m.finished_at, m.started_at, '') < coalesce(s.finished_at, '')));
       INSERT INTO main.nodes (key, kind, study, label, parameters_json, depends_on, output_path, checkpoint_path)
         SELECT s.key, s.kind, s.study, s.label, s.parameters_json,
                CASE WHEN s.depends_on IN (SELECT key FROM main.nodes) THEN s.depends_on END,

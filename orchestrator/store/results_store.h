@@ -98,9 +98,10 @@ struct QueryResult {
 
 /// How a database keeps its transactions atomic (PRAGMA journal_mode).
 enum class Journal {
-  wal,       ///< write-ahead log: readers never block the writer; needs memory shared by its users
-  rollback,  ///< rollback journal: no shared memory, for a file one process writes on a network
-             ///< file system (a cluster task's shard, docs/cluster.md)
+  wal,       ///< write-ahead log: readers never block the writer; needs memory shared by its users,
+             ///< so every user must be on one machine
+  rollback,  ///< rollback journal: no shared memory; for a file that processes on different
+             ///< machines use one after another (a cluster study's database and shards, docs/cluster.md)
 };
 
 /// What fold_shard changed: nodes whose state it copied.
@@ -111,7 +112,8 @@ struct ShardFold {
 };
 
 struct StoreOptions {
-  Journal journal = Journal::wal;
+  /// The journal to switch the file to; none: keep the file's own (WAL for a new file).
+  std::optional<Journal> journal;
   double busy_timeout_seconds = 30.0;  ///< how long a writer waits for another one's lock, s
   /// Unix time, s. Empty: the system clock. Tests inject one to expire leases.
   std::function<double()> clock;
@@ -190,9 +192,10 @@ class ResultsStore {
 
   /// Folds a cluster task's shard database into this one, in one durable transaction
   /// (docs/cluster.md): for each node the shard ran itself (attempts ≥ 1), a done node not done
-  /// here is copied with its case rows, and a failed node pending here, or failed here before the
-  /// shard's finished_at, takes the shard's failure. A done node here is never changed; nodes
-  /// unknown here are added. Folding the same shard again changes nothing. `shard` must not be
+  /// here is copied with its case rows, and a failed node that is pending or failed here takes the
+  /// shard's failure if the shard's attempt ended after this node's last attempt here ended (or,
+  /// unfinished, began). A done node here is never changed; nodes unknown here are added (without
+  /// a dependency this database does not know, and in no study). Folding the same shard again changes nothing. `shard` must not be
   /// written meanwhile: pass a private copy. Throws StoreError when it is not a results database
   /// of this schema version.
   ShardFold fold_shard(const std::filesystem::path& shard);

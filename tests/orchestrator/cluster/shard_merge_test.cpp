@@ -6,6 +6,7 @@
 #include "orchestrator/cluster/shard_merge.h"
 
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -162,28 +163,40 @@ TEST(ShardMerge, ATaskKilledInsideACompletionLeavesNothingToFoldAndItsShardUntou
   {
     StoreOptions options;
     options.journal = Journal::rollback;
-    ResultsStore::open(shard, options).register_study("s", "s.toml", "", {case_node("a")});
+    ResultsStore store = ResultsStore::open(shard, options);
+    store.register_study("s", "s.toml", "", {case_node("a")});
+    ASSERT_TRUE(store.claim_node("a", "doomed", 60.0));
   }
+  const std::string before_completion = bytes_of(shard);
   const pid_t child = fork();
   ASSERT_GE(child, 0);
   if (child == 0) {
-    StoreOptions options;
-    options.journal = Journal::rollback;
-    options.before_completion_commit = [] { raise(SIGKILL); };
-    try {
-      ResultsStore store = ResultsStore::open(shard, options);
-      if (store.claim_node("a", "doomed", 60.0))
-        store.complete_case("a", "doomed", example_case_record(), SummaryRecord{},
-                            downsample_shear_curve(synthetic_shear(400, 100), 30), {.wall_seconds = 1.0, .output_path = {}});
-    } catch (...) {
-    }
-    _exit(2);
+    // A completion as the task writes it, with a page cache so small that SQLite must write the
+    // changed pages into the file itself before COMMIT; killed just before the COMMIT.
+    sqlite3* db = nullptr;
+    if (sqlite3_open(shard.c_str(), &db) != SQLITE_OK) _exit(2);
+    const std::string rows = [] {
+      std::string sql;
+      for (int k = 0; k < 3000; ++k)
+        sql += fmt::format("INSERT INTO case_curves (key, row, bonds_intact, contacts) VALUES ('a', {}, 0, 0);", k);
+      return sql;
+    }();
+    const std::string completion =
+        "PRAGMA cache_size = 1; BEGIN IMMEDIATE;"
+        "UPDATE nodes SET status = 'done', lease_owner = NULL, lease_expires = NULL WHERE key = 'a';"
+        "INSERT INTO cases (key, density, confining_pressure_pa, bond_strength_j_m2, seed, particle_count, fidelity,"
+        " shear_strain_rate, code_version, build_type, host) VALUES ('a', 'loose', 1, 1, 1, 1, 'x', 1, 'x', 'x', 'x');" +
+        rows;
+    if (sqlite3_exec(db, completion.c_str(), nullptr, nullptr, nullptr) != SQLITE_OK) _exit(3);
+    raise(SIGKILL);
+    _exit(4);
   }
   int status = 0;
   ASSERT_EQ(waitpid(child, &status, 0), child);
-  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL);
-  // Killed mid-transaction: the shard has its hot journal beside it.
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "exit " << WEXITSTATUS(status);
+  // The file holds half a transaction; only its hot journal beside it can undo that.
   ASSERT_TRUE(fs::exists(shard.string() + "-journal"));
+  ASSERT_NE(bytes_of(shard), before_completion) << "the test must kill a completion that already wrote the file";
   const std::string shard_bytes = bytes_of(shard), journal_bytes = bytes_of(shard.string() + "-journal");
 
   ResultsStore study = ResultsStore::open(folder.file("s.sqlite"));
@@ -194,8 +207,33 @@ TEST(ShardMerge, ATaskKilledInsideACompletionLeavesNothingToFoldAndItsShardUntou
   EXPECT_FALSE(report.total.changed());
   EXPECT_EQ(raw_scalar(study.path(), "SELECT status FROM nodes WHERE key = 'a'"), "pending");
   EXPECT_EQ(raw_scalar(study.path(), "SELECT count(*) FROM case_curves"), "0");
-  EXPECT_EQ(bytes_of(shard), shard_bytes);
+  EXPECT_EQ(bytes_of(shard), shard_bytes);  // the merge worked on a copy
   EXPECT_EQ(bytes_of(shard.string() + "-journal"), journal_bytes);
+}
+
+TEST(ShardFold, AnOldFailureDoesNotReturnOverALaterAttemptThatWasInterrupted) {
+  const ScratchFolder folder;
+  const ManualClock clock;
+  StoreOptions options = clock.options();
+  options.journal = Journal::rollback;
+  const fs::path failed_shard = folder.file("failed.sqlite");
+  {
+    ResultsStore shard = ResultsStore::open(failed_shard, options);
+    shard.register_study("s", "s.toml", "", {case_node("c")});
+    ASSERT_TRUE(shard.claim_node("c", "task", 60.0));
+    shard.release_failed("c", "task", "servo diverged", 2.0);
+  }
+  ResultsStore study = ResultsStore::open(folder.file("study.sqlite"), clock.options());
+  study.register_study("s", "s.toml", "", {case_node("c")});
+  EXPECT_EQ(study.fold_shard(failed_shard).failed, 1);
+  // Retried here later, and the retry killed: pending again, its claim newer than the failure.
+  EXPECT_EQ(study.reset_failed("s"), 1);
+  clock.set(clock.seconds->load() + 100.0);
+  ASSERT_TRUE(study.claim_node("c", "local run", 10.0));
+  clock.set(clock.seconds->load() + 100.0);
+  EXPECT_EQ(study.reset_interrupted(), 1);
+  EXPECT_FALSE(study.fold_shard(failed_shard).changed());
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT status || ' ' || attempts FROM nodes WHERE key = 'c'"), "pending 2");
 }
 
 TEST(ShardMerge, LeavesTheShardsOfLiveTasksForLater) {

@@ -76,6 +76,25 @@ TEST(PlanShares, LoadsDifferByNoMoreThanTheLargestNode) {
   }
 }
 
+TEST(PlanShares, TheLargestNodesGoToDistinctTasksFirst) {
+  // Largest first: the m most expensive cases start the m tasks, one each (any other order could
+  // put two of them together while a task stays empty of them).
+  const StageGraph graph = paper_graph();
+  std::vector<std::pair<double, std::string>> by_cost;
+  for (const NodeEstimate& node : estimate_study(graph, {}, 1).nodes)
+    if (node.kind == StageKind::triaxial_case) by_cost.emplace_back(node.core_seconds.typical, node.key);
+  std::stable_sort(by_cost.begin(), by_cost.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  for (int tasks : {2, 5, 9}) {
+    const cluster::SubmissionPlan plan = cluster::plan_shares(graph, all_nodes(graph), tasks);
+    std::map<std::string, std::size_t> task_of;
+    for (std::size_t t = 0; t < plan.cases.size(); ++t)
+      for (const std::string& key : plan.cases[t]) task_of[key] = t;
+    std::set<std::size_t> first_tasks;
+    for (int k = 0; k < tasks; ++k) first_tasks.insert(task_of.at(by_cost[static_cast<std::size_t>(k)].second));
+    EXPECT_EQ(first_tasks.size(), static_cast<std::size_t>(tasks)) << tasks << " tasks";
+  }
+}
+
 TEST(PlanShares, NeverMoreTasksThanNodesAndKeepsTheStudysOrderWithinATask) {
   const StageGraph graph = paper_graph();
   std::set<std::string> three;
@@ -128,6 +147,7 @@ TEST(JobScripts, AskForWhatWasGiven) {
   cluster::SubmissionPlan plan;
   plan.study = "quick";
   plan.database = "/data/it's here/quick.sqlite";
+  plan.study_file = "/data/it's here/quick.cluster/002/study.toml";
   plan.preparations = {{"p1"}, {"p2"}};
   plan.cases = {{"a"}, {"b"}, {"c"}};
   cluster::SlurmSettings settings;
@@ -141,7 +161,10 @@ TEST(JobScripts, AskForWhatWasGiven) {
   EXPECT_NE(plain.cases.find("#SBATCH --cpus-per-task=4\n"), std::string::npos);
   EXPECT_NE(plain.cases.find("--part cases --index \"$SLURM_ARRAY_TASK_ID\" --threads 4"), std::string::npos);
   EXPECT_NE(plain.cases.find("'/data/it'\\''s here/quick.cluster/002'"), std::string::npos) << plain.cases;
-  EXPECT_NE(plain.merge.find("study merge '/data/it'\\''s here/quick.sqlite' --fit"), std::string::npos);
+  EXPECT_NE(plain.merge.find("study merge '/data/it'\\''s here/quick.cluster/002/study.toml' --db "
+                             "'/data/it'\\''s here/quick.sqlite' --fit"),
+            std::string::npos)
+      << plain.merge;
   EXPECT_NE(plain.merge.find("#SBATCH --cpus-per-task=1\n"), std::string::npos);
   EXPECT_EQ(plain.cases.find("--partition"), std::string::npos);
   EXPECT_EQ(plain.cases.find("--time"), std::string::npos);
