@@ -4,7 +4,8 @@
 #   2. one array task cancelled mid-case (scancel), the study resubmitted: only the missing cases run,
 #      the cancelled case continues from the checkpoint its task wrote on SIGTERM, and the results are
 #      complete and equal again;
-#   3. merging again changes neither the content nor a byte of the database.
+#   3. merging again changes neither the content nor a byte of the database;
+# and while a submission's jobs are queued, neither a second submission nor a local run starts.
 # Usage: slurm_study_test.sh TRIAX SOURCE_DIR. Needs root, Slurm (slurm-wlm, munge) and the cluster
 # starter ../shared/slurm/local-cluster.sh beside the source folder; where one is missing the test
 # is skipped (exit 77), except under CI=true, where it fails.
@@ -66,6 +67,13 @@ echo "== 1. the study as arrays of 3 tasks"
 t0=$(date +%s.%N)
 "$triax" study submit "$study" --slurm --tasks 3 --results a --checkpoint-interval 20000 | tee submit-a.log
 grep -q "cases-002" submit-a.log || fail "the plan has no third array task"
+# While its jobs are queued, neither a second submission nor a local run may start on the study.
+for attempt in "study submit $study --slurm --tasks 3 --results a" "study run $study --results a"; do
+  if "$triax" $attempt >refused.log 2>&1; then fail "'triax $attempt' ran while the study's jobs were queued"; fi
+  grep -q "still has jobs in Slurm's queue" refused.log || { cat refused.log; fail "'triax $attempt' did not say why"; }
+done
+[[ $(/usr/bin/python3 -c "import sqlite3; print(sqlite3.connect('a/cluster-small.sqlite').execute('PRAGMA journal_mode').fetchone()[0])") == delete ]] ||
+  fail "the submitted study's database is not in rollback-journal mode"
 wait_for_jobs a/cluster-small.cluster/001 300
 t1=$(date +%s.%N)
 echo "submitted to merged: $(awk "BEGIN {print $t1 - $t0}") s"
