@@ -514,6 +514,16 @@ void refuse_while_cluster_jobs_run(const std::filesystem::path& db, const std::s
   refuse_while_jobs_run(cluster::cluster_folder(db), db, doing);
 }
 
+namespace {
+
+/// "PENDING (Dependency)", "RUNNING", …
+std::string state_text(const cluster::JobState& state) {
+  return state.state == "PENDING" && !state.reason.empty() ? fmt::format("{} ({})", state.state, state.reason)
+                                                            : state.state;
+}
+
+}  // namespace
+
 void print_cluster_status(const std::filesystem::path& db) {
   const std::filesystem::path cluster_dir = cluster::cluster_folder(db);
   const std::vector<std::filesystem::path> submissions = cluster::submission_folders(cluster_dir);
@@ -544,8 +554,7 @@ void print_cluster_status(const std::filesystem::path& db) {
     std::string state = "?";
     const auto found = states.find(id);
     if (found != states.end()) {
-      state = found->second.state;
-      if (found->second.state == "PENDING" && !found->second.reason.empty()) state += " (" + found->second.reason + ")";
+      state = state_text(found->second);
     } else if (progress) {
       state = progress->state == "running" ? "ended without its final report (killed?)" : "ended (" + progress->state + ")";
     } else if (answered) {
@@ -569,7 +578,8 @@ void print_cluster_status(const std::filesystem::path& db) {
         add_row(job, fmt::format("{}_{}", job.job_id, t), cluster::share_name(part, t));
     } else {
       const auto found = states.find(job.job_id);
-      table.rows.push_back({job.job_id, "merge", found != states.end() ? found->second.state : "ended", "", "", "", "", "", ""});
+      table.rows.push_back({job.job_id, "merge", found != states.end() ? state_text(found->second) : "ended", "", "", "",
+                            "", "", ""});
     }
   }
   print_table(table, false);
