@@ -47,11 +47,9 @@ void stop_on_termination_signals() {
   sigaction(SIGINT, &action, nullptr);
 }
 
-std::string seconds_text(double seconds) {
-  if (seconds < 10.0) return fmt::format("{:.2f} s", seconds);
-  if (seconds < 120.0) return fmt::format("{:.0f} s", seconds);
-  if (seconds < 7200.0) return fmt::format("{:.0f} min", seconds / 60.0);
-  return fmt::format("{:.1f} h", seconds / 3600.0);
+/// A wait for people, with hundredths below 10 s (Slurm starts jobs within seconds).
+std::string wait_text(double seconds) {
+  return seconds < 10.0 ? fmt::format("{:.2f} s", seconds) : duration_text(seconds);
 }
 
 /// Prints what a merge did, one line per shard.
@@ -66,26 +64,24 @@ void print_merge(const cluster::MergeReport& report, const std::filesystem::path
   }
 }
 
-/// The submissions of `cluster_dir` whose jobs are still in Slurm's queue, as "001 (12_1 RUNNING, …)",
-/// leaving out the job `except` (the merge job asking about its own submission). Throws UsageError
-/// when Slurm does not answer: then no one can tell.
-std::vector<std::string> live_submissions(const std::filesystem::path& cluster_dir, const std::string& except = {}) {
-  std::vector<std::string> live;
-  for (const std::filesystem::path& folder : cluster::submission_folders(cluster_dir)) {
-    const std::vector<SubmittedJob> jobs = cluster::read_jobs(folder);
-    std::vector<std::string> ids;
-    for (const SubmittedJob& job : jobs) ids.push_back(job.job_id);
-    const auto states = cluster::job_states(ids);
-    if (!states)
-      throw UsageError("Slurm's controller does not answer (squeue fails), so whether the study's jobs still run "
-                       "cannot be told; try again when it answers");
-    std::string listed;
-    for (const auto& [id, state] : *states)
-      if (cluster::is_live(state.state) && id != except)
-        listed += fmt::format("{}{} {}", listed.empty() ? "" : ", ", id, state.state);
-    if (!listed.empty()) live.push_back(fmt::format("{} ({})", folder.filename().string(), listed));
-  }
-  return live;
+/// What Slurm knows of the jobs of every submission of `cluster_dir`, asked once. Throws UsageError
+/// when Slurm does not answer: then no one can tell whether they still run.
+std::map<std::string, cluster::JobState> states_of_submissions(const std::filesystem::path& cluster_dir) {
+  std::vector<std::string> ids;
+  for (const std::filesystem::path& folder : cluster::submission_folders(cluster_dir))
+    for (const SubmittedJob& job : cluster::read_jobs(folder)) ids.push_back(job.job_id);
+  auto states = cluster::job_states(ids);
+  if (!states)
+    throw UsageError("Slurm's controller does not answer (squeue fails), so whether the study's jobs still run "
+                     "cannot be told; try again when it answers");
+  return std::move(*states);
+}
+
+/// The live state of job or array task `id`, or nothing.
+std::optional<std::string> live_state(const std::map<std::string, cluster::JobState>& states, const std::string& id) {
+  const auto found = states.find(id);
+  if (found == states.end() || !cluster::is_live(found->second.state)) return std::nullopt;
+  return found->second.state;
 }
 
 /// Throws UsageError when a merge job of the study (other than this process's own job) is running:
@@ -93,28 +89,33 @@ std::vector<std::string> live_submissions(const std::filesystem::path& cluster_d
 void refuse_while_merging(const std::filesystem::path& cluster_dir, const std::filesystem::path& db) {
   if (!cluster::find_on_path("squeue")) return;
   const char* own = std::getenv("SLURM_JOB_ID");
+  const std::map<std::string, cluster::JobState> states = states_of_submissions(cluster_dir);
   for (const std::filesystem::path& folder : cluster::submission_folders(cluster_dir))
     for (const SubmittedJob& job : cluster::read_jobs(folder)) {
       if (job.part != "merge" || (own && job.job_id == own)) continue;
-      const auto states = cluster::job_states({job.job_id});
-      if (!states)
-        throw UsageError("Slurm's controller does not answer (squeue fails), so whether a merge job of the study is "
-                         "running cannot be told; try again when it answers");
-      const auto found = states->find(job.job_id);
-      if (found != states->end() && cluster::is_live(found->second.state) && found->second.state != "PENDING")
+      const std::optional<std::string> state = live_state(states, job.job_id);
+      if (state && *state != "PENDING")
         throw UsageError(fmt::format("the merge job {} of {} is {}: let it finish (it merges the same shards)",
-                                     job.job_id, db.string(), found->second.state));
+                                     job.job_id, db.string(), *state));
     }
 }
 
-/// Throws UsageError naming the study's live submissions, if any (where Slurm's commands exist).
+/// Throws UsageError naming the study's submissions whose jobs are still in Slurm's queue, if any
+/// (where Slurm's commands exist).
 void refuse_while_jobs_run(const std::filesystem::path& cluster_dir, const std::filesystem::path& db,
-                           const std::string& doing, const std::string& except = {}) {
+                           const std::string& doing) {
   if (!cluster::find_on_path("squeue") || cluster::submission_folders(cluster_dir).empty()) return;
-  const std::vector<std::string> live = live_submissions(cluster_dir, except);
-  if (live.empty()) return;
+  const std::map<std::string, cluster::JobState> states = states_of_submissions(cluster_dir);
   std::string list;
-  for (const std::string& submission : live) list += "\n  submission " + submission;
+  for (const std::filesystem::path& folder : cluster::submission_folders(cluster_dir)) {
+    std::string listed;  // "12_1 RUNNING, 13 PENDING"
+    for (const SubmittedJob& job : cluster::read_jobs(folder))
+      for (const auto& [id, state] : states)
+        if ((id == job.job_id || id.rfind(job.job_id + "_", 0) == 0) && live_state(states, id))
+          listed += fmt::format("{}{} {}", listed.empty() ? "" : ", ", id, state.state);
+    if (!listed.empty()) list += fmt::format("\n  submission {} ({})", folder.filename().string(), listed);
+  }
+  if (list.empty()) return;
   throw UsageError(fmt::format("{} still has jobs in Slurm's queue:{}\nWait for them to end (triax study status {}) "
                                "or cancel them (scancel), then {}: the study's cases must not run twice at once, "
                                "nor its database be written from two machines.",
@@ -183,10 +184,10 @@ constexpr const char* kSubmitUsage =
     "usage: triax study submit FILE --slurm [--tasks N] [--cpus-per-task C] [--partition P] [--time T]\n"
     "                          [--dry-run] [--retry-failed] [--db PATH] [--results DIR]\n"
     "                          [--checkpoint-interval STEPS]\n"
-    "  Runs the study as Slurm jobs (docs/cluster.md): the preparations still missing as one job, the\n"
-    "  cases still missing as an array job of N tasks (default: one per case, at most 64) that starts\n"
-    "  once they succeeded, and a last job that merges the tasks' shards into the study database and\n"
-    "  fits. Finished shards of earlier submissions are merged first, so a resubmission runs only what\n"
+    "  Runs the study as Slurm jobs (docs/cluster.md): the preparations still missing as an array job,\n"
+    "  the cases still missing as an array job of N tasks (default: one per case, at most 64) that\n"
+    "  starts once they succeeded, and a last job that merges the tasks' shards into the study database\n"
+    "  and fits. Finished shards of earlier submissions are merged first, so a resubmission runs only what\n"
     "  is missing (interrupted cases continue from their checkpoints).\n"
     "  --cpus-per-task C  cores (TBB threads) of each job (default 1)\n"
     "  --partition P      Slurm partition (default: the cluster's)\n"
@@ -217,13 +218,7 @@ int study_submit(const Arguments& args) {
   const bool dry_run = options.flag("dry-run");
 
   const std::filesystem::path study_file = options.positionals()[0];
-  StudyDefinition study;
-  try {
-    study = read_study_file(study_file);
-  } catch (const CaseFileError& e) {
-    fmt::print(stderr, "{}\n", e.what());
-    return 2;
-  }
+  const StudyDefinition study = read_study_file(study_file);
   if (!dry_run) {
     const std::string missing = cluster::missing_slurm_commands();
     if (!missing.empty()) {
@@ -402,13 +397,7 @@ int study_task(const Arguments& args) {
   run.task_name = share;
   run.threads = static_cast<int>(options.integer("threads", plan.threads));
   run.checkpoint_interval = plan.checkpoint_interval;
-  run.report = [last = std::chrono::steady_clock::now() - std::chrono::hours(1)](const std::string& line,
-                                                                                bool transient) mutable {
-    const auto now = std::chrono::steady_clock::now();
-    if (transient && now - last < std::chrono::seconds(10)) return;
-    if (transient) last = now;
-    fmt::print(stderr, "{}\n", line);
-  };
+  run.report = progress_reporter(std::chrono::seconds(10));
   run.stop_requested = [] { return termination_requested.load(std::memory_order_relaxed); };
   stop_on_termination_signals();
   fmt::print(stderr, "{} of submission {}: {} nodes on {} threads, shard {}\n", share, folder.string(),
@@ -416,16 +405,7 @@ int study_task(const Arguments& args) {
   StudyRunReport report;
   try {
     report = run_study(run);
-  } catch (const std::exception& e) {
-    TaskProgress failed;
-    failed.task = share;
-    failed.state = "failed";
-    failed.pid = ::getpid();
-    failed.message = e.what();
-    if (const char* job = std::getenv("SLURM_JOB_ID")) failed.job_id = job;
-    failed.nodes = static_cast<std::int64_t>(run.share.size());
-    failed.started_unix = failed.updated_unix = unix_now();
-    write_task_progress(run.progress_path, failed);
+  } catch (const std::exception& e) {  // run_study wrote it into the progress file too
     fmt::print(stderr, "{}: {}\n", share, e.what());
     return 1;
   }
@@ -530,13 +510,6 @@ void print_cluster_status(const std::filesystem::path& db) {
   if (submissions.empty()) return;
   const std::filesystem::path folder = submissions.back();
   const std::vector<SubmittedJob> jobs = cluster::read_jobs(folder);
-  SubmissionPlan plan;
-  try {
-    plan = cluster::read_plan(folder / "plan.tsv");
-  } catch (const std::exception& e) {
-    fmt::print("cluster: {}\n", e.what());
-    return;
-  }
   std::vector<std::string> ids;
   for (const SubmittedJob& job : jobs) ids.push_back(job.job_id);
   const bool slurm = cluster::find_on_path("squeue").has_value();
@@ -562,7 +535,7 @@ void print_cluster_status(const std::filesystem::path& db) {
     }
     std::vector<std::string> row{id, share, state, "", "", "", "", "", ""};
     if (progress) {
-      if (progress->started_unix > 0) row[3] = seconds_text(std::max(0.0, progress->started_unix - job.submitted_unix));
+      if (progress->started_unix > 0) row[3] = wait_text(std::max(0.0, progress->started_unix - job.submitted_unix));
       row[4] = progress->host;
       row[5] = std::to_string(progress->nodes);
       row[6] = std::to_string(progress->done);

@@ -1,6 +1,7 @@
 #pragma once
 // The subcommands of `triax`. Each takes its arguments (after the subcommand name) and returns
 // the process exit code; errors for the user are thrown as UsageError.
+#include <chrono>
 #include <filesystem>
 #include <functional>
 #include <stdexcept>
@@ -31,6 +32,10 @@ int bench_command(const Arguments& args);
 int stability_command(const Arguments& args);
 int run_command(const Arguments& args);
 int study_command(const Arguments& args);
+/// A study runner's report (StudyRunOptions::report) onto stderr: on a terminal the status line is
+/// rewritten in place at most once a second; in a log it is a new line at most every `log_interval`.
+std::function<void(const std::string& line, bool transient)> progress_reporter(std::chrono::seconds log_interval);
+
 // The cluster runner's parts of `triax study` (cluster_command.cpp, docs/cluster.md).
 int study_submit(const Arguments& args);
 int study_task(const Arguments& args);

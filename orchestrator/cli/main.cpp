@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "orchestrator/cli/command.h"
+#include "orchestrator/study/case_file.h"
 
 namespace {
 
@@ -30,6 +31,9 @@ int main(int argc, char** argv) {
       return c.run(args);
     } catch (const triax::cli::UsageError& e) {
       fmt::print(stderr, "triax {}: {}\n", name, e.what());
+      return 2;
+    } catch (const triax::CaseFileError& e) {  // its message names the file, key, value and range
+      fmt::print(stderr, "{}\n", e.what());
       return 2;
     } catch (const std::exception& e) {
       fmt::print(stderr, "triax {}: error: {}\n", name, e.what());

@@ -37,13 +37,7 @@ int run_command(const Arguments& args) {
     return 0;
   }
   const std::filesystem::path case_path = options.positionals()[0];
-  CaseDescription d;
-  try {
-    d = read_case_file(case_path);
-  } catch (const CaseFileError& e) {
-    fmt::print(stderr, "{}\n", e.what());
-    return 2;
-  }
+  const CaseDescription d = read_case_file(case_path);
   const int threads = static_cast<int>(options.integer("threads", 1));
   if (threads < 1) throw UsageError("--threads must be at least 1");
   const std::filesystem::path out_dir = options.value("out") ? std::filesystem::path(*options.value("out")) : "results";

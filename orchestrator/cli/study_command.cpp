@@ -29,6 +29,19 @@ std::filesystem::path study_database(const std::string& file_or_db, const Option
   return default_database_path(path, results);
 }
 
+std::function<void(const std::string& line, bool transient)> progress_reporter(std::chrono::seconds log_interval) {
+  const bool terminal = isatty(fileno(stderr)) != 0;
+  const std::chrono::seconds interval = terminal ? std::chrono::seconds(1) : log_interval;
+  return [terminal, interval, last = std::chrono::steady_clock::now() - std::chrono::hours(1)](
+             const std::string& line, bool transient) mutable {
+    const auto now = std::chrono::steady_clock::now();
+    if (transient && now - last < interval) return;
+    if (transient) last = now;
+    if (terminal) fmt::print(stderr, "\r\033[K{}{}", line, transient ? "" : "\n");
+    else fmt::print(stderr, "{}\n", line);
+  };
+}
+
 namespace {
 
 constexpr const char* kStudyUsage =
@@ -64,11 +77,6 @@ StudyEstimate estimate_against(const StageGraph& graph, const std::filesystem::p
   return estimate_study(graph, done, threads);
 }
 
-std::string duration(double seconds) {
-  if (seconds < 120.0) return fmt::format("{:.0f} s", seconds);
-  if (seconds < 7200.0) return fmt::format("{:.0f} min", seconds / 60.0);
-  return fmt::format("{:.1f} h", seconds / 3600.0);
-}
 
 int study_run(const Arguments& args) {
   const OptionReader options(args, {"threads", "db", "results", "checkpoint-interval", "lease"}, {"retry-failed", "help"});
@@ -88,36 +96,20 @@ int study_run(const Arguments& args) {
   run.lease_seconds = options.number("lease", 30.0);
   if (!(run.lease_seconds >= 1.0)) throw UsageError("--lease must be at least 1 s");
   const bool terminal = isatty(fileno(stderr)) != 0;
-  auto last = std::chrono::steady_clock::now() - std::chrono::hours(1);
-  run.report = [&](const std::string& line, bool transient) {
-    const auto now = std::chrono::steady_clock::now();
-    if (transient && now - last < std::chrono::seconds(terminal ? 1 : 30)) return;
-    if (transient) last = now;
-    if (terminal) fmt::print(stderr, "\r\033[K{}{}", line, transient ? "" : "\n");
-    else fmt::print(stderr, "{}\n", line);
-  };
-  try {
-    refuse_while_cluster_jobs_run(std::filesystem::absolute(study_database(run.study_path.string(), options)),
-                                  "run it here");
-  } catch (const CaseFileError&) {  // a malformed file is reported by run_study below
-  }
-  try {  // the estimate before the run (a malformed file is reported by run_study below)
+  run.report = progress_reporter(std::chrono::seconds(30));
+  refuse_while_cluster_jobs_run(std::filesystem::absolute(study_database(run.study_path.string(), options)),
+                                "run it here");
+  try {  // the estimate before the run: a failure here only leaves it out
     const int threads = thread_count(run.threads);
     const StudyEstimate estimate = estimate_against(expand(read_study_file(run.study_path)),
                                                     study_database(run.study_path.string(), options), threads);
     fmt::print(stderr, "estimated {} on {} threads for {} nodes to run (between {} and {}; triax study estimate)\n",
-               duration(estimate.wall_seconds.typical), threads,
-               estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), duration(estimate.wall_seconds.low),
-               duration(estimate.wall_seconds.high));
+               duration_text(estimate.wall_seconds.typical), threads,
+               estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), duration_text(estimate.wall_seconds.low),
+               duration_text(estimate.wall_seconds.high));
   } catch (const std::exception&) {
   }
-  StudyRunReport report;
-  try {
-    report = run_study(run);
-  } catch (const CaseFileError& e) {
-    fmt::print(stderr, "{}\n", e.what());
-    return 2;
-  }
+  const StudyRunReport report = run_study(run);
   if (terminal) fmt::print(stderr, "\n");
   fmt::print("study {}: {} nodes, {} done before, {} completed now, {} failed, {} left\n",
              run.study_path.stem().string(), report.nodes, report.already_done, report.completed, report.failed,
@@ -184,13 +176,7 @@ int study_estimate(const Arguments& args) {
     return 0;
   }
   const std::filesystem::path file = options.positionals()[0];
-  StudyDefinition study;
-  try {
-    study = read_study_file(file);
-  } catch (const CaseFileError& e) {
-    fmt::print(stderr, "{}\n", e.what());
-    return 2;
-  }
+  const StudyDefinition study = read_study_file(file);
   const StageGraph graph = expand(study);
   const std::filesystem::path db = study_database(file.string(), options);
   const long long requested = options.integer("threads", 0);
@@ -211,8 +197,8 @@ int study_estimate(const Arguments& args) {
              "{:.0f} core·s. Shear steps are exact; the servo-controlled stages stop between a floor and a budget.\n"
              "Cost model and its check against a measured run: docs/cost-estimate.md.\n",
              study.name, estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), estimate.cached,
-             db.string(), threads, duration(estimate.wall_seconds.typical), duration(estimate.wall_seconds.low),
-             duration(estimate.wall_seconds.high), estimate.core_seconds.typical);
+             db.string(), threads, duration_text(estimate.wall_seconds.typical), duration_text(estimate.wall_seconds.low),
+             duration_text(estimate.wall_seconds.high), estimate.core_seconds.typical);
   print_fidelity_error_bands(graph);
   return 0;
 }

@@ -56,6 +56,25 @@ std::string owner_name() {
   return fmt::format("{}:{}:{}", host_name(), ::getpid(), std::chrono::system_clock::now().time_since_epoch().count());
 }
 
+/// The progress record of this process's run: its task, host, pid, Slurm job and start.
+TaskProgress progress_of_this_process(const StudyRunOptions& options) {
+  TaskProgress progress;
+  progress.task = options.task_name;
+  progress.host = host_name();
+  progress.pid = ::getpid();
+  if (const char* job = std::getenv("SLURM_JOB_ID")) progress.job_id = job;
+  progress.nodes = static_cast<std::int64_t>(options.share.size());
+  progress.started_unix = unix_now();
+  return progress;
+}
+
+/// The run's database, in the journal mode the run asks for.
+ResultsStore open_database(const StudyRunOptions& options) {
+  StoreOptions store_options;
+  store_options.journal = options.journal;
+  return ResultsStore::open(options.database_path, store_options);
+}
+
 /// Shared by the workers of one run.
 struct Shared {
   Shared(const StudyRunOptions& run_options, const StageGraph& stage_graph, const StudyDefinition& definition,
@@ -192,9 +211,7 @@ void status_line(Shared& shared) {
 }
 
 void worker(Shared& shared) {
-  StoreOptions store_options;
-  store_options.journal = shared.options.journal;
-  ResultsStore store = ResultsStore::open(shared.options.database_path, store_options);
+  ResultsStore store = open_database(shared.options);
   while (!shared.stop && !(shared.options.stop_requested && shared.options.stop_requested())) {
     std::optional<NodeRecord> node = store.claim_next(shared.study.name, shared.owner, shared.options.lease_seconds);
     if (!node) {
@@ -267,6 +284,57 @@ double process_cpu_seconds() {
          1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
 }
 
+/// Records the study's nodes, or a share's, in the database and counts them into `shared`. A
+/// share's nodes come with the preparations they start from, which must have been made elsewhere:
+/// returns those. Throws when one is missing.
+std::set<std::string> register_nodes(Shared& shared, const StudyDefinition& study, const StageGraph& graph) {
+  std::vector<NodeSpec> specs = node_specs(study, graph, shared.options.results_dir);
+  // A share: its nodes, and the preparations they start from, which were made elsewhere.
+  std::set<std::string> share(shared.options.share.begin(), shared.options.share.end()), made_elsewhere;
+  if (!share.empty()) {
+    for (const std::string& key : share) {
+      const StageNode* node = graph.find(key);
+      if (!node)
+        throw std::runtime_error(fmt::format("the share names node {}, which is not in the graph of study '{}'", key,
+                                             study.name));
+      for (const std::string& dependency : node->depends_on)
+        if (!share.count(dependency)) made_elsewhere.insert(dependency);
+    }
+    std::erase_if(specs, [&](const NodeSpec& spec) { return !share.count(spec.key) && !made_elsewhere.count(spec.key); });
+  }
+  ResultsStore store = open_database(shared.options);
+  store.register_study(study.name, shared.options.study_path, study.source_text, specs);
+  // A network file system may show a file written on another machine a little late.
+  std::set<std::string> waiting_for = made_elsewhere;
+  const auto give_up = Clock::now() + std::chrono::duration<double>(shared.options.prepared_sample_wait_seconds);
+  for (bool first = true; !waiting_for.empty() && (first || Clock::now() < give_up); first = false) {
+    if (!first) std::this_thread::sleep_for(std::chrono::seconds(1));
+    std::erase_if(waiting_for, [&](const std::string& key) {
+      const std::filesystem::path sample = shared.paths.prepared_sample(key);
+      if (!std::filesystem::exists(sample)) return false;
+      store.mark_done_elsewhere(key, sample.string());
+      return true;
+    });
+  }
+  std::string missing;
+  for (const std::string& key : waiting_for)
+    missing += fmt::format("\n  {} ({}): no {}", graph.find(key)->label, short_key(key),
+                           shared.paths.prepared_sample(key).string());
+  if (!missing.empty())
+    throw std::runtime_error(fmt::format("the preparations this share starts from are not there:{}\n"
+                                         "(did the preparations job fail, or were the files removed? submitting the "
+                                         "study again makes the missing ones)",
+                                         missing));
+  if (shared.options.retry_failed) store.reset_failed(study.name);
+  store.reset_interrupted();
+  for (const NodeRecord& n : store.nodes(study.name)) {
+    if (made_elsewhere.count(n.key)) continue;
+    ++shared.total;
+    if (n.status == NodeStatus::done) ++shared.done_before;
+  }
+  return made_elsewhere;
+}
+
 }  // namespace
 
 std::filesystem::path default_database_path(const std::filesystem::path& study_path,
@@ -302,7 +370,10 @@ std::filesystem::path prepared_sample_path(const std::filesystem::path& results_
   return Paths(results_dir).prepared_sample(key);
 }
 
-StudyRunReport run_study(const StudyRunOptions& options_in) {
+namespace {
+
+/// run_study without recording its failure.
+StudyRunReport run_unguarded(const StudyRunOptions& options_in) {
   StudyRunOptions options = options_in;
   const StudyDefinition study = read_study_file(options.study_path);  // validates before anything runs
   const StageGraph graph = expand(study);
@@ -313,66 +384,7 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
   std::filesystem::create_directories(shared.paths.preparations);
   std::filesystem::create_directories(shared.paths.cases);
 
-  std::vector<NodeSpec> specs = node_specs(study, graph, options.results_dir);
-  // A share: its nodes, and the preparations they start from, which were made elsewhere.
-  std::set<std::string> share(options.share.begin(), options.share.end()), made_elsewhere;
-  if (!share.empty()) {
-    for (const std::string& key : share) {
-      const StageNode* node = graph.find(key);
-      if (!node)
-        throw std::runtime_error(fmt::format("the share names node {}, which is not in the graph of study '{}'", key,
-                                             study.name));
-      for (const std::string& dependency : node->depends_on)
-        if (!share.count(dependency)) made_elsewhere.insert(dependency);
-    }
-    std::erase_if(specs, [&](const NodeSpec& spec) { return !share.count(spec.key) && !made_elsewhere.count(spec.key); });
-  }
-  {
-    StoreOptions store_options;
-    store_options.journal = options.journal;
-    ResultsStore store = ResultsStore::open(options.database_path, store_options);
-    store.register_study(study.name, options.study_path, study.source_text, specs);
-    // A network file system may show a file written on another machine a little late.
-    std::set<std::string> waiting_for = made_elsewhere;
-    const auto give_up = Clock::now() + std::chrono::duration<double>(options.prepared_sample_wait_seconds);
-    for (bool first = true; !waiting_for.empty() && (first || Clock::now() < give_up); first = false) {
-      if (!first) std::this_thread::sleep_for(std::chrono::seconds(1));
-      std::erase_if(waiting_for, [&](const std::string& key) {
-        const std::filesystem::path sample = shared.paths.prepared_sample(key);
-        if (!std::filesystem::exists(sample)) return false;
-        store.mark_done_elsewhere(key, sample.string());
-        return true;
-      });
-    }
-    std::string missing;
-    for (const std::string& key : waiting_for)
-      missing += fmt::format("\n  {} ({}): no {}", graph.find(key)->label, short_key(key),
-                             shared.paths.prepared_sample(key).string());
-    if (!missing.empty())
-      throw std::runtime_error(fmt::format("the preparations this share starts from are not there:{}\n"
-                                           "(did the preparations job fail, or were the files removed? submitting the "
-                                           "study again makes the missing ones)",
-                                           missing));
-    if (options.retry_failed) store.reset_failed(study.name);
-    store.reset_interrupted();
-    for (const NodeRecord& n : store.nodes(study.name)) {
-      if (made_elsewhere.count(n.key)) continue;
-      ++shared.total;
-      if (n.status == NodeStatus::done) ++shared.done_before;
-    }
-  }
-  shared.say(fmt::format("study {}: {} nodes ({} done before), {} threads, database {}", study.name, shared.total,
-                         shared.done_before, threads, options.database_path.string()),
-             false);
-
-  const auto started = Clock::now();
-  const double cpu_before = process_cpu_seconds();
-  TaskProgress progress;
-  progress.task = options.task_name;
-  progress.host = host_name();
-  progress.pid = ::getpid();
-  if (const char* job = std::getenv("SLURM_JOB_ID")) progress.job_id = job;
-  progress.started_unix = unix_now();
+  TaskProgress progress = progress_of_this_process(options);
   std::mutex progress_mutex;  // one writer of the progress file at a time
   const auto write_progress = [&](const char* state) {
     if (options.progress_path.empty()) return;
@@ -388,6 +400,13 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
     }
     write_task_progress(options.progress_path, progress);
   };
+  const std::set<std::string> made_elsewhere = register_nodes(shared, study, graph);
+  shared.say(fmt::format("study {}: {} nodes ({} done before), {} threads, database {}", study.name, shared.total,
+                         shared.done_before, threads, options.database_path.string()),
+             false);
+
+  const auto started = Clock::now();
+  const double cpu_before = process_cpu_seconds();
   // The monitor: a status line every second (the report decides what to show) and the progress file.
   std::mutex monitor_mutex;
   std::condition_variable monitor_wake;
@@ -440,9 +459,7 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
   const double until_last_start = std::chrono::duration<double>(shared.last_start - started).count();
   report.busy_until_last_start =
       until_last_start > 0 ? shared.busy_core_seconds_at_last_start / (until_last_start * threads) : 1.0;
-  StoreOptions store_options;
-  store_options.journal = options.journal;
-  ResultsStore store = ResultsStore::open(options.database_path, store_options);
+  ResultsStore store = open_database(options);
   for (const NodeRecord& n : store.nodes(study.name)) {
     if (made_elsewhere.count(n.key)) continue;
     ++report.nodes;
@@ -453,6 +470,26 @@ StudyRunReport run_study(const StudyRunOptions& options_in) {
   report.completed = shared.completed;
   report.stopped = stopped;
   return report;
+}
+
+}  // namespace
+
+StudyRunReport run_study(const StudyRunOptions& options) {
+  try {
+    return run_unguarded(options);
+  } catch (const std::exception& e) {
+    if (!options.progress_path.empty()) {  // why, for `triax study status`
+      TaskProgress failed = progress_of_this_process(options);
+      failed.state = "failed";
+      failed.message = e.what();
+      failed.updated_unix = failed.started_unix;
+      try {
+        write_task_progress(options.progress_path, failed);
+      } catch (const std::exception&) {  // the run's own error is the one to report
+      }
+    }
+    throw;
+  }
 }
 
 }  // namespace triax

@@ -1,6 +1,6 @@
 // A cluster task's part of the study runner (docs/cluster.md): a share runs only its nodes into its
 // own rollback-journal database, takes the preparations it starts from as made elsewhere when their
-// prepared samples exist (and names them when not), and a stop request leaves its case checkpointed
+// prepared samples exist (and names them when not, in its error and its progress file), and a stop request leaves its case checkpointed
 // and running, to be continued by the next run. Checked through the database's rows.
 #include <gtest/gtest.h>
 
@@ -10,9 +10,11 @@
 #include <thread>
 
 #include "orchestrator/scheduling/study_runner.h"
+#include "orchestrator/scheduling/task_progress.h"
 #include "orchestrator/store/results_store.h"
 #include "orchestrator/study/stage_graph.h"
 #include "orchestrator/study/study_file.h"
+#include "tests/orchestrator/scheduling/tiny_study.h"
 #include "tests/orchestrator/store/store_fixtures.h"
 
 namespace triax {
@@ -20,24 +22,8 @@ namespace {
 
 using namespace triax::test;  // NOLINT: the scratch folder and raw reads
 
-/// One preparation and two cases of 160 spheres.
-const char* kTwoCases = R"(name = "share"
-[base]
-seed = 3
-density = "loose"
-[base.fidelity]
-preset = "draft"
-particle_count = 160
-final_axial_strain = 0.04
-first_compression_min_steps = 1000
-first_compression_max_steps = 20000
-equilibration_steps = 500
-[base.protocol]
-record_interval = 200
-[matrix]
-confining_pressure_kpa = [120]
-bond_strength = [0, 30]
-)";
+/// One preparation and two cases.
+const std::string kTwoCases = tiny_study_toml("share", "confining_pressure_kpa = [120]\nbond_strength = [0, 30]");
 
 struct ShareStudy {
   explicit ShareStudy(const ScratchFolder& folder) : path(folder.file("share.toml")), results(folder.file("results")) {
@@ -65,8 +51,10 @@ TEST(StudyShare, ACaseShareNamesTheMissingPreparationAndRunsNothing) {
   const ScratchFolder folder;
   const ShareStudy study(folder);
   const fs::path shard = folder.file("cases-000.sqlite");
+  StudyRunOptions run = study.share_run(shard, {study.key_of(StageKind::triaxial_case)});
+  run.progress_path = folder.file("cases-000.progress");
   try {
-    run_study(study.share_run(shard, {study.key_of(StageKind::triaxial_case)}));
+    run_study(run);
     FAIL() << "a share without its prepared sample ran";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("are not there"), std::string::npos) << e.what();
@@ -74,6 +62,11 @@ TEST(StudyShare, ACaseShareNamesTheMissingPreparationAndRunsNothing) {
         << e.what();
   }
   EXPECT_EQ(raw_scalar(shard, "SELECT count(*) FROM nodes WHERE status <> 'pending'"), "0");
+  const std::optional<TaskProgress> progress = read_task_progress(run.progress_path);  // for `triax study status`
+  ASSERT_TRUE(progress);
+  EXPECT_EQ(progress->state, "failed");
+  EXPECT_NE(progress->message.find("are not there"), std::string::npos) << progress->message;
+  EXPECT_EQ(progress->nodes, 1);
 }
 
 TEST(StudyShare, SharesRunOnlyTheirNodesAndTakeThePreparationAsMadeElsewhere) {
