@@ -28,12 +28,25 @@ std::string bytes_of(const fs::path& file) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
+/// How a cluster task opens its shard: with a rollback journal.
+StoreOptions shard_options(StoreOptions options = {}) {
+  options.journal = Journal::rollback;
+  return options;
+}
+
+/// A shard whose task claimed case c and failed it ("servo diverged") at the clock's time.
+fs::path failed_shard(const fs::path& path, const ManualClock& clock) {
+  ResultsStore shard = ResultsStore::open(path, shard_options(clock.options()));
+  shard.register_study("s", "s.toml", "", {case_node("c")});
+  EXPECT_TRUE(shard.claim_node("c", "task", 60.0));
+  shard.release_failed("c", "task", "servo diverged", 2.0);
+  return path;
+}
+
 /// A shard as a cluster task leaves it: the preparation p made elsewhere, case a done, case b
 /// claimed and left running (its task was killed), written with a rollback journal.
 fs::path typical_shard(const fs::path& path, double q_peak = 1.5e6) {
-  StoreOptions options;
-  options.journal = Journal::rollback;
-  ResultsStore shard = ResultsStore::open(path, options);
+  ResultsStore shard = ResultsStore::open(path, shard_options());
   shard.register_study("s", "s.toml", "", {preparation_node("p"), case_node("a", "p"), case_node("b", "p")});
   shard.mark_done_elsewhere("p", "results/preparations/p.prepared");
   EXPECT_TRUE(shard.claim_node("a", "task", 60.0));
@@ -95,39 +108,30 @@ TEST(ShardFold, NeverReplacesADoneNode) {
 TEST(ShardFold, AFailureYieldsToALaterSuccessAndNeverReturnsAfterARetry) {
   const ScratchFolder folder;
   const ManualClock clock;
-  StoreOptions options = clock.options();
-  options.journal = Journal::rollback;
-  const fs::path failed_shard = folder.file("failed.sqlite");
-  {
-    ResultsStore shard = ResultsStore::open(failed_shard, options);
-    shard.register_study("s", "s.toml", "", {case_node("c")});
-    ASSERT_TRUE(shard.claim_node("c", "task", 60.0));
-    shard.release_failed("c", "task", "servo diverged", 2.0);
-  }
-  StoreOptions study_options = clock.options();
-  ResultsStore study = ResultsStore::open(folder.file("study.sqlite"), study_options);
+  const fs::path failed = failed_shard(folder.file("failed.sqlite"), clock);
+  ResultsStore study = ResultsStore::open(folder.file("study.sqlite"), clock.options());
   study.register_study("s", "s.toml", "", {case_node("c")});
-  EXPECT_EQ(study.fold_shard(failed_shard).failed, 1);
+  EXPECT_EQ(study.fold_shard(failed).failed, 1);
   EXPECT_EQ(raw_scalar(study.path(), "SELECT status || ': ' || failure FROM nodes WHERE key = 'c'"),
             "failed: servo diverged");
-  EXPECT_FALSE(study.fold_shard(failed_shard).changed());
+  EXPECT_FALSE(study.fold_shard(failed).changed());
 
   // --retry-failed makes it pending; the old failure must not come back with the next merge.
   EXPECT_EQ(study.reset_failed("s"), 1);
-  EXPECT_FALSE(study.fold_shard(failed_shard).changed());
+  EXPECT_FALSE(study.fold_shard(failed).changed());
   EXPECT_EQ(raw_scalar(study.path(), "SELECT status FROM nodes WHERE key = 'c'"), "pending");
 
   // A later shard that finished it wins.
   clock.set(clock.seconds->load() + 100.0);
   const fs::path done_shard = folder.file("done.sqlite");
   {
-    ResultsStore shard = ResultsStore::open(done_shard, options);
+    ResultsStore shard = ResultsStore::open(done_shard, shard_options(clock.options()));
     shard.register_study("s", "s.toml", "", {case_node("c")});
     ASSERT_TRUE(shard.claim_node("c", "task", 60.0));
     shard.complete_case("c", "task", example_case_record(), SummaryRecord{}, {}, {.wall_seconds = 1.0, .output_path = {}});
   }
   EXPECT_EQ(study.fold_shard(done_shard).done, 1);
-  EXPECT_FALSE(study.fold_shard(failed_shard).changed());  // done stays done
+  EXPECT_FALSE(study.fold_shard(failed).changed());  // done stays done
   EXPECT_EQ(raw_scalar(study.path(), "SELECT status || ' ' || attempts FROM nodes WHERE key = 'c'"), "done 2");
 }
 
@@ -161,9 +165,7 @@ TEST(ShardMerge, ATaskKilledInsideACompletionLeavesNothingToFoldAndItsShardUntou
   const fs::path cluster = folder.file("s.cluster");
   const fs::path shard = submission_with_shard(cluster);
   {
-    StoreOptions options;
-    options.journal = Journal::rollback;
-    ResultsStore store = ResultsStore::open(shard, options);
+    ResultsStore store = ResultsStore::open(shard, shard_options());
     store.register_study("s", "s.toml", "", {case_node("a")});
     ASSERT_TRUE(store.claim_node("a", "doomed", 60.0));
   }
@@ -214,25 +216,17 @@ TEST(ShardMerge, ATaskKilledInsideACompletionLeavesNothingToFoldAndItsShardUntou
 TEST(ShardFold, AnOldFailureDoesNotReturnOverALaterAttemptThatWasInterrupted) {
   const ScratchFolder folder;
   const ManualClock clock;
-  StoreOptions options = clock.options();
-  options.journal = Journal::rollback;
-  const fs::path failed_shard = folder.file("failed.sqlite");
-  {
-    ResultsStore shard = ResultsStore::open(failed_shard, options);
-    shard.register_study("s", "s.toml", "", {case_node("c")});
-    ASSERT_TRUE(shard.claim_node("c", "task", 60.0));
-    shard.release_failed("c", "task", "servo diverged", 2.0);
-  }
+  const fs::path failed = failed_shard(folder.file("failed.sqlite"), clock);
   ResultsStore study = ResultsStore::open(folder.file("study.sqlite"), clock.options());
   study.register_study("s", "s.toml", "", {case_node("c")});
-  EXPECT_EQ(study.fold_shard(failed_shard).failed, 1);
+  EXPECT_EQ(study.fold_shard(failed).failed, 1);
   // Retried here later, and the retry killed: pending again, its claim newer than the failure.
   EXPECT_EQ(study.reset_failed("s"), 1);
   clock.set(clock.seconds->load() + 100.0);
   ASSERT_TRUE(study.claim_node("c", "local run", 10.0));
   clock.set(clock.seconds->load() + 100.0);
   EXPECT_EQ(study.reset_interrupted(), 1);
-  EXPECT_FALSE(study.fold_shard(failed_shard).changed());
+  EXPECT_FALSE(study.fold_shard(failed).changed());
   EXPECT_EQ(raw_scalar(study.path(), "SELECT status || ' ' || attempts FROM nodes WHERE key = 'c'"), "pending 2");
 }
 

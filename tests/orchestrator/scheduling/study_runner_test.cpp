@@ -16,29 +16,14 @@
 #include <thread>
 
 #include "orchestrator/store/results_store.h"
+#include "tests/orchestrator/scheduling/tiny_study.h"
 
 namespace triax {
 namespace {
 
 namespace fs = std::filesystem;
 
-const char* kStudy = R"(name = "tiny"
-[base]
-seed = 3
-density = "loose"
-[base.fidelity]
-preset = "draft"
-particle_count = 160
-final_axial_strain = 0.05
-first_compression_min_steps = 1000
-first_compression_max_steps = 20000
-equilibration_steps = 500
-[base.protocol]
-record_interval = 200
-[matrix]
-confining_pressure_kpa = [100, 200]
-bond_strength = [0, 30]
-)";
+const std::string kStudy = test::tiny_study_toml("tiny", "confining_pressure_kpa = [100, 200]\nbond_strength = [0, 30]");
 
 fs::path scratch(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("triax-study-test-" + std::to_string(::getpid())) / name;
