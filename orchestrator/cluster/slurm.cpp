@@ -138,7 +138,8 @@ std::string sbatch(const std::filesystem::path& script, const std::vector<std::s
   argv.insert(argv.end(), options.begin(), options.end());
   argv.push_back(script.string());
   const CommandOutput output = run_command(argv);
-  const std::string id = trimmed(output.out).substr(0, trimmed(output.out).find(';'));  // "id" or "id;cluster"
+  const std::string answer = trimmed(output.out);
+  const std::string id = answer.substr(0, answer.find(';'));  // "id" or "id;cluster"
   if (output.exit_code != 0 || id.empty() || id.find_first_not_of("0123456789") != std::string::npos)
     throw std::runtime_error(fmt::format("sbatch {} failed (exit {}): {}", script.string(), output.exit_code,
                                          trimmed(output.err.empty() ? output.out : output.err)));

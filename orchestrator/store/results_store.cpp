@@ -199,13 +199,13 @@ ResultsStore ResultsStore::open(const std::filesystem::path& path, StoreOptions 
   }
   Connection connection(path, Connection::Mode::read_write_create, options.busy_timeout_seconds);
   // Refuse a newer database before changing anything in it, its journal mode included.
-  require_known_schema_version(connection, stored_schema_version(connection));
+  const int version = stored_schema_version(connection);
+  require_known_schema_version(connection, version);
   // WAL for a new file: readers never block the writer, and a commit is one append to the log. A
   // rollback journal needs no memory shared between processes, so a file used from several
   // machines one after another keeps one (docs/cluster.md).
   const std::string current = connection.scalar_text("PRAGMA journal_mode").value_or("");
-  const bool fresh = stored_schema_version(connection) == 0;
-  const Journal wanted = options.journal.value_or(fresh || current == "wal" ? Journal::wal : Journal::rollback);
+  const Journal wanted = options.journal.value_or(version == 0 || current == "wal" ? Journal::wal : Journal::rollback);
   const char* mode = wanted == Journal::wal ? "wal" : "delete";
   const std::string journal_mode =
       connection.scalar_text(fmt::format("PRAGMA journal_mode = {}", mode)).value_or("");
