@@ -7,7 +7,7 @@
 #   - the merge job's wait after the last case, and its own merge time.
 # Usage: scripts/cluster-overhead.sh [STUDY] [TASKS] [CPUS_PER_TASK]
 #        (default: studies/quick.toml, 3 tasks, 1 core each; the local run uses every core)
-# Needs Slurm's commands and a running cluster (a one-node one: ../shared/slurm/local-cluster.sh).
+# Needs Slurm's commands and a running cluster (a one-node one: tests/cluster/one_node_cluster.sh start DIR).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 triax=$here/build/release/orchestrator/triax

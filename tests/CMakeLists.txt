@@ -15,6 +15,9 @@ add_test(NAME cluster.SlurmArrayStudyEqualsLocalRun
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cluster/slurm_study_test.sh $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cluster.SlurmArrayStudyEqualsLocalRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE)
 
+# Nothing tracked refers to material outside the repository: a user's clone has nothing beside it.
+add_test(NAME project.SelfContained COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/project/self_contained_test.sh ${PROJECT_SOURCE_DIR})
+
 if(TRIAX_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()

@@ -1,5 +1,5 @@
 #pragma once
-// Cuboid periodic cell deformed homogeneously by principal true strain rates (MODEL.md §5).
+// Cuboid periodic cell deformed homogeneously by principal true strain rates (docs/model.md#periodic-cell-and-stress).
 #include <stdexcept>
 #include <string>
 

@@ -1,7 +1,7 @@
 #pragma once
-// Hertz normal force (MODEL.md §3.1), Mindlin tangential stiffness with Thornton's
-// loading/unloading rule and a Coulomb cap (§3.2), viscous damping kept out of the stored
-// forces (§3.3). A small value type templated into the force loop; its kernel is written over a
+// Hertz normal force (docs/model.md#hertz-normal-force), Mindlin tangential stiffness with Thornton's
+// loading/unloading rule and a Coulomb cap (docs/model.md#tangential-force), viscous damping kept out of the stored
+// forces (docs/model.md#damping). A small value type templated into the force loop; its kernel is written over a
 // number type so the loop can evaluate a SIMD batch of contacts with the same bits as one.
 #include <cmath>
 
@@ -11,7 +11,7 @@
 
 namespace triax {
 
-/// Tangential part shared by the Hertz and the bonded laws (MODEL.md §3.2): rotate the stored
+/// Tangential part shared by the Hertz and the bonded laws (docs/model.md#tangential-force): rotate the stored
 /// force into the current contact plane keeping its magnitude, Thornton's scaling on unloading
 /// (ΔFn < 0 ⇔ the contact radius, hence kt, shrank), Mindlin increment kt·Δδ, Coulomb cap.
 /// Branch-free so that it runs on SIMD lanes; returns the tangential relative velocity (m/s).
@@ -54,7 +54,7 @@ struct HertzMindlin {
     double effective_modulus;        ///< E*, Pa
     double effective_shear_modulus;  ///< G*, Pa
     double friction;                 ///< Coulomb coefficient μ, dimensionless
-    double damping;                  ///< β of MODEL.md §3.3, dimensionless
+    double damping;                  ///< β of docs/model.md#damping, dimensionless
 
     static Params from(const Material& material, double friction, double damping) {
       return {material.effective_modulus(), material.effective_shear_modulus(), friction, damping};
@@ -82,7 +82,7 @@ struct HertzMindlin {
   Params params;
   double tangential_damping_ratio;  ///< sqrt(kt/kn) = sqrt(4 G*/E*), derived from params
 
-  /// Hertz force Fn = (4/3) E* sqrt(R*) α^(3/2), N (MODEL.md eq. 3.1)
+  /// Hertz force Fn = (4/3) E* sqrt(R*) α^(3/2), N (docs/model.md eq. hertz-force)
   [[nodiscard]] double normal_force(double overlap, double effective_radius) const {
     if (overlap <= 0.0) return 0.0;
     const double contact_radius = std::sqrt(effective_radius * overlap);
@@ -103,7 +103,7 @@ struct HertzMindlin {
         update_tangential_force<Real>(tangential_force, tangential_stiffness, stiffness,
                                       Real(params.friction) * normal_force, normal, relative_velocity, time_step);
     const Real normal_speed = dot(relative_velocity, normal);
-    // MODEL.md §3.3; sqrt(m* kt) = sqrt(m* kn) sqrt(kt/kn).
+    // docs/model.md#damping; sqrt(m* kt) = sqrt(m* kn) sqrt(kt/kn).
     const Real normal_damping = Real(2.0 * params.damping) * square_root(effective_mass * normal_stiffness);
     const Real tangential_damping = normal_damping * Real(tangential_damping_ratio);
     return {normal * (normal_damping * normal_speed - normal_force) + tangential_force +

@@ -1,9 +1,9 @@
 #pragma once
-// The modified JKR cement bond (MODEL.md §3.4): the JKR relations of one pair, and the bonded
+// The modified JKR cement bond (docs/model.md#cement-bond): the JKR relations of one pair, and the bonded
 // contact law `BondedHertzMindlin` (state machine Hertz → bonded → broken) with the interface of
 // HertzMindlin, templated into the force loop.
 //
-// Scaled form used throughout (exact rewriting of eqs. 3.4a–c): with a_c the contact radius at the
+// Scaled form used throughout (exact rewriting of eqs. jkr-overlap to jkr-critical-force): with a_c the contact radius at the
 // maximum tension (a_c³ = 3 R* Fnc / (4 E*)), α_c = a_c²/R* and t = sqrt(a / a_c),
 //     α = α_c (t⁴ − 4t/3)        Fn = Fnc (t⁶ − 2t³)
 // The stable branch is t ≥ 1; t = 1 is the maximum tension Fn = −Fnc at α = −α_c/3 = −αf/3^(2/3).
@@ -38,7 +38,7 @@ inline Real jkr_stable_root(const Real& scaled_overlap) {
   return maximum(Real(1.0), t);
 }
 
-/// The JKR relations of one pair, fixed by E*, R* and the bond strength Γ (MODEL.md §3.4).
+/// The JKR relations of one pair, fixed by E*, R* and the bond strength Γ (docs/model.md#cement-bond).
 class JkrBond {
  public:
   /// `effective_modulus` E* (Pa), `effective_radius` R* (m), `bond_strength` Γ (J/m², > 0).
@@ -58,21 +58,21 @@ class JkrBond {
     return relations;
   }
 
-  /// Fnc = 1.5 π Γ R*, magnitude of the largest tensile force, N (MODEL.md eq. 3.4c)
+  /// Fnc = 1.5 π Γ R*, magnitude of the largest tensile force, N (docs/model.md eq. jkr-critical-force)
   [[nodiscard]] double critical_force() const { return critical_force_; }
   /// a_c, contact radius at the maximum tension: a_c³ = 3 R* Fnc / (4 E*), m
   [[nodiscard]] double critical_contact_radius() const { return critical_contact_radius_; }
-  /// αf = (3 Fnc² / (16 R* E*²))^(1/3) = α_c / 3^(1/3), m (> 0) (MODEL.md eq. 3.4d)
+  /// αf = (3 Fnc² / (16 R* E*²))^(1/3) = α_c / 3^(1/3), m (> 0) (docs/model.md eq. jkr-failure-overlap)
   [[nodiscard]] double failure_overlap() const { return overlap_scale_ / std::cbrt(3.0); }
   /// α_break = −αf / 3^(2/3) = −α_c / 3, m (< 0): the maximum tension, where the modified bond breaks.
   [[nodiscard]] double break_overlap() const { return -overlap_scale_ / 3.0; }
 
-  /// α(a) = a²/R* − sqrt(2π Γ a / E*), m (MODEL.md eq. 3.4a); `contact_radius` a in m.
+  /// α(a) = a²/R* − sqrt(2π Γ a / E*), m (docs/model.md eq. jkr-overlap); `contact_radius` a in m.
   [[nodiscard]] double overlap_at(double contact_radius) const {
     const double t = std::sqrt(contact_radius / critical_contact_radius_);
     return overlap_scale_ * (t * t * t * t - 4.0 / 3.0 * t);
   }
-  /// Fn(a) = 4 E* a³/(3 R*) − sqrt(8π Γ E* a³), N, negative tensile (MODEL.md eq. 3.4b)
+  /// Fn(a) = 4 E* a³/(3 R*) − sqrt(8π Γ E* a³), N, negative tensile (docs/model.md eq. jkr-force)
   [[nodiscard]] double normal_force_at(double contact_radius) const {
     const double t3 = std::pow(contact_radius / critical_contact_radius_, 1.5);
     return critical_force_ * t3 * (t3 - 2.0);
@@ -88,9 +88,9 @@ class JkrBond {
     const double t3 = t * t * t;
     return {critical_contact_radius_ * t * t, critical_force_ * t3 * (t3 - 2.0)};
   }
-  /// a on the stable branch of eq. 3.4a at overlap α (m), m
+  /// a on the stable branch of eq. jkr-overlap at overlap α (m), m
   [[nodiscard]] double contact_radius(double overlap) const { return at_overlap(overlap).contact_radius; }
-  /// Fn (eq. 3.4b) on the stable branch at overlap α (m), N, negative tensile
+  /// Fn (eq. jkr-force) on the stable branch at overlap α (m), N, negative tensile
   [[nodiscard]] double normal_force(double overlap) const { return at_overlap(overlap).normal_force; }
 
  private:
@@ -101,18 +101,18 @@ class JkrBond {
   double overlap_scale_;            ///< α_c = a_c²/R*, m
 };
 
-/// Lifecycle of a pair under the bonded law (MODEL.md §3.4). Zero (hertz) for a new pair.
+/// Lifecycle of a pair under the bonded law (docs/model.md#cement-bond). Zero (hertz) for a new pair.
 enum class BondState : std::uint8_t { hertz, bonded, broken };
 
 /// Hertz–Mindlin for unbonded pairs, the modified JKR bond (normal) with Mindlin–Thornton
-/// (tangential) and the adhesive Coulomb cap μ (Fn + 2 Fnc) for bonded ones (MODEL.md §3.2–3.4).
+/// (tangential) and the adhesive Coulomb cap μ (Fn + 2 Fnc) for bonded ones (docs/model.md#tangential-force to #cement-bond).
 /// A pair in state hertz or broken computes exactly HertzMindlin (the same code, the same bits).
 struct BondedHertzMindlin {
   struct Params {
     double effective_modulus;        ///< E*, Pa
     double effective_shear_modulus;  ///< G*, Pa
     double friction;                 ///< Coulomb coefficient μ, dimensionless
-    double damping;                  ///< β of MODEL.md §3.3, dimensionless
+    double damping;                  ///< β of docs/model.md#damping, dimensionless
     double bond_strength;            ///< work of adhesion Γ, J/m² (> 0 for bonds to form)
 
     static Params from(const Material& material, double friction, double damping, double bond_strength) {
@@ -191,7 +191,7 @@ struct BondedHertzMindlin {
     return out;
   }
 
-  /// The bonding event (MODEL.md §6 step 4): a touching Hertz pair (α > 0, m) becomes bonded; the new
+  /// The bonding event (docs/model.md#protocol, bonding): a touching Hertz pair (α > 0, m) becomes bonded; the new
   /// bond takes the JKR force at the current overlap (no offset), tangential history kept.
   /// Broken pairs never re-bond; Γ = 0 forms no bond. Returns true when a bond was formed.
   bool bond(History& history, double overlap, double effective_radius) const {
@@ -212,7 +212,7 @@ struct BondedHertzMindlin {
   /// The kernel over one contact (Real = double) or a SIMD batch (Real = LaneReal), for a pair
   /// that interacts (α > `break_overlap`). `break_overlap` is the history's α_break (m, < 0) for a
   /// bonded pair, 0 otherwise: unbonded lanes execute HertzMindlin's operations exactly, bonded
-  /// ones take the JKR contact radius and force (MODEL.md §3.4) into the same Mindlin–Thornton
+  /// ones take the JKR contact radius and force (docs/model.md#cement-bond) into the same Mindlin–Thornton
   /// tangential rule with the adhesive cap μ (Fn + 2 Fnc). Updates Ft and kt; returns the total
   /// force on i, the elastic Fn, and for the servo the Hertz kn = 2 E* sqrt(R* α) where α > 0.
   template <class Real>
@@ -221,7 +221,7 @@ struct BondedHertzMindlin {
                                   Vec3Of<Real>& tangential_force, Real& tangential_stiffness, double time_step) const {
     const Real zero(0.0);
     const auto bonded = break_overlap < zero;
-    const Real hertz_radius = square_root(effective_radius * overlap);  // MODEL.md eq. 3.1 (NaN when apart)
+    const Real hertz_radius = square_root(effective_radius * overlap);  // docs/model.md eq. hertz-force (NaN when apart)
     const Real hertz_stiffness = Real(2.0 * params.effective_modulus) * hertz_radius;
     Real contact_radius = hertz_radius;
     Real normal_force = hertz_stiffness * overlap * Real(2.0 / 3.0);
@@ -231,13 +231,13 @@ struct BondedHertzMindlin {
       const Real overlap_scale = select(bonded, Real(-3.0) * break_overlap, Real(1.0));
       const Real t = jkr_stable_root<Real>(overlap / overlap_scale);
       const Real t3 = t * t * t;
-      const Real critical_force = Real(1.5 * std::numbers::pi * params.bond_strength) * effective_radius;  // eq. 3.4c
-      const Real jkr_force = critical_force * t3 * (t3 - Real(2.0));                                      // eq. 3.4b
+      const Real critical_force = Real(1.5 * std::numbers::pi * params.bond_strength) * effective_radius;  // eq. jkr-critical-force
+      const Real jkr_force = critical_force * t3 * (t3 - Real(2.0));                                      // eq. jkr-force
       contact_radius = select(bonded, square_root(overlap_scale * effective_radius) * t * t, contact_radius);
       normal_force = select(bonded, jkr_force, normal_force);
       sliding_limit = select(bonded, Real(params.friction) * (jkr_force + Real(2.0) * critical_force), sliding_limit);
     }
-    // MODEL.md §3.2–3.3 with the law's contact radius: kn = 2 E* a (damping), kt = 8 G* a.
+    // docs/model.md#tangential-force and #damping with the law's contact radius: kn = 2 E* a (damping), kt = 8 G* a.
     const Real normal_stiffness = Real(2.0 * params.effective_modulus) * contact_radius;
     const Real stiffness = Real(8.0 * params.effective_shear_modulus) * contact_radius;
     const Vec3Of<Real> tangential_velocity = update_tangential_force<Real>(

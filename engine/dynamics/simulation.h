@@ -75,7 +75,7 @@ inline BlowUpBounds BlowUpBounds::off() {
   return bounds;
 }
 
-/// A bond that broke, as the loop records it (MODEL.md §3.4 accounting).
+/// A bond that broke, as the loop records it (docs/model.md#cement-bond accounting).
 struct BondBreakEvent {
   std::int64_t step = 0;        ///< step at which it broke
   std::uint32_t particle_i = 0; ///< particle indices in the original (packing) order
@@ -432,7 +432,7 @@ class Simulation {
     if (needs_rebuild()) rebuild_list();
   }
 
-  /// Every law runs on SIMD lanes through `force_kernel<LaneReal>` (MODEL.md §3 laws as value types).
+  /// Every law runs on SIMD lanes through `force_kernel<LaneReal>` (docs/model.md#contact-mechanics laws as value types).
   static constexpr bool kHasLaneKernel = requires(const Law& law, LaneReal r, Vec3Of<LaneReal> v) {
     law.template force_kernel<LaneReal>(r, v, v, r, r, v, r, 1.0);
   } || requires(const Law& law, LaneReal r, Vec3Of<LaneReal> v) {
@@ -692,7 +692,7 @@ class Simulation {
     }
   }
 
-  /// The bonds of the `broke` lanes were pulled past α_break this step (MODEL.md §3.4): each pair
+  /// The bonds of the `broke` lanes were pulled past α_break this step (docs/model.md#cement-bond): each pair
   /// becomes broken and keeps its last bonded Ft and kt (as loaded, before this step) for
   /// collect_breaks; its force slot already holds zero (the lane did not interact).
   static void record_breaks(History* history, std::size_t p0, const LaneMask& broke,
@@ -1256,7 +1256,7 @@ class Simulation {
         event.step = step_count_ + 1;
         event.particle_i = original_index_[i];
         event.particle_j = original_index_[j];
-        // At the break point the JKR force is at its tensile extreme, −Fnc (MODEL.md §3.4).
+        // At the break point the JKR force is at its tensile extreme, −Fnc (docs/model.md#cement-bond).
         event.normal_force = -law_.jkr(pair_effective_radius_[p]).critical_force();
         event.tangential_force = norm(h.tangential_force);
         event.overlap = h.break_overlap;

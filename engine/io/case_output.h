@@ -2,7 +2,7 @@
 // The HDF5 file of one triaxial case, laid out by H5MD 1.1 (docs/output-format.md):
 //   /h5md                       version [1,1], author, creator, modules/units
 //   /parameters                 the case parameters, as attributes
-//   /observables/<name>         the time series of MODEL.md §6 (step, time, value), and stage codes
+//   /observables/<name>         the time series of docs/model.md#protocol (step, time, value), and stage codes
 //   /particles/all              snapshots: position, velocity, radius, id, box/edges
 //   /bonds/breaks               one row per broken cement bond
 // plus <name>.xdmf beside it, so that ParaView opens the snapshots.
@@ -47,11 +47,11 @@ struct SeriesColumn {
   std::string unit;  ///< H5MD unit string ("Pa", "J", "m s-1"); empty when dimensionless
 };
 
-/// One broken cement bond (MODEL.md §3.4), a row of /bonds/breaks.
+/// One broken cement bond (docs/model.md#cement-bond), a row of /bonds/breaks.
 struct BondBreak {
   std::int64_t step = 0;
   double time = 0.0;            ///< s
-  double axial_strain = 0.0;    ///< true axial strain εa when it broke (MODEL.md §1)
+  double axial_strain = 0.0;    ///< true axial strain εa when it broke (docs/model.md#units-and-signs)
   std::int64_t particle_i = 0;  ///< particle index, as in the snapshots' rows
   std::int64_t particle_j = 0;
   double normal_force = 0.0;      ///< N, compression positive (tension negative)

@@ -1,5 +1,5 @@
 #pragma once
-// Elastic solid of the spheres and the effective pair values of MODEL.md §3.
+// Elastic solid of the spheres and the effective pair values of docs/model.md#contact-mechanics.
 #include <cmath>
 #include <numbers>
 
@@ -8,7 +8,7 @@ namespace triax {
 struct Material {
   double young_modulus = 70e9;   ///< E, Pa
   double poisson_ratio = 0.3;    ///< ν, dimensionless
-  double density = 2.605e15;     ///< ρ, kg/m³ (2605 kg/m³ scaled by 1e12, MODEL.md §2)
+  double density = 2.605e15;     ///< ρ, kg/m³ (2605 kg/m³ scaled by 1e12, docs/model.md#particles-and-material)
 
   /// G = E / (2(1+ν)), Pa
   [[nodiscard]] double shear_modulus() const { return young_modulus / (2.0 * (1.0 + poisson_ratio)); }
@@ -24,7 +24,7 @@ struct Material {
   [[nodiscard]] double sphere_mass(double radius) const {
     return density * 4.0 / 3.0 * std::numbers::pi * radius * radius * radius;
   }
-  /// Rayleigh time of a sphere of radius `radius` (m), MODEL.md §4, s
+  /// Rayleigh time of a sphere of radius `radius` (m), docs/model.md#time-step, s
   [[nodiscard]] double rayleigh_time(double radius) const {
     return std::numbers::pi * radius * std::sqrt(density / shear_modulus()) /
            (0.1631 * poisson_ratio + 0.8766);

@@ -1,5 +1,5 @@
 #pragma once
-// Particle size distribution by counts (MODEL.md §2), scalable to any particle count.
+// Particle size distribution by counts (docs/model.md#particles-and-material), scalable to any particle count.
 #include <cstdint>
 #include <vector>
 
@@ -13,7 +13,7 @@ struct SizeClass {
 struct ParticleSizeDistribution {
   std::vector<SizeClass> classes;
 
-  /// The reference PSD of MODEL.md §2: 5206 spheres, 0.15–0.355 mm.
+  /// The reference PSD of docs/model.md#particles-and-material: 5206 spheres, 0.15–0.355 mm.
   static ParticleSizeDistribution reference();
 
   [[nodiscard]] std::int64_t total_count() const;

@@ -1,5 +1,5 @@
 #pragma once
-// Observables of a scene (MODEL.md §5): Love–Weber stress from the elastic contact forces
+// Observables of a scene (docs/model.md#periodic-cell-and-stress): Love–Weber stress from the elastic contact forces
 // (damping excluded), p, q, void ratio, coordination, kinetic energy, unbalanced force ratio,
 // inertial number.
 #include <algorithm>

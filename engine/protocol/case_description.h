@@ -1,5 +1,5 @@
 #pragma once
-// What one triaxial test is (MODEL.md §6), as a study file or a case file describes it. Plain
+// What one triaxial test is (docs/model.md#protocol), as a study file or a case file describes it. Plain
 // data: the runner (protocol/triaxial_test.h) executes it; canonical_text() is what its cache key
 // hashes.
 #include <cstdint>
@@ -25,7 +25,7 @@ enum class ShearStop {
 /// "final_strain" or "after_peak", as in a case file
 const char* to_string(ShearStop stop);
 
-/// The knobs that trade accuracy for speed (MODEL.md §9).
+/// The knobs that trade accuracy for speed (docs/model.md#speed-and-accuracy).
 struct Fidelity {
   std::string preset = "paper";              ///< name of the preset the knobs came from
   std::int64_t particle_count = 5206;         ///< spheres in the cell
@@ -55,13 +55,13 @@ struct CaseDescription {
   double initial_solid_fraction = 0.45;   ///< of the generated gas
   double first_pressure = 10e3;           ///< stage 2 target mean stress, Pa
   double bonding_pressure = 80e3;         ///< stage 3–4 target mean stress, Pa
-  double damping_fraction = 0.05;         ///< MODEL.md §3.3
-  double damping_frequency = 0.5;         ///< MODEL.md §3.3, 1/s
+  double damping_fraction = 0.05;         ///< docs/model.md#damping
+  double damping_frequency = 0.5;         ///< docs/model.md#damping, 1/s
   Fidelity fidelity;
   std::vector<double> snapshot_strains;   ///< axial strains of shear where particles are saved
   std::int64_t record_interval = 0;       ///< steps between time-series rows (0 = one row every 1000 steps)
 
-  /// β of MODEL.md §3.3
+  /// β of docs/model.md#damping
   [[nodiscard]] double damping_beta() const;
   /// Edge of the cubic generation cell, m
   [[nodiscard]] double generation_cell_edge() const;

@@ -1,5 +1,5 @@
 #pragma once
-// Named sets of the speed-against-accuracy knobs (MODEL.md §9). "paper" is the published
+// Named sets of the speed-against-accuracy knobs (docs/model.md#speed-and-accuracy). "paper" is the published
 // protocol; the others trade accuracy for time, by amounts measured with studies/fidelity.toml
 // (docs/fidelity.md).
 #include <array>

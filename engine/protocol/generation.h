@@ -1,5 +1,5 @@
 #pragma once
-// Stage 1 of MODEL.md §6: a random non-overlapping gas of the PSD in a cubic periodic cell.
+// Stage 1 of docs/model.md#protocol: a random non-overlapping gas of the PSD in a cubic periodic cell.
 #include <cstdint>
 
 #include "engine/particles/packing.h"

@@ -1,5 +1,5 @@
 #pragma once
-// Servo-control of the cell's principal true strain rates (MODEL.md §6), any mix of stress- and
+// Servo-control of the cell's principal true strain rates (docs/model.md#protocol), any mix of stress- and
 // strain-controlled axes. Design and measurements: docs/servo.md.
 //
 // A stress-controlled axis k is driven by a proportional law on the contact stress measured at

@@ -29,7 +29,7 @@ enum class StageId : int {
 };
 const char* stage_name(StageId stage);
 
-/// One row of the time series of a case (MODEL.md §6 step 6).
+/// One row of the time series of a case (docs/model.md#protocol, shear).
 struct SeriesRow {
   std::int64_t step = 0;
   double time = 0.0;                  ///< s
@@ -144,7 +144,7 @@ struct StageCursor {
   PeakWatch peak_watch;
 };
 
-/// Inertial number above which a shear is not quasi-static (MODEL.md §5).
+/// Inertial number above which a shear is not quasi-static (docs/model.md#periodic-cell-and-stress).
 inline constexpr double kQuasiStaticInertialNumber = 1e-3;
 
 struct StageHooks {
@@ -203,7 +203,7 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
       if (record_now || done) {
         const SeriesRow row = make_row(sim, material, stage, origin);
         if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
-        // MODEL.md §5: quasi-static while I ≲ 1e-3; say so once per stage when the shear leaves it.
+        // docs/model.md#periodic-cell-and-stress: quasi-static while I ≲ 1e-3; say so once per stage when the shear leaves it.
         if (row.inertial_number > kQuasiStaticInertialNumber && !cursor.warned_inertial && hooks.warning) {
           cursor.warned_inertial = true;
           hooks.warning(fmt::format("{}: inertial number {:.2g} at εa = {:.3f} is above {:g}: the shear is no "

@@ -110,7 +110,7 @@ struct Run {
     rule.max_steps = d.fidelity.first_compression_max_steps;
     if (stage() == StageId::first_compression) {
       rule.target_pressure = d.first_pressure;
-      rule.minimum_mechanical_coordination = 4.0;  // MODEL.md §6 step 2
+      rule.minimum_mechanical_coordination = 4.0;  // docs/model.md#protocol, first compression
       rule.min_steps = d.fidelity.first_compression_min_steps;
     } else if (stage() == StageId::compression_to_confinement) {
       rule.target_pressure = d.confining_pressure;
@@ -248,7 +248,7 @@ CaseSummary summarize_shear(const std::vector<SeriesRow>& rows, double final_axi
     s.critical_q_slope = s.critical_e_slope = nan;
     return s;
   }
-  // Critical state: the last 10% of strain (MODEL.md §7), with least-squares slopes.
+  // Critical state: the last 10% of strain (docs/model.md#analysis), with least-squares slopes.
   const double from = 0.9 * final_axial_strain;
   double n = 0, sx = 0, sp = 0, sq = 0, se = 0, sxx = 0, sxq = 0, sxe = 0;
   for (const SeriesRow* r : shear) {
@@ -316,7 +316,7 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
       hertz->set_law(hertz_law());
       run.run_current_stage(*hertz);
       if (run.stage() == StageId::bonding) {
-        // MODEL.md §6 step 4: friction reset, then this is the prepared sample every Γ and σc
+        // docs/model.md#protocol, bonding: friction reset, then this is the prepared sample every Γ and σc
         // of this preparation can start from.
         hertz->set_law(hertz_law());
         if (!options.prepared_sample_path.empty() && !exists(options.prepared_sample_path))

@@ -1,5 +1,5 @@
 #pragma once
-// One triaxial test end to end (MODEL.md §6): generation, isotropic compression to 10 kPa and to
+// One triaxial test end to end (docs/model.md#protocol): generation, isotropic compression to 10 kPa and to
 // 80 kPa, friction reset and bonding at 80 kPa, compression to σc, shear at a constant axial
 // true strain rate with the lateral stresses held at σc. Resumable: with a checkpoint path the
 // complete state is saved at every stage end and every `checkpoint_interval` steps, and a run
@@ -16,7 +16,7 @@
 
 namespace triax {
 
-/// The headline numbers of one test (MODEL.md §7).
+/// The headline numbers of one test (docs/model.md#analysis).
 struct CaseSummary {
   double void_ratio_start_of_shear = 0.0;
   std::int64_t bonds_created = 0;
@@ -47,7 +47,7 @@ struct RunOptions {
   std::function<void(std::int64_t step)> resumed;
   std::filesystem::path checkpoint_path;  ///< empty: no checkpoints
   std::int64_t checkpoint_interval = 0;   ///< steps between checkpoints (0: stage ends only)
-  /// The prepared sample (state at the bonding moment, MODEL.md §6 step 4, before bonds): read
+  /// The prepared sample (state at the bonding moment, docs/model.md#protocol, bonding, before bonds): read
   /// when it exists, written when it does not. Empty: not used.
   std::filesystem::path prepared_sample_path;
   bool stop_after_preparation = false;    ///< end once the prepared sample exists

@@ -25,10 +25,11 @@ namespace {
 
 std::filesystem::path default_scene() {
   for (const std::filesystem::path& candidate :
-       {std::filesystem::path("../shared/bench/jammed-5206.csv"),
-        std::filesystem::path(TRIAX_SOURCE_DIR) / "../shared/bench/jammed-5206.csv"})
+       {std::filesystem::path("bench/jammed-5206.csv"), std::filesystem::path(TRIAX_SOURCE_DIR) / "bench/jammed-5206.csv"})
     if (std::filesystem::exists(candidate)) return candidate;
-  throw UsageError("no --scene given and the reference scene ../shared/bench/jammed-5206.csv is not there");
+  throw UsageError(fmt::format("no --scene given and the reference scene bench/jammed-5206.csv is neither in the current "
+                               "folder nor in the source tree ({})",
+                               TRIAX_SOURCE_DIR));
 }
 
 /// K×K×K copies of `packing` side by side in a cell K times larger on every edge: the same
@@ -78,7 +79,7 @@ struct BenchResult {
   std::int64_t rebuilds;
 };
 
-const double kBeta = CaseDescription{}.damping_beta();  // s: the cases' damping (MODEL.md §3.3)
+const double kBeta = CaseDescription{}.damping_beta();  // s: the cases' damping (docs/model.md#damping)
 
 template <class Law>
 BenchResult time_steps(Simulation<Law>& scene, const Material& material, long long steps, std::size_t particles) {

@@ -1,5 +1,5 @@
 // `triax calibrate DB`: the bond strength Γ to simulate a laboratory sample with, from its peak
-// state and the study's stored c'(Γ) (MODEL.md §7, docs/analysis.md).
+// state and the study's stored c'(Γ) (docs/model.md#analysis, docs/analysis.md).
 #include <cmath>
 #include <algorithm>
 #include <filesystem>

@@ -33,7 +33,7 @@ int fit_command(const Arguments& args) {
     studies = {*options.value("study")};
   }
   for (const std::string& study : studies) {
-    // A study of several fidelity presets (studies/fidelity.toml): the fits of MODEL.md §7 use
+    // A study of several fidelity presets (studies/fidelity.toml): the fits of docs/model.md#analysis use
     // its paper-fidelity tests, and every preset enters the speed-against-accuracy trade.
     const std::vector<fitting::TradeCase> trade_cases = fitting::read_trade_cases(store, study);
     const bool trade = fitting::has_fidelity_trade(trade_cases);

@@ -29,7 +29,7 @@ int run_command(const Arguments& args) {
   const OptionReader options(args, {"out", "threads", "checkpoint-interval"}, {"overwrite", "restart", "help", "quiet"});
   if (options.flag("help") || options.positionals().size() != 1) {
     fmt::print("usage: triax run CASE.toml [--out DIR] [--threads N] [--checkpoint-interval STEPS] [--restart] [--quiet]\n"
-               "  Runs one triaxial test (MODEL.md §6) and writes DIR/<name>.h5 (+ .xdmf), default DIR = results/.\n"
+               "  Runs one triaxial test (docs/model.md#protocol) and writes DIR/<name>.h5 (+ .xdmf), default DIR = results/.\n"
                "  The run checkpoints to DIR/<name>.checkpoint (every stage end and every STEPS steps, default\n"
                "  50000); run the same command again after an interruption and it continues where it stopped,\n"
                "  with the same bits. --restart discards an earlier run of the case. Case files: docs/case-file.md.\n");

@@ -1,6 +1,6 @@
-// `triax stability`: where the time-step factor c (Δt = c·Δt_R, MODEL.md §4) stops being stable
+// `triax stability`: where the time-step factor c (Δt = c·Δt_R, docs/model.md#time-step) stops being stable
 // and where it stops being accurate, on the stiffest scene of the model's range: a small sample
-// prepared by the protocol (MODEL.md §6) to a high confining pressure with strong bonds.
+// prepared by the protocol (docs/model.md#protocol) to a high confining pressure with strong bonds.
 //
 // From the prepared state, for each factor c:
 //   - shear: the protocol's own physics (damping, friction, the shear servo) over a short axial
@@ -122,7 +122,7 @@ struct ShearProbe {
   double lateral_error = 0.0;          ///< largest |σx,y − σc|/σc over the second half
 };
 
-/// The protocol's shear (MODEL.md §6 step 6) from `state` with Δt = c·Δt_R.
+/// The protocol's shear (docs/model.md#protocol, shear) from `state` with Δt = c·Δt_R.
 template <class Law>
 ShearProbe shear_probe(const SimulationState<typename Law::History>& state, const CaseDescription& d,
                        const ScanOptions& o, double factor) {
@@ -170,7 +170,7 @@ ShearProbe shear_probe(const SimulationState<typename Law::History>& state, cons
 }
 
 /// Kinetic + elastic energy of a frictionless, undamped Hertz scene, J, from the geometry:
-/// (8/15) E* sqrt(R*) α^(5/2) per touching pair (MODEL.md eq. 3.1 integrated). Velocities are
+/// (8/15) E* sqrt(R*) α^(5/2) per touching pair (docs/model.md eq. hertz-force integrated). Velocities are
 /// brought to the positions' time with the forces there: v_n = v_{n−½} + F(x_n) Δt/(2m).
 double total_energy(const Simulation<HertzMindlin>& sim, const Material& material) {
   const std::size_t n = sim.size();

@@ -1,6 +1,6 @@
 #pragma once
 // The speed-against-accuracy trade of a study that runs the same tests at several fidelity
-// presets and seeds (studies/fidelity.toml, MODEL.md §9, docs/fidelity.md): per preset, the cost
+// presets and seeds (studies/fidelity.toml, docs/model.md#speed-and-accuracy, docs/fidelity.md): per preset, the cost
 // of a test and the error of its results against paper fidelity on the same seed, beside the
 // seed-to-seed scatter at paper fidelity, the yardstick.
 #include <map>

@@ -1,5 +1,5 @@
 #pragma once
-// The analysis of a study (MODEL.md §7), as pure functions over plain values: Mohr–Coulomb
+// The analysis of a study (docs/model.md#analysis), as pure functions over plain values: Mohr–Coulomb
 // envelopes from peak states, the apparent cohesion c' with the friction angle fixed, the
 // correlations c'(Γ), λ(Γ), e1(Γ) with a choice among candidate forms by AICc, the inversion of
 // c'(Γ) for calibrating a laboratory sample, and critical state lines with the F-test of one line
@@ -36,7 +36,7 @@ struct LineFit {
 /// Throws FitError (naming `what`) for fewer than 2 points, a NaN, or all x equal.
 LineFit fit_line(std::span<const double> x, std::span<const double> y, const std::string& what);
 
-// ---- Mohr–Coulomb (MODEL.md §7) ----------------------------------------------------------------
+// ---- Mohr–Coulomb (docs/model.md#analysis) ----------------------------------------------------------------
 
 /// The principal stresses of a test at its peak.
 struct PeakState {
@@ -67,7 +67,7 @@ struct Average {
 /// The density's friction angle: the mean of φ over the bond strengths, degrees.
 Average average_friction_angle(std::span<const MohrCoulombFit> fits);
 
-/// c' = (σ1 − σ3)/(2 cos φ) − (σ1 + σ3) tan φ / 2 of one peak, Pa (MODEL.md §7).
+/// c' = (σ1 − σ3)/(2 cos φ) − (σ1 + σ3) tan φ / 2 of one peak, Pa (docs/model.md#analysis).
 double cohesion_with_fixed_friction(const PeakState& peak, double phi_deg);
 /// The same for a laboratory peak given as σ3 and q = σ1 − σ3: q/(2 cos φ) − (2σ3 + q) tan φ / 2, Pa.
 double cohesion_of_lab_peak(double sigma3_pa, double q_pa, double phi_deg);

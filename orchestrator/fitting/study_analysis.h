@@ -43,7 +43,7 @@ struct StudyAnalysis {
   std::vector<std::string> notes;  ///< for people: what was skipped or is exact, and why
 };
 
-/// Every fit of MODEL.md §7 over `cases`. Never throws for degenerate groups: it leaves them out
+/// Every fit of docs/model.md#analysis over `cases`. Never throws for degenerate groups: it leaves them out
 /// and says why in `notes`.
 StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases);
 

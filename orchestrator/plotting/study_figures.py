@@ -435,7 +435,7 @@ def jkr_contact_law(db, study, cases, triax, out_dir):
     gammas = sorted({c["bond_strength_j_m2"] for c in cases} | {0.0})
     if len(gammas) < 2:
         gammas = [0.0, 20.0]
-    # Overlap range for the plot only: a few times the largest bond's break overlap (MODEL.md eq. 3.4d).
+    # Overlap range for the plot only: a few times the largest bond's break overlap (docs/model.md eq. jkr-failure-overlap).
     e_star = young / (2.0 * (1.0 - poisson**2))
     r_star = radius / 2.0
     fnc = 1.5 * math.pi * max(gammas) * r_star

@@ -63,7 +63,7 @@ const FidelityErrorBand* measured_error_band(std::string_view preset);
 /// preset is "paper"), or nullptr when it was not measured.
 const FidelityErrorBand* paper_seed_scatter();
 
-/// Steps of a preparation (MODEL.md §6 steps 1–3) of `description`.
+/// Steps of a preparation (docs/model.md#protocol, generation to compression to bonding) of `description`.
 StepRange preparation_steps(const CaseDescription& description);
 /// Steps of a case from its prepared sample (bonding, compression to σc, shear).
 StepRange case_steps(const CaseDescription& description);

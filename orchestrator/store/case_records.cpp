@@ -79,7 +79,7 @@ SummaryRecord make_summary_record(const CaseSummary& summary, std::span<const Se
     record.bonds_broken_before_peak = shear.front()->bonds_intact - peak.bonds_intact;
     record.bonds_broken_after_peak = peak.bonds_intact - shear.back()->bonds_intact;
   }
-  record.peak_sigma1_pa = record.peak_sigma3_pa + record.peak_q_pa;  // MODEL.md §7
+  record.peak_sigma1_pa = record.peak_sigma3_pa + record.peak_q_pa;  // docs/model.md#analysis
   return record;
 }
 

@@ -30,7 +30,7 @@ struct CaseRecord {
   std::string finished_at;             ///< ISO-8601 UTC; '' = the time of the completion
 };
 
-/// A row of `case_summaries` (MODEL.md §7).
+/// A row of `case_summaries` (docs/model.md#analysis).
 struct SummaryRecord {
   double void_ratio_start_of_shear = 0.0;
   std::int64_t bonds_created = 0;             ///< bonds made at 80 kPa (stage 4)

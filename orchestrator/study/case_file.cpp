@@ -431,9 +431,9 @@ ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
     description.first_pressure = pascals_from_kilopascals(*v);
   if (auto v = table.number("bonding_pressure_kpa", positive("mean stress where bonds form, kPa")))
     description.bonding_pressure = pascals_from_kilopascals(*v);
-  if (auto v = table.number("damping_fraction", non_negative("MODEL.md §3.3, dimensionless")))
+  if (auto v = table.number("damping_fraction", non_negative("docs/model.md#damping, dimensionless")))
     description.damping_fraction = *v;
-  if (auto v = table.number("damping_frequency", positive("MODEL.md §3.3, 1/s"))) description.damping_frequency = *v;
+  if (auto v = table.number("damping_frequency", positive("docs/model.md#damping, 1/s"))) description.damping_frequency = *v;
   if (auto v = table.numbers("snapshot_strains", non_negative("axial true strains of the shear"), true))
     description.snapshot_strains = *v;
   nodes.snapshot_strains = table.present() ? table.table()->get("snapshot_strains") : nullptr;

@@ -43,7 +43,7 @@ CaseDescription parse_case_toml(std::string_view text, std::string_view source_n
 void apply_case_table(const toml::table& table, CaseDescription& description, std::string_view source_name,
                       std::string_view key_prefix = {});
 
-/// μ of generation and first compression (MODEL.md §6 step 1): 0.3 loose, 0.1 medium dense.
+/// μ of generation and first compression (docs/model.md#protocol, generation): 0.3 loose, 0.1 medium dense.
 double default_generation_friction(DensityClass density);
 
 /// Fewest spheres a case may have, whatever its PSD (see validate_cell_thickness in case_file.cpp).

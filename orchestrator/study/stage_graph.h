@@ -1,7 +1,7 @@
 #pragma once
 // The work of a study as a graph of stages, each keyed by the hash of what it computes
-// (STYLE.md "describe first, run second"): one preparation per distinct prepared sample (MODEL.md
-// §6 steps 1–4 do not depend on Γ or σc), one case per triaxial test, one fit over all cases.
+// (docs/conventions.md, "describe, then run"): one preparation per distinct prepared sample (docs/model.md#protocol,
+// generation to bonding do not depend on Γ or σc), one case per triaxial test, one fit over all cases.
 // Keys are stable across runs and processes; names and labels never enter them.
 #include <optional>
 #include <string>
@@ -14,9 +14,9 @@
 namespace triax {
 
 enum class StageKind {
-  preparation,  ///< MODEL.md §6 steps 1–4 up to the bonding moment: one sample for many cases
+  preparation,  ///< docs/model.md#protocol, generation to bonding up to the bonding moment: one sample for many cases
   triaxial_case,  ///< one triaxial test from its prepared sample to the end of the shear
-  fit,          ///< the analysis of MODEL.md §7 over every case of the study
+  fit,          ///< the analysis of docs/model.md#analysis over every case of the study
 };
 
 /// "preparation", "case" or "fit": the kind as it enters node_key()

@@ -12,7 +12,7 @@
 
 namespace triax {
 
-/// What the study's analysis needs from each case (MODEL.md §7). A study that needs no critical
+/// What the study's analysis needs from each case (docs/model.md#analysis). A study that needs no critical
 /// state stops its shears once their peak is confirmed: parse_study_toml gives its cases
 /// fidelity.shear_stop = after_peak unless the study sets that key (docs/early-stop.md).
 enum class AnalysisOutput { peak, critical_state };

@@ -1,5 +1,5 @@
 // Google Benchmark micro-benchmarks of the engine's hot paths, on the reference scene of the peers'
-// benchmark (../shared/bench/jammed-5206.csv beside the source tree; a loose random packing of the
+// benchmark (bench/jammed-5206.csv of the source tree; a loose random packing of the
 // reference PSD where it is absent). `triax bench` times the whole scene against the peers; these
 // isolate one part each, for profiling and for before/after comparisons:
 //   build/release/tests/benchmarks/triax_benchmarks --benchmark_repetitions=5
@@ -17,10 +17,10 @@
 namespace triax {
 namespace {
 
-const double kBeta = CaseDescription{}.damping_beta();  // s: the cases' damping (MODEL.md §3.3)
+const double kBeta = CaseDescription{}.damping_beta();  // s: the cases' damping (docs/model.md#damping)
 
 Packing scene() {
-  const std::filesystem::path reference = std::filesystem::path(TRIAX_SOURCE_DIR) / "../shared/bench/jammed-5206.csv";
+  const std::filesystem::path reference = std::filesystem::path(TRIAX_SOURCE_DIR) / "bench/jammed-5206.csv";
   if (std::filesystem::exists(reference)) return read_packing(reference);
   return test::random_packing(test::psd_radii(5206), 0.45, 7, false);
 }

@@ -6,15 +6,17 @@
 #      complete and equal again;
 #   3. merging again changes neither the content nor a byte of the database;
 # and while a submission's jobs are queued, neither a second submission nor a local run starts.
-# Usage: slurm_study_test.sh TRIAX SOURCE_DIR. Needs root, Slurm (slurm-wlm, munge) and the cluster
-# starter ../shared/slurm/local-cluster.sh beside the source folder; where one is missing the test
-# is skipped (exit 77), except under CI=true, where it fails.
+# Usage: slurm_study_test.sh TRIAX SOURCE_DIR. Needs root and Slurm (slurm-wlm, munge); the cluster
+# is started by tests/cluster/one_node_cluster.sh. Where root or Slurm is missing the test is
+# skipped (exit 77), except under CI=true, where it fails. The verdict is the test's alone: a
+# failure to stop the cluster or to remove the work folder afterwards is reported, never turned
+# into a failure, and never hides one.
 set -euo pipefail
 triax=$(realpath "$1")
 source_dir=$(realpath "$2")
 study=$source_dir/tests/cluster/small-study.toml
 compare=$source_dir/tests/cluster/compare_databases.py
-starter=$source_dir/../shared/slurm/local-cluster.sh
+starter=$source_dir/tests/cluster/one_node_cluster.sh
 
 unavailable() {
   if [[ ${CI:-} == true ]]; then echo "FAIL: $1 (CI must run this test)"; exit 1; fi
@@ -31,12 +33,16 @@ state=$work/slurm-state
 started_cluster=false
 finish() {
   local code=$?
-  if $started_cluster; then bash "$starter" stop "$state" || true; fi
+  set +e
+  if $started_cluster; then
+    bash "$starter" stop "$state" || echo "warning: stopping the one-node cluster failed (the test's verdict stands)"
+  fi
   if [[ $code != 0 ]]; then
     echo "---- logs of the failed run:"
-    tail -n 30 "$work"/*/*.cluster/*/logs/*.log 2>/dev/null || true
+    tail -n 30 "$work"/*/*.cluster/*/logs/*.log 2>/dev/null
   fi
-  rm -rf "$work"
+  rm -rf "$work" || echo "warning: could not remove $work (the test's verdict stands)"
+  exit "$code"
 }
 trap finish EXIT
 if ! scontrol ping >/dev/null 2>&1; then

@@ -1,6 +1,6 @@
 #pragma once
 // Scenes and independent reference evaluations shared by the engine tests. Everything here is
-// written from MODEL.md, not taken from the engine, so that the tests compare against it.
+// written from docs/model.md, not taken from the engine, so that the tests compare against it.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -17,7 +17,7 @@
 
 namespace triax::test {
 
-// ---- effective values and Hertz, from MODEL.md §3 and eq. 3.1 -----------------------------------
+// ---- effective values and Hertz, from docs/model.md#contact-mechanics and eq. hertz-force -----------------------------------
 
 /// 1/E* = (1−ν²)/E + (1−ν²)/E for two spheres of one material, Pa
 inline double effective_modulus_of(double young_modulus, double poisson_ratio) {
@@ -89,7 +89,7 @@ inline std::vector<BrutePair> brute_force_pairs(const std::vector<Vec3>& positio
 
 // ---- scenes -------------------------------------------------------------------------------------
 
-/// The reference PSD of MODEL.md §2: diameter (m) and count out of 5206.
+/// The reference PSD of docs/model.md#particles-and-material: diameter (m) and count out of 5206.
 inline constexpr std::array<std::pair<double, int>, 8> kReferencePsd{{{0.15e-3, 614},
                                                                       {0.18e-3, 911},
                                                                       {0.20e-3, 783},
@@ -155,10 +155,10 @@ inline void add_random_velocities(Packing& packing, double density, double speed
   for (Vec3& v : packing.velocities) v -= momentum * (1.0 / total_mass);
 }
 
-// ---- the modified JKR bond, from MODEL.md §3.4 ------------------------------------------------
+// ---- the modified JKR bond, from docs/model.md#cement-bond ------------------------------------------------
 
-/// A pair and its modified JKR bond (MODEL.md §3.4, eqs. 3.4a–d in SI), the effective values from §3;
-/// the stable branch's contact radius by bisection on eq. 3.4a.
+/// A pair and its modified JKR bond (docs/model.md#cement-bond, eqs. jkr-overlap to jkr-failure-overlap in SI), the effective values from #contact-mechanics;
+/// the stable branch's contact radius by bisection on eq. jkr-overlap.
 struct JkrReference {
   double effective_modulus;        // E*, Pa
   double effective_shear_modulus;  // G*, Pa
@@ -175,13 +175,13 @@ struct JkrReference {
   double R() const { return effective_radius; }
   double gamma() const { return bond_strength; }
 
-  /// eq. 3.4a
+  /// eq. jkr-overlap
   double overlap(double a) const { return a * a / R() - std::sqrt(2.0 * std::numbers::pi * gamma() * a / E()); }
-  /// eq. 3.4b
+  /// eq. jkr-force
   double force(double a) const { return 4.0 * E() * a * a * a / (3.0 * R()) - std::sqrt(8.0 * std::numbers::pi * gamma() * E() * a * a * a); }
-  /// eq. 3.4c
+  /// eq. jkr-critical-force
   double critical_force() const { return 1.5 * std::numbers::pi * gamma() * R(); }
-  /// eq. 3.4d
+  /// eq. jkr-failure-overlap
   double failure_overlap() const {
     const double fnc = critical_force();
     return std::cbrt(3.0 * fnc * fnc / (16.0 * R() * E() * E()));
@@ -189,7 +189,7 @@ struct JkrReference {
   double break_overlap() const { return -failure_overlap() / std::pow(3.0, 2.0 / 3.0); }
   /// a at the maximum tension: a³ = 3 R* Fnc / (4 E*)
   double critical_contact_radius() const { return std::cbrt(3.0 * R() * critical_force() / (4.0 * E())); }
-  /// a ≥ a_c with overlap(a) = α, by bisection on eq. 3.4a.
+  /// a ≥ a_c with overlap(a) = α, by bisection on eq. jkr-overlap.
   double contact_radius(double alpha) const {
     double lo = critical_contact_radius(), hi = 2.0 * lo + 2.0 * std::sqrt(R() * std::abs(alpha));
     while (overlap(hi) < alpha) hi *= 2.0;

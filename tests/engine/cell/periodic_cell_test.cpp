@@ -1,4 +1,4 @@
-// The deforming periodic cell (MODEL.md §5) and its thickness guard.
+// The deforming periodic cell (docs/model.md#periodic-cell-and-stress) and its thickness guard.
 #include "engine/cell/periodic_cell.h"
 
 #include <gtest/gtest.h>
@@ -13,7 +13,7 @@
 namespace triax {
 namespace {
 
-// True strain rates are constant over a step: L(t) = L0 exp(−ε̇ t) (MODEL.md §1), whatever the step count.
+// True strain rates are constant over a step: L(t) = L0 exp(−ε̇ t) (docs/model.md#units-and-signs), whatever the step count.
 TEST(PeriodicCell, EdgesFollowExponentialOfTrueStrain) {
   PeriodicCell cell({1e-3, 2e-3, 3e-3});
   const Vec3 rates{-0.3, 0.7, 1.1};  // 1/s

@@ -1,4 +1,4 @@
-// Periodic images (MODEL.md §5): a touching pair straddling each of the 26 faces, edges and corners
+// Periodic images (docs/model.md#periodic-cell-and-stress): a touching pair straddling each of the 26 faces, edges and corners
 // of the cell acts exactly as the same pair in the interior.
 #include <gtest/gtest.h>
 

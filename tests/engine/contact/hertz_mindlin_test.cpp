@@ -1,4 +1,4 @@
-// The Hertz–Mindlin law on its own (MODEL.md §3.1–3.3): closed forms for the normal force, the
+// The Hertz–Mindlin law on its own (docs/model.md#hertz-normal-force to #damping): closed forms for the normal force, the
 // damping terms, the contact-plane rotation of the stored tangential force, and separation.
 #include "engine/contact/hertz_mindlin.h"
 
@@ -22,7 +22,7 @@ TEST(HertzMindlin, NormalForceMatchesHertz) {
   const double rstar = reference_effective_radius();
   const double estar = test::effective_modulus_of(70e9, 0.3);
   for (double overlap : {1e-12, 1e-10, 1e-8, 1e-6, 1e-5}) {
-    const double expected = 4.0 / 3.0 * estar * std::sqrt(rstar) * std::pow(overlap, 1.5);  // eq. 3.1
+    const double expected = 4.0 / 3.0 * estar * std::sqrt(rstar) * std::pow(overlap, 1.5);  // eq. hertz-force
     EXPECT_NEAR(law.normal_force(overlap, effective_radius(kRadius1, kRadius2)) / expected, 1.0, 1e-12);
   }
   EXPECT_EQ(law.normal_force(0.0, rstar), 0.0);
@@ -52,7 +52,7 @@ TEST(HertzMindlin, StaticContactPushesFirstAlongMinusNormal) {
   EXPECT_EQ(history.tangential_force, Vec3{});
 }
 
-// MODEL.md §3.3: Fnd = 2β sqrt(m* kn) vn, Ftd = 2β sqrt(m* kt) vt, and damping stays out of the
+// docs/model.md#damping: Fnd = 2β sqrt(m* kn) vn, Ftd = 2β sqrt(m* kt) vt, and damping stays out of the
 // stored Ft. First step of a new contact: Ft = kt vt Δt.
 TEST(HertzMindlin, DampingTermsMatchClosedFormAndStayOutOfHistory) {
   const Material m;
@@ -79,7 +79,7 @@ TEST(HertzMindlin, DampingTermsMatchClosedFormAndStayOutOfHistory) {
   EXPECT_NEAR(history.tangential_stiffness / kt, 1.0, 1e-12);
 }
 
-// MODEL.md §3.2–3.3: when sliding, the stored Ft sits at μFn exactly; the damping force comes on top.
+// docs/model.md#tangential-force and #damping: when sliding, the stored Ft sits at μFn exactly; the damping force comes on top.
 TEST(HertzMindlin, SlidingCapIgnoresDamping) {
   const Material m;
   const double damping = 0.1, friction = 0.3, dt = 1e-3;
@@ -102,7 +102,7 @@ TEST(HertzMindlin, SlidingCapIgnoresDamping) {
   EXPECT_LE(norm(force - expected), 1e-12 * norm(expected));
 }
 
-// MODEL.md §3.2: before the update the stored Ft is brought into the current contact plane
+// docs/model.md#tangential-force: before the update the stored Ft is brought into the current contact plane
 // (normal component removed) with its magnitude kept.
 TEST(HertzMindlin, StoredTangentialForceIsRotatedIntoNewPlaneKeepingMagnitude) {
   const Material m;

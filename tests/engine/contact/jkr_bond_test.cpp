@@ -1,5 +1,5 @@
-// The modified JKR bond (MODEL.md §3.4) against references evaluated here, independently of the
-// code under test: eqs. 3.4a–d in SI, the paper's α/αf(Fn/Fnc) relation, a bisection root of 3.4a.
+// The modified JKR bond (docs/model.md#cement-bond) against references evaluated here, independently of the
+// code under test: eqs. jkr-overlap to jkr-failure-overlap in SI, the paper's α/αf(Fn/Fnc) relation, a bisection root of jkr-overlap.
 #include "engine/contact/jkr_bond.h"
 
 #include <gtest/gtest.h>
@@ -27,7 +27,7 @@ struct Reference : test::JkrReference {
   }
 };
 
-/// The paper's relation (MODEL.md §3.4): α/αf as a function of f = Fn/Fnc, stable branch.
+/// The paper's relation (docs/model.md#cement-bond): α/αf as a function of f = Fn/Fnc, stable branch.
 double paper_scaled_overlap(double f) {
   const double root = std::sqrt(1.0 + f);
   return (3.0 * f + 2.0 + 2.0 * root) / (std::pow(3.0, 2.0 / 3.0) * std::cbrt(f + 2.0 + 2.0 * root));
@@ -60,7 +60,7 @@ TEST(JkrBond, LandmarksOfModelSection34) {
   EXPECT_LT(relative_gap(bond.break_overlap(), ref.break_overlap(), ref.failure_overlap()), 1e-14);
   EXPECT_LT(relative_gap(bond.critical_contact_radius(), ref.critical_contact_radius(), ref.critical_contact_radius()),
             1e-14);
-  // α = 0: Fn = −(8/9) Fnc, a³ = 2π Γ R*²/E* (eq. 3.4a with α = 0).
+  // α = 0: Fn = −(8/9) Fnc, a³ = 2π Γ R*²/E* (eq. jkr-overlap with α = 0).
   EXPECT_LT(relative_gap(bond.normal_force(0.0), -8.0 / 9.0 * fnc, fnc), 1e-14);
   const double zero_load_radius = std::cbrt(2.0 * pi * ref.gamma() * ref.R() * ref.R() / ref.E());
   EXPECT_LT(relative_gap(bond.contact_radius(0.0), zero_load_radius, zero_load_radius), 1e-14);
@@ -85,8 +85,8 @@ TEST(JkrBond, PaperRelationMatchesTheContactRadiusForm) {
     const JkrBond bond = ref.relations();
     for (int k = 0; k <= 600; ++k) {
       const double f = -1.0 + std::pow(k / 600.0, 3.0) * 200.0;  // Fn/Fnc from −1 to 199, dense near −1
-      // a from eq. 3.4b: a quadratic q u² − l u − f Fnc = 0 in u = a^(3/2), larger root (the stable
-      // branch). With eq. 3.4c the discriminant l² + 4 q f Fnc is l² (1 + f): no cancellation at f = −1.
+      // a from eq. jkr-force: a quadratic q u² − l u − f Fnc = 0 in u = a^(3/2), larger root (the stable
+      // branch). With eq. jkr-critical-force the discriminant l² + 4 q f Fnc is l² (1 + f): no cancellation at f = −1.
       const double quadratic = 4.0 * ref.E() / (3.0 * ref.R());
       const double linear = std::sqrt(8.0 * pi * ref.gamma() * ref.E());
       const double u = linear * (1.0 + std::sqrt(1.0 + f)) / (2.0 * quadratic);
@@ -301,7 +301,7 @@ TEST(BondedHertzMindlin, DampingUsesTheJkrContactRadius) {
   const double overlap = 1e-8;
   const Vec3 force = loop_step(law, history, overlap, ref.R(), {speed, 0.0, 0.0}, mass);
   const double a = ref.contact_radius(overlap);
-  // MODEL.md §3.3: Fnd = 2β sqrt(m* kn) vn, kn = 2 E* a; force on i along −n for a repulsive Fn.
+  // docs/model.md#damping: Fnd = 2β sqrt(m* kn) vn, kn = 2 E* a; force on i along −n for a repulsive Fn.
   const double expected = 2.0 * beta * std::sqrt(mass * 2.0 * ref.E() * a) * speed - ref.force(a);
   EXPECT_LT(relative_gap(force.x, expected, std::abs(expected)), 1e-12);
   // The elastic force (stress tensor) excludes damping.

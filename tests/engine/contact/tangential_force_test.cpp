@@ -1,4 +1,4 @@
-// Thornton's loading/unloading rule for the Mindlin tangential force (MODEL.md §3.2), driven along
+// Thornton's loading/unloading rule for the Mindlin tangential force (docs/model.md#tangential-force), driven along
 // a prescribed path and compared, step by step, with an implementation written here from the text.
 #include <gtest/gtest.h>
 
@@ -11,7 +11,7 @@
 namespace triax {
 namespace {
 
-/// MODEL.md §3.2 as written: rotate into the contact plane keeping |Ft|; loading (ΔFn ≥ 0)
+/// docs/model.md#tangential-force as written: rotate into the contact plane keeping |Ft|; loading (ΔFn ≥ 0)
 /// Ft += kt Δδ; unloading Ft ← Ft kt/kt_prev + kt Δδ; cap |Ft| at μFn.
 struct ThorntonReference {
   double effective_modulus;        // Pa

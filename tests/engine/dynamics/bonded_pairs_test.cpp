@@ -1,4 +1,4 @@
-// The force loop under the bonded law (MODEL.md §3.4), pair by pair against the JKR relations
+// The force loop under the bonded law (docs/model.md#cement-bond), pair by pair against the JKR relations
 // evaluated in the test: eleven isolated pairs in one periodic cell (a full SIMD batch and a
 // partial one, one pair across the periodic boundary), bonded ones pulled apart until they break,
 // one resting bond, and an unbonded pair that closes and touches with Hertz's force. At every step

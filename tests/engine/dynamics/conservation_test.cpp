@@ -1,6 +1,6 @@
 // Physical invariants of a periodic packing without cell deformation: momentum (always, damping
 // and friction on) and energy (damping and friction off), the energy evaluated here from the
-// positions with Hertz's potential (MODEL.md eq. 3.1 integrated).
+// positions with Hertz's potential (docs/model.md eq. hertz-force integrated).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -18,7 +18,7 @@ namespace {
 
 constexpr double kEpsilon = 2.220446049250313e-16;
 
-/// Rayleigh time of a sphere of radius `radius` (m) for the reference material, MODEL.md §4, s
+/// Rayleigh time of a sphere of radius `radius` (m) for the reference material, docs/model.md#time-step, s
 double rayleigh_time(double radius) {
   const double shear_modulus = 70e9 / (2.0 * 1.3);
   return std::numbers::pi * radius * std::sqrt(2.605e15 / shear_modulus) / (0.1631 * 0.3 + 0.8766);

@@ -1,4 +1,4 @@
-// Determinism (STYLE.md principle 6): the same scene gives the same bits on repeated runs and on
+// Determinism (docs/conventions.md): the same scene gives the same bits on repeated runs and on
 // 1, 2 or 4 threads — positions, velocities, forces, tangential histories and the list itself;
 // under the bonded law also the bond states and the order of the recorded breaks.
 #include <gtest/gtest.h>

@@ -1,6 +1,6 @@
 // A head-on collision of two spheres in a large periodic cell: energy and momentum without
 // damping, and the coefficient of restitution with damping against an independent RK4 integration
-// of the single-contact equation (MODEL.md §3.1, §3.3).
+// of the single-contact equation (docs/model.md#hertz-normal-force, #damping).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -59,7 +59,7 @@ CollisionResult collide(double damping, double time_step) {
   return out;
 }
 
-/// Restitution of m* α'' = −Fn(α) − 2β sqrt(m* kn(α)) α' (MODEL.md eqs. 3.1, 3.3) by RK4 from
+/// Restitution of m* α'' = −Fn(α) − 2β sqrt(m* kn(α)) α' (docs/model.md eqs. hertz-force, damping) by RK4 from
 /// α = 0, α' = v0 until α is back to 0, with `steps` steps over the undamped Hertz contact time.
 double restitution_by_rk4(double damping, double approach_speed, int steps) {
   const double estar = test::effective_modulus_of(70e9, 0.3);
@@ -178,7 +178,7 @@ TEST_P(DampedCollision, RestitutionMatchesIndependentIntegration) {
               0.0, momentum_tolerance(r.contact_steps + 2));
 }
 
-// β of MODEL.md §3.3 (0.05 / (2π · 0.5) ≈ 0.0159) and a strongly damped case.
+// β of docs/model.md#damping (0.05 / (2π · 0.5) ≈ 0.0159) and a strongly damped case.
 INSTANTIATE_TEST_SUITE_P(ModelAndStrong, DampedCollision, ::testing::Values(0.05 / (2.0 * std::numbers::pi * 0.5), 0.2));
 
 }  // namespace

@@ -24,8 +24,8 @@
 namespace triax {
 namespace {
 
-const std::filesystem::path kReferenceCsv = TRIAX_SOURCE_DIR "/../shared/bench/jammed-5206.csv";
-const std::filesystem::path kReferenceData = TRIAX_SOURCE_DIR "/../shared/bench/jammed-5206.data";
+const std::filesystem::path kReferenceCsv = TRIAX_SOURCE_DIR "/bench/jammed-5206.csv";
+const std::filesystem::path kReferenceData = TRIAX_SOURCE_DIR "/bench/jammed-5206.data";
 
 /// A file in the test temporary directory, removed when the test ends.
 class ScratchFile {
@@ -132,7 +132,7 @@ TEST(PackingIo, ReferenceSceneCsvAndLammpsHoldTheSamePacking) {
     EXPECT_NEAR(std::get<2>(a[i]), std::get<2>(b[i]), 1e-15) << "sphere " << i;
     EXPECT_EQ(std::get<3>(a[i]), std::get<3>(b[i])) << "sphere " << i;
   }
-  // The PSD of MODEL.md §2, exactly.
+  // The PSD of docs/model.md#particles-and-material, exactly.
   for (const auto& [diameter, count] : test::kReferencePsd)
     EXPECT_EQ(std::count(csv.radii.begin(), csv.radii.end(), 0.5 * diameter), count) << "diameter " << diameter;
 }

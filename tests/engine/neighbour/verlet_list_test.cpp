@@ -76,7 +76,7 @@ Material soft_material() {
   return m;
 }
 
-// MODEL.md §6 takes the shear to 46% axial true strain: compress z, extend x and y at constant
+// docs/model.md#protocol takes the shear to 46% axial true strain: compress z, extend x and y at constant
 // volume, in 400 steps, checking after every step (the list must be complete whenever the next
 // force evaluation uses it).
 // Run without and with the candidate list (the bins searched at every rebuild, or only when the

@@ -1,5 +1,5 @@
 // Observables of a simple cubic (or orthorhombic) lattice of equal spheres with prescribed overlaps,
-// against closed forms (MODEL.md §5).
+// against closed forms (docs/model.md#periodic-cell-and-stress).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -101,7 +101,7 @@ TEST(LatticeCoordination, MechanicalCoordinationDiscountsRattlersAndSingleContac
   EXPECT_EQ(o.particles_without_contact, 1);
   EXPECT_EQ(o.particles_with_one_contact, 2);
   EXPECT_DOUBLE_EQ(o.coordination, 2.0 * 2 / 4);
-  EXPECT_DOUBLE_EQ(o.mechanical_coordination, (2.0 * 2 - 2) / (4 - 1 - 2));  // MODEL.md §5
+  EXPECT_DOUBLE_EQ(o.mechanical_coordination, (2.0 * 2 - 2) / (4 - 1 - 2));  // docs/model.md#periodic-cell-and-stress
 }
 
 }  // namespace

@@ -222,7 +222,7 @@ TEST(TriaxialTest, CementedSampleIsStifferAndStrongerAndUncementedDenseSampleDil
   EXPECT_LT(last_strain_v, 0.0) << "the dense uncemented sample should dilate";
 }
 
-/// σ3 = (σx + σy)/2 and σ1 = σ3 + q of a row (MODEL.md §7).
+/// σ3 = (σx + σy)/2 and σ1 = σ3 + q of a row (docs/model.md#analysis).
 struct PeakState {
   double q, axial_strain, sigma1, sigma3, p;
 };
@@ -234,7 +234,7 @@ PeakState peak_of(const std::vector<SeriesRow>& rows) {
   return {peak->deviator_stress, peak->axial_strain, sigma3 + peak->deviator_stress, sigma3, peak->mean_stress};
 }
 
-/// A cemented medium dense sample: a sharp early peak, softening after it (MODEL.md §8), sheared
+/// A cemented medium dense sample: a sharp early peak, softening after it (docs/model.md#reference-study), sheared
 /// far enough for the peak to be confirmed well before the end.
 CaseDescription softening_case() {
   CaseDescription d = small_case(40.0, DensityClass::medium_dense);

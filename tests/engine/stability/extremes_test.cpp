@@ -163,7 +163,7 @@ int quasi_static_warnings(const CaseDescription& d) {
 }
 
 TEST(Extremes, ShearTooFastForTheConfiningPressureIsWarnedOnce) {
-  // MODEL.md §5: I = ε̇ d_mean sqrt(ρ/p), quasi-static while I ≲ 1e-3. At 10 kPa, ε̇ = 1e-3 1/s
+  // docs/model.md#periodic-cell-and-stress: I = ε̇ d_mean sqrt(ρ/p), quasi-static while I ≲ 1e-3. At 10 kPa, ε̇ = 1e-3 1/s
   // gives I ≈ 0.1; at 10 MPa, ε̇ = 1e-4 1/s gives I ≈ 4e-4.
   CaseDescription fast = test::extreme_case(0.0, 10e3, 0.01);
   fast.fidelity.shear_strain_rate = 1e-3;

@@ -20,7 +20,7 @@ namespace {
 
 /// The fewest spheres of the reference PSD whose densest cube (solid fraction 0.64, the case
 /// file's assumption), shortened by a shear to `strain`, is still 2 (largest diameter + skin)
-/// thick; from MODEL.md §2 and the runner's skin of 5% of the smallest diameter.
+/// thick; from docs/model.md#particles-and-material and the runner's skin of 5% of the smallest diameter.
 long long fewest_spheres(double strain) {
   double solid_per_sphere = 0.0;  // m³, the PSD's mean sphere volume
   for (const auto& [diameter, count] : test::kReferencePsd)

@@ -102,7 +102,7 @@ inline CellServo shear_servo(const CaseDescription& d, double dt) {
                    settings);
 }
 
-/// Rayleigh time of the smallest sphere of `d`'s PSD, s (MODEL.md §4), written out here.
+/// Rayleigh time of the smallest sphere of `d`'s PSD, s (docs/model.md#time-step), written out here.
 inline double rayleigh_time_of(const CaseDescription& d) {
   const double radius = 0.5 * d.psd.min_diameter();
   const double shear_modulus = d.material.young_modulus / (2.0 * (1.0 + d.material.poisson_ratio));

@@ -1,4 +1,4 @@
-// The time-step factor c (Δt = c·Δt_R, MODEL.md §4) on the stiffest scene of the model's range:
+// The time-step factor c (Δt = c·Δt_R, docs/model.md#time-step) on the stiffest scene of the model's range:
 // σc = 10 MPa, Γ = 100 J/m², a small medium dense sample prepared by the protocol and sheared a
 // little (docs/stability.md has the scan, `triax stability`: unstable from c ≈ 0.85 there).
 // Well inside the bound the protocol's shear is stable and its stress follows a 3× finer step;

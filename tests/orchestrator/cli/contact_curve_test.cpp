@@ -1,5 +1,5 @@
 // `triax contact-curve`, run as the built executable; its CSV is checked against the JKR and Hertz
-// relations of MODEL.md §3.1 and §3.4 evaluated here.
+// relations of docs/model.md#hertz-normal-force and #cement-bond evaluated here.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -73,13 +73,13 @@ CommandResult run_contact_curve(const std::string& arguments) {
 const double effective_radius = 1.0 / (1.0 / 1e-4 + 1.0 / 7.5e-5);
 const double effective_modulus = 70e9 / (2.0 * (1.0 - 0.09));
 
-double jkr_critical_force(double gamma) { return 1.5 * pi * gamma * effective_radius; }  // eq. 3.4c
-double jkr_break_overlap(double gamma) {                                                  // −αf / 3^(2/3), eq. 3.4d
+double jkr_critical_force(double gamma) { return 1.5 * pi * gamma * effective_radius; }  // eq. jkr-critical-force
+double jkr_break_overlap(double gamma) {                                                  // −αf / 3^(2/3), eq. jkr-failure-overlap
   const double fnc = jkr_critical_force(gamma);
   return -std::cbrt(3.0 * fnc * fnc / (16.0 * effective_radius * effective_modulus * effective_modulus)) /
          std::pow(3.0, 2.0 / 3.0);
 }
-/// Fn at overlap α on the stable branch: bisection on eq. 3.4a, then eq. 3.4b.
+/// Fn at overlap α on the stable branch: bisection on eq. jkr-overlap, then eq. jkr-force.
 double jkr_force(double gamma, double overlap) {
   const double r = effective_radius, e = effective_modulus;
   auto alpha = [&](double a) { return a * a / r - std::sqrt(2.0 * pi * gamma * a / e); };

@@ -1,4 +1,4 @@
-// The analysis fits (MODEL.md §7) recover the parameters that generated synthetic data: exactly
+// The analysis fits (docs/model.md#analysis) recover the parameters that generated synthetic data: exactly
 // without noise, within three of their own standard errors with seeded noise; the calibration
 // inverts the c'(Γ) it is given; degenerate input is refused with a message naming the problem.
 // The F distribution is checked against closed forms and tabulated critical values.

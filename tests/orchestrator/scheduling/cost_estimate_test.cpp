@@ -1,5 +1,5 @@
 // The cost estimate of a study before it runs (docs/cost-estimate.md): the shear's steps equal
-// εa_final / (ε̇ Δt) with Δt = c Δt_R from MODEL.md §4 evaluated here, core time adds up over the
+// εa_final / (ε̇ Δt) with Δt = c Δt_R from docs/model.md#time-step evaluated here, core time adds up over the
 // nodes, cached nodes cost nothing, and the wall time is bounded below by the longest chain and by
 // the core time shared over the threads.
 #include "orchestrator/scheduling/cost_estimate.h"
@@ -18,7 +18,7 @@ namespace {
 
 const std::filesystem::path kStudies = std::filesystem::path(TRIAX_SOURCE_DIR) / "studies";
 
-/// MODEL.md §4: Δt_R = π R sqrt(ρ/G) / (0.1631 ν + 0.8766) of the smallest sphere.
+/// docs/model.md#time-step: Δt_R = π R sqrt(ρ/G) / (0.1631 ν + 0.8766) of the smallest sphere.
 double rayleigh_time(double radius, double young, double poisson, double density) {
   const double shear_modulus = young / (2.0 * (1.0 + poisson));
   return std::numbers::pi * radius * std::sqrt(density / shear_modulus) / (0.1631 * poisson + 0.8766);

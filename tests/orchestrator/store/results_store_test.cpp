@@ -533,7 +533,7 @@ TEST(StoreCurve, SummaryRecordTakesPeakStressesAndBondBreaksFromTheShear) {
   summary.bonds_broken = 400;  // 50 broke before the shear
   const SummaryRecord record = make_summary_record(summary, rows);
   EXPECT_EQ(record.peak_sigma3_pa, 300e3);
-  EXPECT_EQ(record.peak_sigma1_pa, 300e3 + 2e6);  // σ1 = σ3 + q, MODEL.md §7
+  EXPECT_EQ(record.peak_sigma1_pa, 300e3 + 2e6);  // σ1 = σ3 + q, docs/model.md#analysis
   EXPECT_EQ(record.bonds_broken_before_peak, 300);
   EXPECT_EQ(record.bonds_broken_after_peak, 50);
   EXPECT_EQ(record.bonds_broken, 400);

@@ -1,4 +1,4 @@
-// Case files: the reference example reads to the values of MODEL.md, every malformed input is
+// Case files: the reference example reads to the values of docs/model.md, every malformed input is
 // refused with its key, value and line, and fidelity presets apply under explicit knobs.
 #include "orchestrator/study/case_file.h"
 
@@ -35,7 +35,7 @@ const std::string kMinimalCase =
 
 TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
   const CaseDescription read = read_case_file(std::filesystem::path(TRIAX_SOURCE_DIR) / "studies/example-case.toml");
-  // Expected values from MODEL.md §2, §3.3, §6 and §8, written out independently of the defaults.
+  // Expected values from docs/model.md#particles-and-material, #damping, #protocol and #reference-study, written out independently of the defaults.
   EXPECT_EQ(read.name, "loose-G20-p300");
   EXPECT_EQ(read.density, DensityClass::loose);
   EXPECT_EQ(read.bond_strength, 20.0);
@@ -62,9 +62,9 @@ TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
   EXPECT_EQ(read.snapshot_strains, (std::vector<double>{0.0, 0.05, 0.10, 0.20, 0.46}));
   EXPECT_EQ(read.record_interval, 0);
   EXPECT_EQ(read.fidelity.preset, "paper");
-  EXPECT_EQ(read.fidelity.particle_count, 5206);      // MODEL.md §2
-  EXPECT_EQ(read.fidelity.shear_strain_rate, 1e-4);   // MODEL.md §6 step 6
-  EXPECT_EQ(read.fidelity.final_axial_strain, 0.46);  // MODEL.md §6 step 6
+  EXPECT_EQ(read.fidelity.particle_count, 5206);      // docs/model.md#particles-and-material
+  EXPECT_EQ(read.fidelity.shear_strain_rate, 1e-4);   // docs/model.md#protocol, shear
+  EXPECT_EQ(read.fidelity.final_axial_strain, 0.46);  // docs/model.md#protocol, shear
   const Fidelity paper = fidelity_preset("paper");
   EXPECT_EQ(read.fidelity.time_step_factor, paper.time_step_factor);
   EXPECT_EQ(read.fidelity.preparation_inertial_number, paper.preparation_inertial_number);
@@ -144,7 +144,7 @@ TEST(CaseFile, UnitsAndDefaults) {
   EXPECT_EQ(pascals.name, "dense-p1000");  // the file's stem
   EXPECT_EQ(pascals.confining_pressure, 1e6);
   EXPECT_EQ(pascals.bond_strength, 0.0);        // an integer where a float is expected
-  EXPECT_EQ(pascals.generation_friction, 0.1);  // medium dense, MODEL.md §6 step 1
+  EXPECT_EQ(pascals.generation_friction, 0.1);  // medium dense, docs/model.md#protocol, generation
   EXPECT_EQ(pascals.shear_friction, 0.3);
   EXPECT_EQ(pascals.psd.classes.size(), 8u);  // the reference PSD
 

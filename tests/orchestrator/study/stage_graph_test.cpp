@@ -36,7 +36,7 @@ TEST(StageGraph, PaperStudyHas40CasesOn2SharedPreparationsAndOneFit) {
   const auto preparations = graph.of_kind(StageKind::preparation);
   const auto cases = graph.of_kind(StageKind::triaxial_case);
   const auto fits = graph.of_kind(StageKind::fit);
-  ASSERT_EQ(preparations.size(), 2u);  // one sample per density (MODEL.md §6, after step 4)
+  ASSERT_EQ(preparations.size(), 2u);  // one sample per density (docs/model.md#protocol, after bonding)
   ASSERT_EQ(cases.size(), 40u);
   ASSERT_EQ(fits.size(), 1u);
   EXPECT_EQ(graph.nodes.size(), 43u);
@@ -130,7 +130,7 @@ Keys keys_of_study(const std::string& text) {
 
 TEST(StageGraph, EveryPhysicsParameterChangesTheKeysOfWhatDependsOnIt) {
   // The reference values are the defaults (docs/case-file.md); each line sets one parameter to
-  // another value. `prepared` says whether the prepared sample depends on it (MODEL.md §6).
+  // another value. `prepared` says whether the prepared sample depends on it (docs/model.md#protocol).
   const Keys reference = keys_of_study(one_case_study(""));
   struct Change {
     std::string line;

@@ -1,4 +1,4 @@
-// Study files: the reference study expands to the 40 cases of MODEL.md §8 in file order, presets
+// Study files: the reference study expands to the 40 cases of docs/model.md#reference-study in file order, presets
 // can be an axis under explicit knobs, and every malformed study is refused with its key, value
 // and line before anything runs.
 #include "orchestrator/study/study_file.h"
@@ -45,7 +45,7 @@ TEST(StudyFile, PaperStudyIsTheReferenceMatrixInFileOrder) {
   EXPECT_EQ(study.name, "paper");
   EXPECT_FALSE(study.description.empty());
   EXPECT_NE(study.source_text.find("[matrix]"), std::string::npos);
-  ASSERT_EQ(study.cases.size(), 40u);  // MODEL.md §8: 2 × 4 × 5
+  ASSERT_EQ(study.cases.size(), 40u);  // docs/model.md#reference-study: 2 × 4 × 5
   ASSERT_EQ(study.axes.size(), 3u);
   EXPECT_EQ(study.axes[0].key, "density");  // file order, not the alphabetical order of a TOML table
   EXPECT_EQ(study.axes[1].key, "confining_pressure_kpa");
@@ -67,10 +67,10 @@ TEST(StudyFile, PaperStudyIsTheReferenceMatrixInFileOrder) {
     EXPECT_EQ(d.density, c < 20 ? DensityClass::loose : DensityClass::medium_dense);
     EXPECT_EQ(d.confining_pressure, pressures[c / 5 % 4]);
     EXPECT_EQ(d.bond_strength, bond_strengths[c % 5]);
-    EXPECT_EQ(d.generation_friction, c < 20 ? 0.3 : 0.1);  // MODEL.md §6 step 1
-    EXPECT_EQ(d.shear_friction, 0.3);                       // MODEL.md §6 step 4
-    EXPECT_EQ(d.fidelity.particle_count, 5206);             // MODEL.md §2, paper fidelity
-    EXPECT_EQ(d.fidelity.shear_strain_rate, 1e-4);          // MODEL.md §6 step 6
+    EXPECT_EQ(d.generation_friction, c < 20 ? 0.3 : 0.1);  // docs/model.md#protocol, generation
+    EXPECT_EQ(d.shear_friction, 0.3);                       // docs/model.md#protocol, bonding
+    EXPECT_EQ(d.fidelity.particle_count, 5206);             // docs/model.md#particles-and-material, paper fidelity
+    EXPECT_EQ(d.fidelity.shear_strain_rate, 1e-4);          // docs/model.md#protocol, shear
     EXPECT_EQ(d.fidelity.final_axial_strain, 0.46);
     ASSERT_EQ(study.cases[c].axis_values.size(), 3u);
     EXPECT_EQ(study.cases[c].axis_values[0].key, "density");

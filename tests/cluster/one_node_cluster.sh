@@ -1,0 +1,96 @@
+#!/usr/bin/env bash
+# Starts or stops a real Slurm cluster of one node on this machine, for the cluster test
+# (docs/cluster.md): munged, slurmctld and slurmd, as root, without systemd (Debian 12's
+# slurm-wlm and munge, which scripts/install-deps.sh installs).
+#
+#   one_node_cluster.sh start STATE_DIR   writes /etc/slurm/slurm.conf, starts the daemons and
+#                                          returns once the node takes jobs
+#   one_node_cluster.sh stop STATE_DIR    stops the daemons it started and returns only once each
+#                                          has exited (slurmctld writes its state into STATE_DIR
+#                                          as it stops: removing the folder earlier races with it)
+set -euo pipefail
+action=${1:?usage: one_node_cluster.sh start|stop STATE_DIR}
+mkdir -p "${2:?usage: one_node_cluster.sh start|stop STATE_DIR}"
+state_dir=$(cd "$2" && pwd)
+munge_pid=/run/munge/munged.pid
+
+# Sends SIGTERM to the process of each pid file and waits (at most 60 s each) until it is gone.
+stop_daemons() {
+  local file pid
+  for file in "$@"; do
+    [[ -s $file ]] || continue
+    pid=$(<"$file")
+    kill "$pid" 2>/dev/null || continue
+    for _ in $(seq 600); do
+      kill -0 "$pid" 2>/dev/null || break
+      sleep 0.1
+    done
+    if kill -0 "$pid" 2>/dev/null; then
+      echo "one_node_cluster: process $pid ($file) still runs 60 s after SIGTERM; killing it" >&2
+      kill -9 "$pid" 2>/dev/null || true
+    fi
+  done
+}
+
+# Waits up to $1 seconds for the command after it to succeed.
+wait_until() {
+  local seconds=$1; shift
+  for _ in $(seq "$seconds"); do
+    "$@" >/dev/null 2>&1 && return 0
+    sleep 1
+  done
+  echo "one_node_cluster: gave up after $seconds s waiting for: $*" >&2
+  return 1
+}
+
+case $action in
+  stop)
+    # slurmd first (it reports to slurmctld), the controller next, munge last.
+    stop_daemons "$state_dir/slurmd.pid" "$state_dir/slurmctld.pid" "$munge_pid"
+    ;;
+  start)
+    node=$(hostname -s)
+    mkdir -p "$state_dir/spool" "$state_dir/saved" /etc/slurm /run/munge /var/log/munge /var/lib/munge
+    cat >/etc/slurm/slurm.conf <<CONF
+ClusterName=triax-test
+SlurmctldHost=$node
+SlurmUser=root
+AuthType=auth/munge
+ProctrackType=proctrack/linuxproc
+TaskPlugin=task/none
+MpiDefault=none
+ReturnToService=2
+SchedulerType=sched/backfill
+SelectType=select/cons_tres
+SelectTypeParameters=CR_Core
+AccountingStorageType=accounting_storage/none
+JobAcctGatherType=jobacct_gather/none
+StateSaveLocation=$state_dir/saved
+SlurmdSpoolDir=$state_dir/spool
+SlurmctldPidFile=$state_dir/slurmctld.pid
+SlurmdPidFile=$state_dir/slurmd.pid
+SlurmctldLogFile=$state_dir/slurmctld.log
+SlurmdLogFile=$state_dir/slurmd.log
+NodeName=$node CPUs=$(nproc) State=UNKNOWN
+PartitionName=main Nodes=$node Default=YES MaxTime=INFINITE State=UP
+CONF
+    if [[ ! -s /etc/munge/munge.key ]]; then
+      mkdir -p /etc/munge
+      head -c 1024 /dev/urandom >/etc/munge/munge.key
+    fi
+    chown -R munge:munge /etc/munge /run/munge /var/log/munge /var/lib/munge
+    chmod 0400 /etc/munge/munge.key
+    if ! [[ -s $munge_pid ]] || ! kill -0 "$(<"$munge_pid")" 2>/dev/null; then
+      su -s /bin/sh munge -c /usr/sbin/munged
+    fi
+    slurmctld
+    wait_until 60 scontrol ping
+    slurmd
+    node_idle() { sinfo -h -n "$node" -o %t | grep -q idle; }
+    wait_until 60 node_idle
+    ;;
+  *)
+    echo "usage: one_node_cluster.sh start|stop STATE_DIR" >&2
+    exit 2
+    ;;
+esac
