@@ -1,5 +1,6 @@
 #include "engine/protocol/case_description.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -33,6 +34,10 @@ double CaseDescription::time_step() const {
   return fidelity.time_step_factor * material.rayleigh_time(0.5 * psd.min_diameter());
 }
 
+std::int64_t CaseDescription::shear_record_interval() const {
+  return std::max<std::int64_t>(1, std::llround(shear_record_strain / (fidelity.shear_strain_rate * time_step())));
+}
+
 double CaseDescription::neighbour_skin() const { return kSkinPerMinDiameter * psd.min_diameter(); }
 
 std::string CaseDescription::preparation_canonical_text() const {
@@ -56,8 +61,8 @@ std::string CaseDescription::preparation_canonical_text() const {
 std::string CaseDescription::case_canonical_text() const {
   std::string text = preparation_canonical_text();
   text += fmt::format("bond_strength={:.17g}\nconfining_pressure={:.17g}\n", bond_strength, confining_pressure);
-  text += fmt::format("shear_strain_rate={:.17g}\nfinal_axial_strain={:.17g}\n", fidelity.shear_strain_rate,
-                      fidelity.final_axial_strain);
+  text += fmt::format("shear_strain_rate={:.17g}\nfinal_axial_strain={:.17g}\nshear_record_strain={:.17g}\n",
+                      fidelity.shear_strain_rate, fidelity.final_axial_strain, shear_record_strain);
   // Only the early stop adds a line, with the rule's numbers: a case run to its final strain keeps
   // the text (and the cache key) it had before the knob existed.
   if (fidelity.shear_stop == ShearStop::after_peak) {

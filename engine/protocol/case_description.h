@@ -42,6 +42,11 @@ struct Fidelity {
   ShearStop shear_stop = ShearStop::final_strain;
 };
 
+/// Axial strain between the shear's rows unless a case sets it: 460 rows over the paper's 0.46.
+inline constexpr double kDefaultShearRecordStrain = 1e-3;
+/// The fewest rows a shear to its final strain may record: a curve fine enough to locate a peak.
+inline constexpr double kMinimumShearRows = 100;
+
 struct CaseDescription {
   std::string name;                       ///< label (not part of the physics key)
   Material material;
@@ -59,7 +64,10 @@ struct CaseDescription {
   double damping_frequency = 0.5;         ///< docs/model.md#damping, 1/s
   Fidelity fidelity;
   std::vector<double> snapshot_strains;   ///< axial strains of shear where particles are saved
-  std::int64_t record_interval = 0;       ///< steps between time-series rows (0 = one row every 1000 steps)
+  std::int64_t record_interval = 0;       ///< steps between rows of the isotropic stages (0 = every 1000 steps)
+  /// Axial true strain between rows of the shear: the resolution of its curves, its peak and its
+  /// critical-state window (docs/analysis.md). Part of the case's key.
+  double shear_record_strain = kDefaultShearRecordStrain;
 
   /// β of docs/model.md#damping
   [[nodiscard]] double damping_beta() const;
@@ -67,6 +75,9 @@ struct CaseDescription {
   [[nodiscard]] double generation_cell_edge() const;
   /// Δt = c · Δt_R of the smallest sphere, s
   [[nodiscard]] double time_step() const;
+  /// Steps between rows of the shear: shear_record_strain / (ε̇ Δt), at least 1. The axial strain
+  /// grows by exactly ε̇ Δt per step, so the rows fall on a grid of strain.
+  [[nodiscard]] std::int64_t shear_record_interval() const;
   /// Neighbour-list skin of the case's scenes, m: kSkinPerMinDiameter of the smallest diameter.
   [[nodiscard]] double neighbour_skin() const;
 

@@ -148,6 +148,7 @@ struct Run {
     if (options.stage_started) options.stage_started(stage());
     configure_servo();
     StageHooks stage_hooks = hooks;
+    if (stage() == StageId::shear) stage_hooks.record_interval = d.shear_record_interval();  // a grid of strain
     if (!options.checkpoint_path.empty() && options.checkpoint_interval > 0) {
       stage_hooks.checkpoint_interval = options.checkpoint_interval;
       stage_hooks.checkpoint = [&](const StageCursor&) {

@@ -413,6 +413,7 @@ void apply_psd(TableReader& table, ParticleSizeDistribution& psd, Diagnostics& d
 
 struct ProtocolNodes {
   const toml::node* snapshot_strains = nullptr;
+  const toml::node* shear_record_strain = nullptr;
   bool sets_generation_friction = false;
 };
 
@@ -437,8 +438,12 @@ ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
   if (auto v = table.numbers("snapshot_strains", non_negative("axial true strains of the shear"), true))
     description.snapshot_strains = *v;
   nodes.snapshot_strains = table.present() ? table.table()->get("snapshot_strains") : nullptr;
-  if (auto v = table.integer("record_interval", non_negative("steps between rows; 0 = one row every 1000 steps")))
+  if (auto v = table.integer("record_interval",
+                             non_negative("steps between rows of the isotropic stages; 0 = one row every 1000 steps")))
     description.record_interval = *v;
+  if (auto v = table.number("shear_record_strain", open_closed(0.0, 0.01, "axial true strain between rows of the shear")))
+    description.shear_record_strain = *v;
+  nodes.shear_record_strain = table.present() ? table.table()->get("shear_record_strain") : nullptr;
   return nodes;
 }
 
@@ -553,6 +558,16 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
                               fmt::format("must be in [0, {:g}], the shear ends at final_axial_strain = {:g}",
                                           knobs.final_axial_strain, knobs.final_axial_strain));
     }
+  }
+  if (knobs.final_axial_strain / description.shear_record_strain < kMinimumShearRows) {
+    const toml::source_region& where =
+        where_of({protocol_nodes.shear_record_strain, fidelity_nodes.final_axial_strain, fidelity_nodes.preset}, table);
+    diagnostics.error(where, fmt::format("{} = {:g} gives {:.0f} rows over the shear to {} = {:g}; a curve needs at "
+                                         "least {:g} rows to locate its peak: set it to at most {:g}",
+                                         protocol.key("shear_record_strain"), description.shear_record_strain,
+                                         knobs.final_axial_strain / description.shear_record_strain,
+                                         fidelity.key("final_axial_strain"), knobs.final_axial_strain,
+                                         kMinimumShearRows, knobs.final_axial_strain / kMinimumShearRows));
   }
   const toml::node* particle_count_node = fidelity_nodes.particle_count;
   const bool particle_count_accepted =

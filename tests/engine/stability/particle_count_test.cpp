@@ -11,6 +11,9 @@
 #include <string>
 
 #include "engine/cell/periodic_cell.h"
+#include "engine/contact/hertz_mindlin.h"
+#include "engine/dynamics/simulation.h"
+#include "engine/protocol/generation.h"
 #include "orchestrator/study/case_file.h"
 #include "tests/engine/scenes.h"
 #include "tests/engine/stability/stability_scenes.h"
@@ -33,6 +36,9 @@ long long fewest_spheres(double strain) {
 TEST(ParticleCount, HundredSpheresRunWhileTheCellIsThickEnough) {
   CaseDescription d = test::extreme_case(20.0, 100e3, 0.15);
   d.fidelity.particle_count = 100;
+  // 100 spheres settle slowly and unevenly at 10 kPa: give the first compression the budget the
+  // small studies give it (a step of 100 spheres costs microseconds).
+  d.fidelity.first_compression_max_steps = 400000;
   test::FinishedCase run;
   test::run_case(d, "hundred", run);
   const auto shear = test::shear_rows(run.rows);
@@ -42,13 +48,35 @@ TEST(ParticleCount, HundredSpheresRunWhileTheCellIsThickEnough) {
 }
 
 TEST(ParticleCount, HundredSpheresShearedFlatAreRefusedByTheEngine) {
+  // 100 spheres of the PSD on one 10 × 10 layer, 0.4 mm apart (no contacts, so nothing but the
+  // cell decides), follow the cell as its z edge shortens: the engine refuses at the first rebuild
+  // where the edge is below twice the interaction range, whatever a sheared sample would have done
+  // first (a small sample locks a column and blows up before, docs/stability.md).
   CaseDescription d = test::extreme_case(0.0, 100e3, 0.46);
   d.fidelity.particle_count = 100;
+  Packing gas = generate_gas(d);
+  constexpr double kSpacing = 0.4e-3;  // m, above the largest diameter
+  gas.cell_edges = {10 * kSpacing, 10 * kSpacing, 1.5e-3};
+  for (std::size_t k = 0; k < gas.size(); ++k)
+    gas.positions[k] = {kSpacing * (static_cast<double>(k % 10) + 0.5), kSpacing * (static_cast<double>(k / 10) + 0.5),
+                        0.75e-3};
+  gas.velocities.clear();
+  SimulationConfig config;
+  config.time_step = d.time_step();
+  config.skin = d.neighbour_skin();
+  Simulation<HertzMindlin> sim(gas, d.material, HertzMindlin{HertzMindlin::Params::from(d.material, 0.3, 0.0)},
+                               config);
+  const double range = sim.interaction_range();
+  ASSERT_GT(sim.cell().edges().z, 2.0 * range);
+  sim.set_true_strain_rates({0.0, 0.0, 0.02});
   try {
-    run_triaxial_test(d, RunOptions{});
-    ADD_FAILURE() << "100 spheres sheared to 46% ran";
+    sim.run(20000);
+    ADD_FAILURE() << "the cell shortened to " << sim.cell().edges().z << " m without a refusal";
   } catch (const CellTooThin& e) {
     EXPECT_NE(std::string(e.what()).find("periodic cell too thin: edge z"), std::string::npos) << e.what();
+    EXPECT_LT(sim.cell().edges().z, 2.0 * range);
+    // Refused within a few steps of crossing: the shrink of one step is ε̇ Δt of the edge.
+    EXPECT_GT(sim.cell().edges().z, 2.0 * range * (1.0 - 200 * 0.02 * config.time_step));
   }
 }
 

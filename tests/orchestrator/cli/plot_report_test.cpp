@@ -25,6 +25,8 @@ final_axial_strain = 0.08
 first_compression_min_steps = 1000
 first_compression_max_steps = 400000
 equilibration_steps = 500
+[base.protocol]
+shear_record_strain = 0.0008
 [matrix]
 density = ["loose", "medium_dense"]
 confining_pressure_kpa = [100, 300]

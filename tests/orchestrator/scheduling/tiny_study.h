@@ -1,6 +1,6 @@
 #pragma once
 // The smallest study the runner tests run end to end: loose samples of 160 spheres at draft
-// fidelity, sheared to 5%, in well under a second a test.
+// fidelity, sheared to 5% (a row every 0.05% of strain), in well under a second a test.
 #include <string>
 #include <string_view>
 
@@ -23,6 +23,7 @@ first_compression_max_steps = 20000
 equilibration_steps = 500
 [base.protocol]
 record_interval = 200
+shear_record_strain = 0.0005
 [matrix]
 {}
 )",

@@ -114,7 +114,8 @@ TEST(CaseFile, DefaultShearStopKeepsTheCanonicalTextOfBefore) {
                              "bond_strength=0\n"
                              "confining_pressure=100000\n"
                              "shear_strain_rate=0.0001\n"
-                             "final_axial_strain=0.46000000000000002\n";
+                             "final_axial_strain=0.46000000000000002\n"
+                             "shear_record_strain=0.001\n";
   const std::string minimal = "density = \"medium_dense\"\nbond_strength = 0\nconfining_pressure_kpa = 100\n";
   const CaseDescription by_default = parse_case_toml(minimal, "case.toml");
   EXPECT_EQ(by_default.fidelity.shear_stop, ShearStop::final_strain);
