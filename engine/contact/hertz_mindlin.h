@@ -1,53 +1,21 @@
 #pragma once
-// Hertz normal force (docs/model.md#hertz-normal-force), Mindlin tangential stiffness with Thornton's
-// loading/unloading rule and a Coulomb cap (docs/model.md#tangential-force), viscous damping kept out of the stored
-// forces (docs/model.md#damping). A small value type templated into the force loop; its kernel is written over a
-// number type so the loop can evaluate a SIMD batch of contacts with the same bits as one.
+// The contact law of unbonded spheres (docs/model.md#hertz-normal-force, #tangential-force,
+// #damping): the Hertz normal slot with the shared Mindlin–Thornton tangential-and-damping part
+// and the Coulomb cap μ Fn. A HOOMD-style evaluator: typed parameters, a per-pair history whose
+// layout and lane loads and stores the law owns, and one evaluation from a contact's geometry and
+// state to its force, templated into the force loop. Γ = 0 scenes run this law and carry no bond
+// state.
 #include <cmath>
+#include <cstddef>
 
 #include "engine/contact/contact_kinematics.h"
+#include "engine/contact/hertz_normal.h"
+#include "engine/contact/mindlin_thornton_damping.h"
+#include "engine/core/lane_records.h"
 #include "engine/core/lanes.h"
 #include "engine/material/material.h"
 
 namespace triax {
-
-/// Tangential part shared by the Hertz and the bonded laws (docs/model.md#tangential-force): rotate the stored
-/// force into the current contact plane keeping its magnitude, Thornton's scaling on unloading
-/// (ΔFn < 0 ⇔ the contact radius, hence kt, shrank), Mindlin increment kt·Δδ, Coulomb cap.
-/// Branch-free so that it runs on SIMD lanes; returns the tangential relative velocity (m/s).
-template <class Real>
-inline Vec3Of<Real> update_tangential_force(Vec3Of<Real>& tangential_force, Real& previous_stiffness,
-                                            const Real& stiffness, const Real& sliding_limit,
-                                            const Vec3Of<Real>& normal, const Vec3Of<Real>& relative_velocity,
-                                            double time_step) {
-  const Real zero(0.0), one(1.0);
-  const Real magnitude2 = dot(tangential_force, tangential_force);
-  Vec3Of<Real> force = tangential_force - normal * dot(tangential_force, normal);
-  const Real projected2 = dot(force, force);
-  const Real restore = select(projected2 > zero, square_root(magnitude2 / projected2), one);
-  const Real unloading = select(stiffness < previous_stiffness, stiffness / previous_stiffness, one);
-  force = force * (restore * unloading);
-  const Real normal_speed = dot(relative_velocity, normal);
-  const Vec3Of<Real> tangential_velocity = relative_velocity - normal * normal_speed;
-  force = force + tangential_velocity * (stiffness * Real(time_step));
-  const Real limit = select(sliding_limit > zero, sliding_limit, zero);
-  const Real updated2 = dot(force, force);
-  const Real cap = select(updated2 >= limit * limit, select(updated2 > zero, limit / square_root(updated2), zero), one);
-  tangential_force = force * cap;
-  previous_stiffness = stiffness;
-  return tangential_velocity;
-}
-
-/// Scalar convenience form of the tangential update for one contact.
-inline Vec3 update_tangential_force(Vec3& tangential_force, double& previous_stiffness, double stiffness,
-                                    double sliding_limit, const ContactKinematics& contact, double time_step) {
-  Vec3Of<double> force{tangential_force.x, tangential_force.y, tangential_force.z};
-  const Vec3Of<double> tangential_velocity = update_tangential_force<double>(
-      force, previous_stiffness, stiffness, sliding_limit, {contact.normal.x, contact.normal.y, contact.normal.z},
-      {contact.relative_velocity.x, contact.relative_velocity.y, contact.relative_velocity.z}, time_step);
-  tangential_force = {force.x, force.y, force.z};
-  return {tangential_velocity.x, tangential_velocity.y, tangential_velocity.z};
-}
 
 struct HertzMindlin {
   struct Params {
@@ -66,6 +34,11 @@ struct HertzMindlin {
     Vec3 tangential_force;        ///< Ft on i, N (in the contact plane of the last update)
     double tangential_stiffness;  ///< kt at the last update, N/m
   };
+  /// The history as numbers of one contact or of a batch (what evaluate() updates).
+  template <class Real>
+  using PairState = TangentialState<Real>;
+  /// No pair of this law holds a bond: the loop neither tracks reach nor collects breaks.
+  static constexpr bool kHasBonds = false;
 
   /// How far apart (m) a pair still interacts: touching only.
   static constexpr double reach(const History&) { return 0.0; }
@@ -77,49 +50,65 @@ struct HertzMindlin {
   }
 
   explicit HertzMindlin(const Params& p)
-      : params(p), tangential_damping_ratio(std::sqrt(4.0 * p.effective_shear_modulus / p.effective_modulus)) {}
+      : params(p),
+        normal_slot(p.effective_modulus),
+        tangential_and_damping(p.effective_modulus, p.effective_shear_modulus, p.damping) {}
 
   Params params;
-  double tangential_damping_ratio;  ///< sqrt(kt/kn) = sqrt(4 G*/E*), derived from params
+  HertzNormal normal_slot;
+  MindlinThorntonDamping tangential_and_damping;
 
   /// Hertz force Fn = (4/3) E* sqrt(R*) α^(3/2), N (docs/model.md eq. hertz-force)
   [[nodiscard]] double normal_force(double overlap, double effective_radius) const {
-    if (overlap <= 0.0) return 0.0;
-    const double contact_radius = std::sqrt(effective_radius * overlap);
-    return 4.0 / 3.0 * params.effective_modulus * contact_radius * overlap;
+    return normal_slot.normal_force(overlap, effective_radius);
   }
-
-  /// The kernel over one contact (Real = double) or a SIMD batch (Real = LaneReal). Updates the
-  /// history (tangential force, stiffness) and returns the total force on i, N.
+  /// The sliding limit of a contact: μ Fn, N.
   template <class Real>
-  ContactForce<Real> force_kernel(const Real& overlap, const Vec3Of<Real>& normal, const Vec3Of<Real>& relative_velocity,
-                            const Real& effective_radius, const Real& effective_mass, Vec3Of<Real>& tangential_force,
-                            Real& tangential_stiffness, double time_step) const {
-    const Real contact_radius = square_root(effective_radius * overlap);
-    const Real normal_stiffness = Real(2.0 * params.effective_modulus) * contact_radius;
-    const Real stiffness = Real(8.0 * params.effective_shear_modulus) * contact_radius;
-    const Real normal_force = normal_stiffness * overlap * Real(2.0 / 3.0);
-    const Vec3Of<Real> tangential_velocity =
-        update_tangential_force<Real>(tangential_force, tangential_stiffness, stiffness,
-                                      Real(params.friction) * normal_force, normal, relative_velocity, time_step);
-    const Real normal_speed = dot(relative_velocity, normal);
-    // docs/model.md#damping; sqrt(m* kt) = sqrt(m* kn) sqrt(kt/kn).
-    const Real normal_damping = Real(2.0 * params.damping) * square_root(effective_mass * normal_stiffness);
-    const Real tangential_damping = normal_damping * Real(tangential_damping_ratio);
-    return {normal * (normal_damping * normal_speed - normal_force) + tangential_force +
-                tangential_velocity * tangential_damping,
-            normal_force, normal_stiffness};
+  [[nodiscard]] Real sliding_limit(const NormalContact<Real>& normal) const {
+    return Real(params.friction) * normal.normal_force;
   }
 
+  /// The evaluation over one contact (Real = double) or a SIMD batch (Real = LaneReal) that
+  /// touches (α > 0): updates the state and returns the total force on i, N.
+  template <class Real>
+  ContactForce<Real> evaluate(const ContactGeometry<Real>& contact, PairState<Real>& state, double time_step) const {
+    const NormalContact<Real> normal = normal_slot.at(contact);
+    return tangential_and_damping.force(contact, normal, sliding_limit(normal), state, time_step);
+  }
+
+  // ---- the history on lanes --------------------------------------------------------------------
+  /// The states of pairs p0 + k (k < count; a partial batch repeats its last pair).
+  [[gnu::always_inline]] static PairState<LaneReal> load_lanes(const History* history, std::size_t p0, int count) {
+    static_assert(sizeof(History) == 4 * sizeof(double), "four doubles per history: Ft, kt");
+    const auto fields = load_records4(reinterpret_cast<const double*>(history + p0), count);
+    return {{fields[0], fields[1], fields[2]}, fields[3]};
+  }
+  /// The elastic tangential force Ft on i of a state, N.
+  template <class Real>
+  [[nodiscard]] static const Vec3Of<Real>& tangential_force(const PairState<Real>& state) {
+    return state.force;
+  }
+  /// The overlap above which each lane's pair interacts, m.
+  [[gnu::always_inline]] static LaneReal interaction_threshold(const PairState<LaneReal>&) { return LaneReal(0.0); }
+  /// Writes the states of pairs p0 + k (k < count); a lane that does not interact is stored
+  /// separated (zero).
+  [[gnu::always_inline]] static void store_lanes(History* history, std::size_t p0, int count,
+                                                 const PairState<LaneReal>& state, const LaneMask& interacting) {
+    const LaneReal zero(0.0);
+    const LaneReal x = select(interacting, state.force.x, zero), y = select(interacting, state.force.y, zero);
+    const LaneReal z = select(interacting, state.force.z, zero), k = select(interacting, state.stiffness, zero);
+    double* base = reinterpret_cast<double*>(history + p0);
+    if (!store_records4(base, count, x, y, z, k)) store_strided<4>(base, 4, count, {x, y, z, k});
+  }
+
+  // ---- one contact -----------------------------------------------------------------------------
   /// Total (elastic + damping) force on i for one touching contact; updates the history.
   [[nodiscard]] Vec3 force_on_first(const ContactKinematics& contact, History& history, double time_step) const {
-    Vec3Of<double> force{history.tangential_force.x, history.tangential_force.y, history.tangential_force.z};
-    const Vec3Of<double> total = force_kernel<double>(
-        contact.overlap, {contact.normal.x, contact.normal.y, contact.normal.z},
-        {contact.relative_velocity.x, contact.relative_velocity.y, contact.relative_velocity.z},
-        contact.effective_radius, contact.effective_mass, force, history.tangential_stiffness, time_step).total;
-    history.tangential_force = {force.x, force.y, force.z};
-    return {total.x, total.y, total.z};
+    PairState<double> state{of_vec3(history.tangential_force), history.tangential_stiffness};
+    const Vec3Of<double> total = evaluate<double>(geometry_of(contact), state, time_step).total;
+    history.tangential_force = to_vec3(state.force);
+    history.tangential_stiffness = state.stiffness;
+    return to_vec3(total);
   }
 
   /// The elastic force for the stress tensor, from the overlap and the stored history.

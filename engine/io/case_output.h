@@ -24,6 +24,7 @@
 #include <variant>
 #include <vector>
 
+#include "engine/contact/bond_break.h"
 #include "engine/core/vec3.h"
 #include "engine/io/output_file_error.h"
 
@@ -45,18 +46,6 @@ struct CaseOutputOptions {
 struct SeriesColumn {
   std::string name;
   std::string unit;  ///< H5MD unit string ("Pa", "J", "m s-1"); empty when dimensionless
-};
-
-/// One broken cement bond (docs/model.md#cement-bond), a row of /bonds/breaks.
-struct BondBreak {
-  std::int64_t step = 0;
-  double time = 0.0;            ///< s
-  double axial_strain = 0.0;    ///< true axial strain εa when it broke (docs/model.md#units-and-signs)
-  std::int64_t particle_i = 0;  ///< particle index, as in the snapshots' rows
-  std::int64_t particle_j = 0;
-  double normal_force = 0.0;      ///< N, compression positive (tension negative)
-  double tangential_force = 0.0;  ///< N, magnitude
-  double overlap = 0.0;           ///< m, negative when the surfaces are apart
 };
 
 using ParameterValue = std::variant<std::string, double, std::int64_t>;

@@ -12,7 +12,7 @@
 #include <fmt/format.h>
 
 #include "engine/contact/hertz_mindlin.h"
-#include "engine/contact/jkr_bond.h"
+#include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/dynamics/simulation.h"
 #include "engine/io/packing_io.h"
 #include "engine/observables/observables.h"
@@ -139,7 +139,7 @@ int bench_command(const Arguments& args) {
   const long long tile = options.integer("tile", 1);
   if (tile < 1 || tile > 16) throw UsageError("--tile must be in [1, 16] (K×K×K copies of the scene)");
   const Packing packing = tiled(read_packing(scene_path), static_cast<int>(tile));
-  // m: as `triax run` sets them (engine/protocol/triaxial_test.cpp)
+  // m: as `triax run` sets them (engine/protocol/triaxial_run.cpp)
   const double skin = options.number("skin", kSkinPerMinDiameter * 2.0 * min_radius(packing));
   const double candidate_skin = options.number("candidate-skin", kCandidateSkinRatio * skin);
   if (!(skin > 0.0)) throw UsageError("--skin must be > 0 m");

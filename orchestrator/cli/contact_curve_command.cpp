@@ -15,7 +15,7 @@
 
 #include <fmt/format.h>
 
-#include "engine/contact/jkr_bond.h"
+#include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/material/material.h"
 #include "engine/protocol/case_description.h"
 #include "orchestrator/cli/arguments.h"

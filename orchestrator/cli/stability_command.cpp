@@ -26,14 +26,14 @@
 #include <fmt/format.h>
 
 #include "engine/contact/hertz_mindlin.h"
-#include "engine/contact/jkr_bond.h"
+#include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/dynamics/simulation.h"
 #include "engine/io/checkpoint_file.h"
 #include "engine/io/checkpoint_state.h"
 #include "engine/observables/observables.h"
 #include "engine/protocol/fidelity_presets.h"
 #include "engine/protocol/servo.h"
-#include "engine/protocol/triaxial_test.h"
+#include "engine/protocol/triaxial_run.h"
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
 #include "orchestrator/study/case_file.h"
@@ -56,7 +56,7 @@ struct ScanOptions {
   int threads = 1;
 };
 
-/// Integral time of the servo in steps, as the protocol's (engine/protocol/triaxial_test.cpp).
+/// Integral time of the servo in steps, as the protocol's (engine/protocol/stage_plan.cpp).
 constexpr double kIntegralSteps = 200.0;
 constexpr int kStrainPoints = 10;
 

@@ -43,19 +43,7 @@ void record_into(CaseOutput& output, const CaseDescription& d, RunOptions& run) 
                             static_cast<double>(r.bonded_contacts), static_cast<double>(r.contacts), r.coordination,
                             r.mechanical_coordination, r.inertial_number, r.kinetic_energy, r.unbalanced_force_ratio});
   };
-  const double time_step = d.time_step();
-  run.hooks.bond_break = [&output, time_step](const BondBreakEvent& b, double strain) {
-    BondBreak row;
-    row.step = b.step;
-    row.time = static_cast<double>(b.step) * time_step;
-    row.axial_strain = strain;
-    row.particle_i = b.particle_i;
-    row.particle_j = b.particle_j;
-    row.normal_force = b.normal_force;
-    row.tangential_force = b.tangential_force;
-    row.overlap = b.overlap;
-    output.append_break(row);
-  };
+  run.hooks.bond_break = [&output](const BondBreak& b) { output.append_break(b); };
   run.hooks.snapshot_strains = d.snapshot_strains;
   run.hooks.snapshot = [&output](const Packing& packing, std::int64_t step, double time) {
     output.append_snapshot(step, time, packing);

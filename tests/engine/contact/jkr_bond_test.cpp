@@ -1,6 +1,7 @@
 // The modified JKR bond (docs/model.md#cement-bond) against references evaluated here, independently of the
 // code under test: eqs. jkr-overlap to jkr-failure-overlap in SI, the paper's α/αf(Fn/Fnc) relation, a bisection root of jkr-overlap.
 #include "engine/contact/jkr_bond.h"
+#include "engine/contact/bonded_hertz_mindlin.h"
 
 #include <gtest/gtest.h>
 

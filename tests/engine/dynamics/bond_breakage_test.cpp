@@ -6,8 +6,8 @@
 #include <cmath>
 #include <random>
 
+#include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/contact/hertz_mindlin.h"
-#include "engine/contact/jkr_bond.h"
 #include "engine/dynamics/simulation.h"
 #include "engine/observables/observables.h"
 

@@ -9,8 +9,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/contact/hertz_mindlin.h"
-#include "engine/contact/jkr_bond.h"
 #include "engine/dynamics/simulation.h"
 #include "tests/engine/scenes.h"
 
@@ -92,7 +92,7 @@ TEST(BondedPairs, LoopForceFollowsTheJkrBranchUntilEachBondBreaks) {
       EXPECT_EQ(sim.force(2 * k + 1), -sim.force(2 * k)) << "pair " << k;
     }
     ASSERT_EQ(static_cast<int>(events.size()), breaks_now) << "step " << step;
-    for (const BondBreakEvent& event : events) {
+    for (const BondBreak& event : events) {
       EXPECT_EQ(event.particle_j, event.particle_i + 1);
       EXPECT_NEAR(event.overlap, break_overlap, 1e-12 * reference.failure_overlap());
       EXPECT_NEAR(event.normal_force, -reference.critical_force(), 1e-12 * reference.critical_force());

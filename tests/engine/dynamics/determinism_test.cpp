@@ -9,8 +9,8 @@
 
 #include <tbb/global_control.h>
 
+#include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/contact/hertz_mindlin.h"
-#include "engine/contact/jkr_bond.h"
 #include "engine/dynamics/simulation.h"
 #include "tests/engine/scenes.h"
 
@@ -106,7 +106,7 @@ struct BondedSnapshot {
   std::vector<Vec3> positions, forces;  // m, N
   std::vector<double> history_values;   // Ft, kt, α_break per pair
   std::vector<int> states;              // BondState and just_broke per pair
-  std::vector<std::uint32_t> break_pairs;
+  std::vector<std::int64_t> break_pairs;
 };
 
 BondedSnapshot shear_bonded(int threads) {
@@ -126,7 +126,8 @@ BondedSnapshot shear_bonded(int threads) {
   BondedSnapshot out;
   for (int chunk = 0; chunk < 6; ++chunk) {
     sim.run(50);
-    for (const BondBreakEvent& e : sim.take_breaks()) out.break_pairs.insert(out.break_pairs.end(), {e.particle_i, e.particle_j});
+    for (const BondBreak& e : sim.take_breaks())
+      out.break_pairs.insert(out.break_pairs.end(), {e.particle_i, e.particle_j});
   }
   for (std::size_t i = 0; i < sim.size(); ++i) {
     out.positions.push_back(sim.position(i));

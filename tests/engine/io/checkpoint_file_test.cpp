@@ -20,8 +20,8 @@
 #include <thread>
 #include <vector>
 
+#include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/contact/hertz_mindlin.h"
-#include "engine/contact/jkr_bond.h"
 #include "engine/dynamics/simulation.h"
 #include "engine/io/checkpoint_state.h"
 #include "engine/neighbour/verlet_list.h"

@@ -1,6 +1,6 @@
 #pragma once
 // Small cases at the extremes of the model's range (docs/stability.md), run through the protocol
-// (engine/protocol/triaxial_test.h), and the scene they end in, read back from the run's
+// (engine/protocol/triaxial_run.h), and the scene they end in, read back from the run's
 // checkpoint so that a test can go on with the engine directly.
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -12,13 +12,13 @@
 #include <string>
 #include <vector>
 
+#include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/contact/hertz_mindlin.h"
-#include "engine/contact/jkr_bond.h"
 #include "engine/dynamics/simulation.h"
 #include "engine/io/checkpoint_file.h"
 #include "engine/io/checkpoint_state.h"
 #include "engine/protocol/servo.h"
-#include "engine/protocol/triaxial_test.h"
+#include "engine/protocol/triaxial_run.h"
 
 namespace triax::test {
 
@@ -88,7 +88,7 @@ inline std::vector<SeriesRow> shear_rows(const std::vector<SeriesRow>& rows) {
   return out;
 }
 
-/// The protocol's shear servo for `d` at time step `dt` (engine/protocol/triaxial_test.cpp:
+/// The protocol's shear servo for `d` at time step `dt` (engine/protocol/stage_plan.cpp:
 /// integral time 200 steps, rate cap from the preparation inertial number, ≥ 10× the shear rate).
 inline CellServo shear_servo(const CaseDescription& d, double dt) {
   ServoSettings settings;

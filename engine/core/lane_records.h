@@ -1,0 +1,167 @@
+#pragma once
+// Loads and stores between SIMD lanes and arrays of small records of doubles: the gathers of the
+// pair loop (particle records by index, per-pair records by position) and the transposes that
+// move a full batch of records in a few contiguous loads. With AVX-512 (8 lanes) they use the
+// hardware gathers and permutes, with AVX2 (4 lanes) a 4 × 4 transpose for 4-double records;
+// elsewhere lane by lane. Either way each lane gets the same
+// double, so the choice never changes a bit of a result.
+#include <algorithm>
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#if defined(__AVX2__) || defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
+#include "engine/core/lanes.h"
+
+namespace triax {
+
+/// Field `offset` (in doubles) of the 4-double records `base[index[k]]`, k < kLanes.
+[[gnu::always_inline]] inline LaneReal gather_records(const double* base, const std::uint32_t* index, int offset) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    const __m256i records = _mm256_slli_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(index)), 2);
+    return LaneReal(_mm512_i32gather_pd(records, base + offset, 8));
+  }
+#endif
+  return LaneReal([&](auto k) { return base[4 * static_cast<std::size_t>(index[k]) + offset]; });
+}
+
+/// Field `offset` (in doubles) of the consecutive records of `stride` doubles from `base`, lane k
+/// reading record min(k, count − 1): a partial batch repeats its last record.
+[[gnu::always_inline]] inline LaneReal gather_strided(const double* base, int stride, int count, int offset) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    const __m256i lane = _mm256_min_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), _mm256_set1_epi32(count - 1));
+    return LaneReal(_mm512_i32gather_pd(_mm256_mullo_epi32(lane, _mm256_set1_epi32(stride)), base + offset, 8));
+  }
+#endif
+  return LaneReal([&](auto k) { return base[stride * std::min(static_cast<int>(k), count - 1) + offset]; });
+}
+
+/// The four fields of `count` consecutive 4-double records from `base` as four lane vectors. A
+/// full batch is read with four contiguous loads and a transpose (AVX-512), a partial one lane by
+/// lane (repeating its last record).
+[[gnu::always_inline]] inline std::array<LaneReal, 4> load_records4(const double* base, int count) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    if (count == kLanes) {
+      const __m512d r0 = _mm512_loadu_pd(base), r1 = _mm512_loadu_pd(base + 8);
+      const __m512d r2 = _mm512_loadu_pd(base + 16), r3 = _mm512_loadu_pd(base + 24);
+      const __m512i xy = _mm512_setr_epi64(0, 4, 8, 12, 1, 5, 9, 13);
+      const __m512i zk = _mm512_setr_epi64(2, 6, 10, 14, 3, 7, 11, 15);
+      const __m512d xy01 = _mm512_permutex2var_pd(r0, xy, r1), xy23 = _mm512_permutex2var_pd(r2, xy, r3);
+      const __m512d zk01 = _mm512_permutex2var_pd(r0, zk, r1), zk23 = _mm512_permutex2var_pd(r2, zk, r3);
+      return {LaneReal(_mm512_shuffle_f64x2(xy01, xy23, _MM_SHUFFLE(1, 0, 1, 0))),
+              LaneReal(_mm512_shuffle_f64x2(xy01, xy23, _MM_SHUFFLE(3, 2, 3, 2))),
+              LaneReal(_mm512_shuffle_f64x2(zk01, zk23, _MM_SHUFFLE(1, 0, 1, 0))),
+              LaneReal(_mm512_shuffle_f64x2(zk01, zk23, _MM_SHUFFLE(3, 2, 3, 2)))};
+    }
+  }
+#elif defined(__AVX2__)
+  if constexpr (kLanes == 4) {
+    if (count == kLanes) {
+      const __m256d r0 = _mm256_loadu_pd(base), r1 = _mm256_loadu_pd(base + 4);
+      const __m256d r2 = _mm256_loadu_pd(base + 8), r3 = _mm256_loadu_pd(base + 12);
+      const __m256d xz01 = _mm256_unpacklo_pd(r0, r1), yk01 = _mm256_unpackhi_pd(r0, r1);  // [x0 x1 z0 z1]
+      const __m256d xz23 = _mm256_unpacklo_pd(r2, r3), yk23 = _mm256_unpackhi_pd(r2, r3);
+      return {LaneReal(_mm256_permute2f128_pd(xz01, xz23, 0x20)), LaneReal(_mm256_permute2f128_pd(yk01, yk23, 0x20)),
+              LaneReal(_mm256_permute2f128_pd(xz01, xz23, 0x31)), LaneReal(_mm256_permute2f128_pd(yk01, yk23, 0x31))};
+    }
+  }
+#endif
+  return {gather_strided(base, 4, count, 0), gather_strided(base, 4, count, 1), gather_strided(base, 4, count, 2),
+          gather_strided(base, 4, count, 3)};
+}
+
+/// Writes a full batch of 4-double records from four lane vectors with the inverse transpose of
+/// load_records4; false when the batch is partial or the target has neither AVX-512 nor AVX2 (the
+/// caller then stores lane by lane).
+[[gnu::always_inline]] inline bool store_records4([[maybe_unused]] double* base, [[maybe_unused]] int count,
+                                                  [[maybe_unused]] const LaneReal& x,
+                                                  [[maybe_unused]] const LaneReal& y,
+                                                  [[maybe_unused]] const LaneReal& z,
+                                                  [[maybe_unused]] const LaneReal& k) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    if (count == kLanes) {
+      const __m512d vx = static_cast<__m512d>(x), vy = static_cast<__m512d>(y);
+      const __m512d vz = static_cast<__m512d>(z), vk = static_cast<__m512d>(k);
+      // Inverse of load_records4: [x0 y0 z0 k0 x1 y1 z1 k1] per pair of records.
+      const __m512d xy_low = _mm512_shuffle_f64x2(vx, vy, _MM_SHUFFLE(1, 0, 1, 0));   // x0..3 y0..3
+      const __m512d xy_high = _mm512_shuffle_f64x2(vx, vy, _MM_SHUFFLE(3, 2, 3, 2));  // x4..7 y4..7
+      const __m512d zk_low = _mm512_shuffle_f64x2(vz, vk, _MM_SHUFFLE(1, 0, 1, 0));
+      const __m512d zk_high = _mm512_shuffle_f64x2(vz, vk, _MM_SHUFFLE(3, 2, 3, 2));
+      const __m512i first = _mm512_setr_epi64(0, 4, 8, 12, 1, 5, 9, 13);
+      const __m512i second = _mm512_setr_epi64(2, 6, 10, 14, 3, 7, 11, 15);
+      _mm512_storeu_pd(base, _mm512_permutex2var_pd(xy_low, first, zk_low));
+      _mm512_storeu_pd(base + 8, _mm512_permutex2var_pd(xy_low, second, zk_low));
+      _mm512_storeu_pd(base + 16, _mm512_permutex2var_pd(xy_high, first, zk_high));
+      _mm512_storeu_pd(base + 24, _mm512_permutex2var_pd(xy_high, second, zk_high));
+      return true;
+    }
+  }
+#elif defined(__AVX2__)
+  if constexpr (kLanes == 4) {
+    if (count == kLanes) {
+      // The 4 × 4 transpose of load_records4, from the fields' rows to the records.
+      const __m256d vx = static_cast<__m256d>(x), vy = static_cast<__m256d>(y);
+      const __m256d vz = static_cast<__m256d>(z), vk = static_cast<__m256d>(k);
+      const __m256d xy01 = _mm256_unpacklo_pd(vx, vy),
+                    xy23 = _mm256_unpackhi_pd(vx, vy);  // [x0 y0 x2 y2], [x1 y1 x3 y3]
+      const __m256d zk01 = _mm256_unpacklo_pd(vz, vk), zk23 = _mm256_unpackhi_pd(vz, vk);
+      _mm256_storeu_pd(base, _mm256_permute2f128_pd(xy01, zk01, 0x20));
+      _mm256_storeu_pd(base + 4, _mm256_permute2f128_pd(xy23, zk23, 0x20));
+      _mm256_storeu_pd(base + 8, _mm256_permute2f128_pd(xy01, zk01, 0x31));
+      _mm256_storeu_pd(base + 12, _mm256_permute2f128_pd(xy23, zk23, 0x31));
+      return true;
+    }
+  }
+#endif
+  return false;
+}
+
+/// Writes a full batch of 3-double records (8 × 3 contiguous doubles) from three lane vectors;
+/// false when the batch is partial or the target has no AVX-512.
+[[gnu::always_inline]] inline bool store_records3([[maybe_unused]] double* base, [[maybe_unused]] int count,
+                                                  [[maybe_unused]] const LaneReal& x,
+                                                  [[maybe_unused]] const LaneReal& y,
+                                                  [[maybe_unused]] const LaneReal& z) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    if (count == kLanes) {
+      const __m512d vx = static_cast<__m512d>(x), vy = static_cast<__m512d>(y), vz = static_cast<__m512d>(z);
+      // [x0 y0 z0 x1 y1 z1 x2 y2] [z2 x3 y3 z3 x4 y4 z4 x5] [y5 z5 x6 y6 z6 x7 y7 z7]
+      const __m512d xy0 = _mm512_permutex2var_pd(vx, _mm512_setr_epi64(0, 8, 0, 1, 9, 0, 2, 10), vy);
+      const __m512d xy1 = _mm512_permutex2var_pd(vx, _mm512_setr_epi64(0, 3, 11, 0, 4, 12, 0, 5), vy);
+      const __m512d xy2 = _mm512_permutex2var_pd(vx, _mm512_setr_epi64(13, 0, 6, 14, 0, 7, 15, 0), vy);
+      _mm512_storeu_pd(base, _mm512_permutex2var_pd(xy0, _mm512_setr_epi64(0, 1, 8, 3, 4, 9, 6, 7), vz));
+      _mm512_storeu_pd(base + 8, _mm512_permutex2var_pd(xy1, _mm512_setr_epi64(10, 1, 2, 11, 4, 5, 12, 7), vz));
+      _mm512_storeu_pd(base + 16, _mm512_permutex2var_pd(xy2, _mm512_setr_epi64(0, 13, 2, 3, 14, 5, 6, 15), vz));
+      return true;
+    }
+  }
+#endif
+  return false;
+}
+
+/// Writes lane k of each of `fields` to field f of the k-th consecutive record of `stride` doubles
+/// from `base`, for the lanes k < count. A full batch runs a loop of constant trip count (unrolled,
+/// no per-lane branch).
+template <std::size_t Fields>
+[[gnu::always_inline]] inline void store_strided(double* base, int stride, int count,
+                                                 const std::array<LaneReal, Fields>& fields) {
+  alignas(64) double out[Fields][kLanes];
+  for (std::size_t f = 0; f < Fields; ++f) fields[f].copy_to(out[f], stdx::vector_aligned);
+  const auto write = [&](int lane) {
+    for (std::size_t f = 0; f < Fields; ++f) base[stride * lane + static_cast<int>(f)] = out[f][lane];
+  };
+  if (count == kLanes) {
+    for (int lane = 0; lane < kLanes; ++lane) write(lane);
+  } else {
+    for (int lane = 0; lane < count; ++lane) write(lane);
+  }
+}
+
+}  // namespace triax
