@@ -2,6 +2,7 @@
 // The loop every loading stage shares: step the scene, let the servo set the cell's strain
 // rates from the stress of that step, record the time series, report progress, and stop when
 // the stage's condition holds (a steady state at the target, or a strain reached).
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -154,7 +155,7 @@ struct StageHooks {
   /// Polled at every record, after the step's record: true = checkpoint now, then throw RunStopped
   /// (e.g. on SIGTERM at a cluster job's time limit).
   std::function<bool()> stop_requested;
-  std::function<void(const BondBreakEvent&, double axial_strain)> bond_break;  ///< each bond that breaks
+  std::function<void(const BondBreak&)> bond_break;  ///< each bond that breaks, with its axial strain
   std::function<void(const std::string&)> warning;  ///< something the user should know
   /// Polled at every record: the threads the scene may use now (e.g. more at a sweep's tail).
   std::function<int()> thread_budget;
@@ -165,117 +166,180 @@ struct StageHooks {
   std::int64_t checkpoint_interval = 0;  ///< 0 = never
 };
 
+namespace stage_detail {
+
+/// One step of the scene and of the servo (which sets the cell's strain rates from the step's
+/// stress), and the bonds that broke in it, handed to the hooks with the axial strain.
+template <class Law>
+void step_with_servo(Simulation<Law>& sim, CellServo& servo, const StrainOrigin& origin, const StageHooks& hooks) {
+  sim.step();
+  sim.set_true_strain_rates(servo.update(sim.contact_stress(), sim.affine_stiffness(), sim.time_step()));
+  if constexpr (Simulation<Law>::kCanBreak) {
+    if (hooks.bond_break) {
+      const double strain = origin.axial_edge > 0.0 ? -std::log(sim.cell().edges().z / origin.axial_edge) : 0.0;
+      for (BondBreak b : sim.take_breaks()) {
+        b.axial_strain = strain;
+        hooks.bond_break(b);
+      }
+    } else {
+      sim.take_breaks();
+    }
+  }
+}
+
+/// The row of the current state; a non-finite stress is a failure.
+template <class Law>
+SeriesRow checked_row(const Simulation<Law>& sim, const Material& material, StageId stage, const StrainOrigin& origin) {
+  SeriesRow row = make_row(sim, material, stage, origin);
+  if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
+  return row;
+}
+
+/// What the steadiness test of a steady_at_pressure stage found at one check.
+struct Steadiness {
+  bool at_pressure = false;      ///< every axis within the pressure tolerance of the target
+  bool steady_volume = false;    ///< e varied less than the tolerance over the window
+  bool steady_contacts = false;  ///< the contact count varied less than the tolerance over the window
+  bool coordinated = false;      ///< Zm above the rule's minimum
+  [[nodiscard]] bool steady() const { return at_pressure && steady_volume && steady_contacts && coordinated; }
+};
+
+/// Adds `row` to the steadiness window (the last `window_samples` checks) and tests the state.
+inline Steadiness check_steadiness(const SeriesRow& row, const StopRule& rule, std::vector<StageCursor::Sample>& window,
+                                   std::size_t window_samples) {
+  window.push_back({row.void_ratio, row.contacts});
+  if (window.size() > window_samples) window.erase(window.begin());
+  Steadiness out;
+  const double target = rule.target_pressure;
+  out.at_pressure = std::abs(row.sigma_x - target) <= rule.pressure_tolerance * target &&
+                    std::abs(row.sigma_y - target) <= rule.pressure_tolerance * target &&
+                    std::abs(row.sigma_z - target) <= rule.pressure_tolerance * target;
+  if (window.size() == window_samples) {
+    double e_min = window.front().void_ratio, e_max = e_min;
+    std::int64_t c_min = window.front().contacts, c_max = c_min;
+    for (const StageCursor::Sample& sample : window) {
+      e_min = std::min(e_min, sample.void_ratio);
+      e_max = std::max(e_max, sample.void_ratio);
+      c_min = std::min(c_min, sample.contacts);
+      c_max = std::max(c_max, sample.contacts);
+    }
+    out.steady_volume = e_max - e_min <= rule.void_ratio_tolerance;
+    out.steady_contacts = static_cast<double>(c_max - c_min) <= rule.contact_tolerance * static_cast<double>(c_max);
+  }
+  out.coordinated = row.mechanical_coordination > rule.minimum_mechanical_coordination;
+  return out;
+}
+
+/// The warning of a stage that spent its budget holding the pressure before it was steady.
+inline std::string budget_warning(StageId stage, const StopRule& rule, const Steadiness& found, const SeriesRow& row) {
+  return fmt::format("{}: budget of {} steps reached at {:.6g} Pa before a steady state ({}{}{})", stage_name(stage),
+                     rule.max_steps, rule.target_pressure, found.steady_volume ? "" : "void ratio still changing; ",
+                     found.steady_contacts ? "" : "contact count still changing; ",
+                     found.coordinated ? ""
+                                       : fmt::format("Zm = {:.3f} not above {:.3g}", row.mechanical_coordination,
+                                                     rule.minimum_mechanical_coordination));
+}
+
+/// After a step of an axial_strain stage: snapshots, the row (when due), and whether the stage
+/// is done (the final strain reached, or the peak confirmed when the rule stops after it).
+template <class Law>
+bool strain_stage_done(Simulation<Law>& sim, const Material& material, StageId stage, const StopRule& rule,
+                       const StrainOrigin& origin, const StageHooks& hooks, StageCursor& cursor, bool record_now) {
+  const double strain = -std::log(sim.cell().edges().z / origin.axial_edge);
+  const bool done = strain >= rule.final_axial_strain;
+  while (hooks.snapshot && cursor.next_snapshot < hooks.snapshot_strains.size() &&
+         strain >= hooks.snapshot_strains[cursor.next_snapshot]) {
+    hooks.snapshot(sim.packing(), sim.step_count(), sim.time());
+    ++cursor.next_snapshot;
+  }
+  if (record_now || done) {
+    const SeriesRow row = checked_row(sim, material, stage, origin);
+    // docs/model.md#periodic-cell-and-stress: quasi-static while I ≲ 1e-3; say so once per stage when the shear leaves
+    // it.
+    if (row.inertial_number > kQuasiStaticInertialNumber && !cursor.warned_inertial && hooks.warning) {
+      cursor.warned_inertial = true;
+      hooks.warning(
+          fmt::format("{}: inertial number {:.2g} at εa = {:.3f} is above {:g}: the shear is no "
+                      "longer quasi-static (lower the strain rate)",
+                      stage_name(stage), row.inertial_number, strain, kQuasiStaticInertialNumber));
+    }
+    if (hooks.record) hooks.record(row);
+    if (hooks.progress) hooks.progress({stage, cursor.steps, strain, rule.final_axial_strain, &row});
+    const bool peak_confirmed = cursor.peak_watch.add(row.axial_strain, row.deviator_stress, rule.peak_confirmation);
+    if (peak_confirmed && rule.stop_after_peak) return true;
+  }
+  return done;
+}
+
+/// After a step of a steady_at_pressure stage: the row (when due), the steadiness check every
+/// tenth of the window, and whether the stage is done (steady, or its budget spent at pressure).
+/// Throws StageFailure when the budget and a window more are spent without holding the pressure.
+template <class Law>
+bool pressure_stage_done(Simulation<Law>& sim, const Material& material, StageId stage, const StopRule& rule,
+                         const StrainOrigin& origin, const StageHooks& hooks, StageCursor& cursor, bool record_now) {
+  const std::int64_t steps = cursor.steps;
+  const std::int64_t check_interval = std::max<std::int64_t>(1, rule.window_steps / 10);
+  const std::size_t window_samples = static_cast<std::size_t>(rule.window_steps / check_interval) + 1;
+  if (steps % check_interval == 0 || record_now) {
+    const SeriesRow row = checked_row(sim, material, stage, origin);
+    if (record_now) {
+      if (hooks.record) hooks.record(row);
+      if (hooks.progress) hooks.progress({stage, steps, 0.0, 0.0, &row});
+    }
+    if (steps % check_interval == 0) {
+      const Steadiness found = check_steadiness(row, rule, cursor.window, window_samples);
+      if (found.steady() && steps >= rule.min_steps) {
+        if (hooks.record && !record_now) hooks.record(row);
+        return true;
+      }
+      if (steps >= rule.max_steps && found.at_pressure && rule.accept_at_budget) {
+        // The budget is spent with the stress held: go on, and say what was not yet steady.
+        if (hooks.warning) hooks.warning(budget_warning(stage, rule, found, row));
+        if (hooks.record && !record_now) hooks.record(row);
+        return true;
+      }
+    }
+  }
+  if (steps >= rule.max_steps + rule.window_steps)
+    throw StageFailure(fmt::format("{}: servo did not reach a steady state at {:.6g} Pa within {} steps",
+                                   stage_name(stage), rule.target_pressure, rule.max_steps));
+  return false;
+}
+
+/// The checkpoint every checkpoint_interval steps, and a stop on request (at a record): the
+/// checkpoint of this very step, then RunStopped.
+template <class Law>
+void checkpoint_or_stop(const Simulation<Law>& sim, StageId stage, const StageHooks& hooks, StageCursor& cursor,
+                        bool record_now) {
+  const bool checkpoint_now =
+      hooks.checkpoint && hooks.checkpoint_interval > 0 && cursor.steps % hooks.checkpoint_interval == 0;
+  if (checkpoint_now) hooks.checkpoint(cursor);
+  if (record_now && hooks.stop_requested && hooks.stop_requested()) {
+    if (hooks.checkpoint && !checkpoint_now) hooks.checkpoint(cursor);
+    throw RunStopped(fmt::format("stopped on request at step {} ({}){}", sim.step_count(), stage_name(stage),
+                                 hooks.checkpoint ? ", checkpointed there" : ", without a checkpoint"));
+  }
+}
+
+}  // namespace stage_detail
+
 /// Runs one stage from `cursor` (fresh, or restored from a checkpoint) until its stop rule holds.
 /// Returns the steps the stage took.
 template <class Law>
 std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& material, StageId stage,
                        const StopRule& rule, const StrainOrigin& origin, const StageHooks& hooks,
                        StageCursor& cursor) {
-  using Sample = StageCursor::Sample;
-  const std::int64_t check_interval = std::max<std::int64_t>(1, rule.window_steps / 10);
-  std::vector<Sample>& window = cursor.window;  // samples over the steadiness window
-  const std::size_t window_samples = static_cast<std::size_t>(rule.window_steps / check_interval) + 1;
-  std::int64_t& steps = cursor.steps;
-  std::uint64_t& next_snapshot = cursor.next_snapshot;
-  const double dt = sim.time_step();
+  using namespace stage_detail;
   while (true) {
-    sim.step();
-    sim.set_true_strain_rates(servo.update(sim.contact_stress(), sim.affine_stiffness(), dt));
-    ++steps;
-    if constexpr (Simulation<Law>::kCanBreak) {
-      if (hooks.bond_break) {
-        const double strain = origin.axial_edge > 0.0 ? -std::log(sim.cell().edges().z / origin.axial_edge) : 0.0;
-        for (const BondBreakEvent& b : sim.take_breaks()) hooks.bond_break(b, strain);
-      } else {
-        sim.take_breaks();
-      }
-    }
-    const bool record_now = hooks.record_interval > 0 && steps % hooks.record_interval == 0;
+    step_with_servo(sim, servo, origin, hooks);
+    ++cursor.steps;
+    const bool record_now = hooks.record_interval > 0 && cursor.steps % hooks.record_interval == 0;
     if (record_now && hooks.thread_budget) sim.set_threads(hooks.thread_budget());
-    if (rule.kind == StopRule::Kind::axial_strain) {
-      const double strain = -std::log(sim.cell().edges().z / origin.axial_edge);
-      const bool done = strain >= rule.final_axial_strain;
-      while (hooks.snapshot && next_snapshot < hooks.snapshot_strains.size() &&
-             strain >= hooks.snapshot_strains[next_snapshot]) {
-        hooks.snapshot(sim.packing(), sim.step_count(), sim.time());
-        ++next_snapshot;
-      }
-      if (record_now || done) {
-        const SeriesRow row = make_row(sim, material, stage, origin);
-        if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
-        // docs/model.md#periodic-cell-and-stress: quasi-static while I ≲ 1e-3; say so once per stage when the shear leaves it.
-        if (row.inertial_number > kQuasiStaticInertialNumber && !cursor.warned_inertial && hooks.warning) {
-          cursor.warned_inertial = true;
-          hooks.warning(fmt::format("{}: inertial number {:.2g} at εa = {:.3f} is above {:g}: the shear is no "
-                                    "longer quasi-static (lower the strain rate)",
-                                    stage_name(stage), row.inertial_number, strain, kQuasiStaticInertialNumber));
-        }
-        if (hooks.record) hooks.record(row);
-        if (hooks.progress) hooks.progress({stage, steps, strain, rule.final_axial_strain, &row});
-        const bool peak_confirmed =
-            cursor.peak_watch.add(row.axial_strain, row.deviator_stress, rule.peak_confirmation);
-        if (peak_confirmed && rule.stop_after_peak) return steps;
-      }
-      if (done) return steps;
-    } else {
-      if (steps % check_interval == 0 || record_now) {
-        const SeriesRow row = make_row(sim, material, stage, origin);
-        if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
-        if (record_now) {
-          if (hooks.record) hooks.record(row);
-          if (hooks.progress) hooks.progress({stage, steps, 0.0, 0.0, &row});
-        }
-        if (steps % check_interval == 0) {
-          window.push_back({row.void_ratio, row.contacts});
-          if (window.size() > window_samples) window.erase(window.begin());
-          const double target = rule.target_pressure;
-          const bool at_pressure = std::abs(row.sigma_x - target) <= rule.pressure_tolerance * target &&
-                                   std::abs(row.sigma_y - target) <= rule.pressure_tolerance * target &&
-                                   std::abs(row.sigma_z - target) <= rule.pressure_tolerance * target;
-          bool steady_volume = false, steady_contacts = false;
-          if (window.size() == window_samples) {
-            double e_min = window.front().void_ratio, e_max = e_min;
-            std::int64_t c_min = window.front().contacts, c_max = c_min;
-            for (const Sample& sample : window) {
-              e_min = std::min(e_min, sample.void_ratio);
-              e_max = std::max(e_max, sample.void_ratio);
-              c_min = std::min(c_min, sample.contacts);
-              c_max = std::max(c_max, sample.contacts);
-            }
-            steady_volume = e_max - e_min <= rule.void_ratio_tolerance;
-            steady_contacts = static_cast<double>(c_max - c_min) <= rule.contact_tolerance * static_cast<double>(c_max);
-          }
-          const bool coordinated = row.mechanical_coordination > rule.minimum_mechanical_coordination;
-          const bool steady = at_pressure && steady_volume && steady_contacts && coordinated;
-          if (steady && steps >= rule.min_steps) {
-            if (hooks.record && !record_now) hooks.record(row);
-            return steps;
-          }
-          if (steps >= rule.max_steps && at_pressure && rule.accept_at_budget) {
-            // The budget is spent with the stress held: go on, and say what was not yet steady.
-            if (hooks.warning)
-              hooks.warning(fmt::format(
-                  "{}: budget of {} steps reached at {:.6g} Pa before a steady state ({}{}{})", stage_name(stage),
-                  rule.max_steps, rule.target_pressure, steady_volume ? "" : "void ratio still changing; ",
-                  steady_contacts ? "" : "contact count still changing; ",
-                  coordinated ? "" : fmt::format("Zm = {:.3f} not above {:.3g}", row.mechanical_coordination,
-                                                 rule.minimum_mechanical_coordination)));
-            if (hooks.record && !record_now) hooks.record(row);
-            return steps;
-          }
-        }
-      }
-      if (steps >= rule.max_steps + rule.window_steps)
-        throw StageFailure(fmt::format("{}: servo did not reach a steady state at {:.6g} Pa within {} steps",
-                                       stage_name(stage), rule.target_pressure, rule.max_steps));
-    }
-    const bool checkpoint_now = hooks.checkpoint && hooks.checkpoint_interval > 0 && steps % hooks.checkpoint_interval == 0;
-    if (checkpoint_now) hooks.checkpoint(cursor);
-    if (record_now && hooks.stop_requested && hooks.stop_requested()) {
-      if (hooks.checkpoint && !checkpoint_now) hooks.checkpoint(cursor);
-      throw RunStopped(fmt::format("stopped on request at step {} ({}){}", sim.step_count(), stage_name(stage),
-                                   hooks.checkpoint ? ", checkpointed there" : ", without a checkpoint"));
-    }
+    const bool done = rule.kind == StopRule::Kind::axial_strain
+                          ? strain_stage_done(sim, material, stage, rule, origin, hooks, cursor, record_now)
+                          : pressure_stage_done(sim, material, stage, rule, origin, hooks, cursor, record_now);
+    if (done) return cursor.steps;
+    checkpoint_or_stop(sim, stage, hooks, cursor, record_now);
   }
 }
 

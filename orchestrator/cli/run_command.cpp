@@ -9,7 +9,7 @@
 #include <fmt/format.h>
 
 #include "orchestrator/scheduling/case_recording.h"
-#include "engine/protocol/triaxial_test.h"
+#include "engine/protocol/triaxial_run.h"
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
 #include "orchestrator/study/case_file.h"

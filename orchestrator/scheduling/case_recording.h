@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "engine/io/case_output.h"
-#include "engine/protocol/triaxial_test.h"
+#include "engine/protocol/triaxial_run.h"
 
 namespace triax {
 

@@ -10,7 +10,7 @@
 
 #include "engine/protocol/case_description.h"
 #include "engine/protocol/stage_loop.h"
-#include "engine/protocol/triaxial_test.h"
+#include "engine/protocol/triaxial_run.h"
 
 namespace triax {
 

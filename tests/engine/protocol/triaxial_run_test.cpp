@@ -1,13 +1,13 @@
 // End-to-end runs of small triaxial tests: resume from a checkpoint gives the same bits as an
 // uninterrupted run; the physical trends a user checks first.
-#include "engine/protocol/triaxial_test.h"
+#include "engine/protocol/triaxial_run.h"
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <unistd.h>
 
 #include "engine/protocol/peak_confirmation.h"
 
@@ -114,7 +114,8 @@ INSTANTIATE_TEST_SUITE_P(Cuts, Resume,
                                                      static_cast<int>(StageId::first_compression)},
                                            std::pair{static_cast<int>(StageId::compression_to_bonding),
                                                      static_cast<int>(StageId::compression_to_confinement)},
-                                           std::pair{static_cast<int>(StageId::shear), static_cast<int>(StageId::shear)}));
+                                           std::pair{static_cast<int>(StageId::shear),
+                                                     static_cast<int>(StageId::shear)}));
 
 TEST(TriaxialTest, AStopRequestCheckpointsThatStepAndTheResumedRunEqualsTheUninterruptedOne) {
   const CaseDescription d = small_case(20.0);
@@ -254,7 +255,7 @@ TEST(TriaxialTest, StoppedAfterThePeakItTakesFewerStepsAndGivesTheSamePeakBitFor
   CaseDescription early = full;
   early.fidelity.shear_stop = ShearStop::after_peak;
   std::vector<SeriesRow> full_rows, early_rows;
-  const CaseSummary a = run_triaxial_test(full, options, &full_rows);  // writes the prepared sample
+  const CaseSummary a = run_triaxial_test(full, options, &full_rows);    // writes the prepared sample
   const CaseSummary b = run_triaxial_test(early, options, &early_rows);  // starts from it
   std::filesystem::remove(prepared);
 

@@ -1,0 +1,341 @@
+#include "engine/protocol/triaxial_run.h"
+
+#include <chrono>
+#include <limits>
+#include <memory>
+#include <variant>
+
+#include <fmt/format.h>
+
+#include "engine/contact/bonded_hertz_mindlin.h"
+#include "engine/contact/hertz_mindlin.h"
+#include "engine/io/checkpoint_file.h"
+#include "engine/io/checkpoint_state.h"
+#include "engine/protocol/generation.h"
+#include "engine/protocol/stage_plan.h"
+
+namespace triax {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// Where the run is, besides the scene and the stage cursor: saved in checkpoints.
+struct RunProgress {
+  int stage = static_cast<int>(StageId::first_compression);
+  std::uint8_t bonding_done = 0;  ///< the bonding event has happened (the scene may be bonded)
+  std::uint8_t bonded_scene = 0;  ///< the scene runs the bonded law
+  std::int64_t bonds_created = 0;
+  double origin_axial_edge = 0.0;  ///< Lz0 of the shear, m
+  double origin_volume = 0.0;      ///< V0 of the shear, m³
+  double stage_seconds[6] = {0, 0, 0, 0, 0, 0};
+  Vec3 servo_integral;
+};
+
+/// The scene of a run: Hertz until the bonding event bonds it (Γ > 0), bonded from then on.
+using Scene = std::variant<std::unique_ptr<Simulation<HertzMindlin>>, std::unique_ptr<Simulation<BondedHertzMindlin>>>;
+
+/// The law of a stage of friction μ, for a scene of each law.
+HertzMindlin law_of(const CaseDescription& d, double friction, const HertzMindlin*) {
+  return HertzMindlin{HertzMindlin::Params::from(d.material, friction, d.damping_beta())};
+}
+BondedHertzMindlin law_of(const CaseDescription& d, double friction, const BondedHertzMindlin*) {
+  return BondedHertzMindlin{BondedHertzMindlin::Params::from(d.material, friction, d.damping_beta(), d.bond_strength)};
+}
+
+/// Everything the stages of one run share.
+struct Run {
+  const CaseDescription& d;
+  const RunOptions& options;
+  RunProgress progress;
+  StageCursor cursor;
+  std::vector<SeriesRow> rows;
+  StageHooks hooks;
+  CellServo servo;
+  Clock::time_point stage_started_at = Clock::now();
+
+  Run(const CaseDescription& description, const RunOptions& run_options)
+      : d(description), options(run_options), hooks(run_options.hooks) {
+    const auto user_record = options.hooks.record;
+    hooks.record = [this, user_record](const SeriesRow& row) {
+      rows.push_back(row);
+      if (user_record) user_record(row);
+    };
+  }
+
+  [[nodiscard]] StageId stage() const { return static_cast<StageId>(progress.stage); }
+  [[nodiscard]] StrainOrigin origin() const { return {progress.origin_axial_edge, progress.origin_volume}; }
+
+  /// Saves the run to `path` (atomically).
+  template <class Law>
+  void save(const std::filesystem::path& path, const Simulation<Law>& sim) {
+    progress.servo_integral = servo.integral();
+    CheckpointWriter writer;
+    writer.put_string("case", d.case_canonical_text());
+    writer.put_string("preparation", d.preparation_canonical_text());
+    writer.put_value("progress", progress);
+    writer.put_value("cursor.steps", cursor.steps);
+    writer.put("cursor.window", cursor.window);
+    writer.put_value("cursor.next_snapshot", cursor.next_snapshot);
+    writer.put_value("cursor.warned_inertial", static_cast<std::uint8_t>(cursor.warned_inertial));
+    writer.put("rows", rows);
+    put_state(writer, "scene", sim.state());
+    writer.commit(path);
+  }
+
+  template <class Law>
+  void checkpoint(const Simulation<Law>& sim) {
+    if (!options.checkpoint_path.empty()) save(options.checkpoint_path, sim);
+  }
+
+  /// The stage hooks of `row`: the run's, with the row's record interval and the checkpoints.
+  template <class Law>
+  StageHooks hooks_of(const StagePlan& row, const Simulation<Law>& sim) {
+    StageHooks stage_hooks = hooks;
+    if (row.record_interval > 0) stage_hooks.record_interval = row.record_interval;
+    if (!options.checkpoint_path.empty() && options.checkpoint_interval > 0) {
+      stage_hooks.checkpoint_interval = options.checkpoint_interval;
+      stage_hooks.checkpoint = [this, &sim](const StageCursor&) {
+        add_time();
+        checkpoint(sim);
+      };
+    }
+    return stage_hooks;
+  }
+
+  /// Measures strains from here on and drives the axial rate from the first step (a stage with
+  /// strain_origin_at_start, once: a resumed stage keeps its origin).
+  template <class Law>
+  void set_strain_origin(const StagePlan& row, Simulation<Law>& sim) {
+    if (progress.origin_axial_edge != 0.0) return;
+    progress.origin_axial_edge = sim.cell().edges().z;
+    progress.origin_volume = sim.cell().volume();
+    const Vec3 rates = sim.cell().true_strain_rates();
+    sim.set_true_strain_rates({rates.x, rates.y, row.axes[2].target});
+  }
+
+  /// Runs the stage of `row` from the cursor to its end, and moves to the next one.
+  template <class Law>
+  void run_row(const StagePlan& row, Simulation<Law>& sim) {
+    sim.set_law(law_of(d, row.friction, static_cast<const Law*>(nullptr)));
+    if (row.strain_origin_at_start) set_strain_origin(row, sim);
+    if (options.stage_started) options.stage_started(row.stage);
+    servo = CellServo(row.axes, row.servo);
+    servo.set_integral(progress.servo_integral);
+    const StageHooks stage_hooks = hooks_of(row, sim);
+    stage_started_at = Clock::now();
+    if (row.strain_origin_at_start && cursor.steps == 0) {
+      const SeriesRow start = make_row(sim, d.material, row.stage, origin());
+      hooks.record(start);
+      cursor.peak_watch.add(start.axial_strain, start.deviator_stress);  // the rule sees every row
+    }
+    run_stage(sim, servo, d.material, row.stage, row.stop, origin(), stage_hooks, cursor);
+    add_time();
+    servo.reset_integral();
+    progress.servo_integral = Vec3{};
+    cursor = StageCursor{};
+    ++progress.stage;
+  }
+
+  void add_time() {
+    const auto now = Clock::now();
+    progress.stage_seconds[progress.stage - 1] += std::chrono::duration<double>(now - stage_started_at).count();
+    stage_started_at = now;
+  }
+};
+
+/// The scene and the run's progress saved in `reader` under key `expected_key`.
+template <class History>
+SimulationState<History> load(const CheckpointReader& reader, Run& run, std::string_view expected_key,
+                              const std::filesystem::path& path) {
+  const std::string key = reader.get_string(expected_key == run.d.case_canonical_text() ? "case" : "preparation");
+  if (key != expected_key)
+    throw std::runtime_error(
+        fmt::format("{}: the file belongs to another case (its parameters differ)", path.string()));
+  run.progress = reader.get_value<RunProgress>("progress");
+  run.cursor.steps = reader.get_value<std::int64_t>("cursor.steps");
+  run.cursor.window = reader.get<StageCursor::Sample>("cursor.window");
+  run.cursor.next_snapshot = reader.get_value<std::uint64_t>("cursor.next_snapshot");
+  run.cursor.warned_inertial =
+      reader.has("cursor.warned_inertial") && reader.get_value<std::uint8_t>("cursor.warned_inertial") != 0;
+  run.rows = reader.get<SeriesRow>("rows");
+  // The peak rule's state is a function of the shear rows recorded so far: feed them again.
+  for (const SeriesRow& row : run.rows)
+    if (row.stage == static_cast<int>(StageId::shear)) run.cursor.peak_watch.add(row.axial_strain, row.deviator_stress);
+  return get_state<History>(reader, "scene");
+}
+
+SimulationConfig scene_config(const CaseDescription& d, int threads) {
+  SimulationConfig config;
+  config.time_step = d.time_step();
+  config.skin = d.neighbour_skin();
+  config.candidate_skin = kCandidateSkinRatio * config.skin;  // same bits as without (docs/performance.md)
+  config.threads = threads;
+  return config;
+}
+
+bool file_exists(const std::filesystem::path& path) { return !path.empty() && std::filesystem::exists(path); }
+
+/// The law the stage `run` is in (or starts) uses, for a scene built before its first row runs.
+double friction_at(const Run& run) {
+  return run.progress.stage >= static_cast<int>(StageId::bonding) ? run.d.shear_friction : run.d.generation_friction;
+}
+
+/// The scene the run continues: its checkpoint, else its prepared sample, else a new gas (stage 1).
+Scene open_scene(Run& run, const SimulationConfig& config) {
+  const CaseDescription& d = run.d;
+  const RunOptions& options = run.options;
+  if (file_exists(options.checkpoint_path)) {
+    const CheckpointReader reader(options.checkpoint_path);
+    // (The law is built after load(): its friction depends on the stage the checkpoint is in.)
+    if (reader.get_value<RunProgress>("progress").bonded_scene) {
+      auto state = load<BondedHertzMindlin::History>(reader, run, d.case_canonical_text(), options.checkpoint_path);
+      return std::make_unique<Simulation<BondedHertzMindlin>>(
+          state, law_of(d, d.shear_friction, static_cast<const BondedHertzMindlin*>(nullptr)), config);
+    }
+    auto state = load<HertzMindlin::History>(reader, run, d.case_canonical_text(), options.checkpoint_path);
+    return std::make_unique<Simulation<HertzMindlin>>(
+        state, law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+  }
+  if (file_exists(options.prepared_sample_path)) {
+    const CheckpointReader reader(options.prepared_sample_path);
+    auto state = load<HertzMindlin::History>(reader, run, d.preparation_canonical_text(), options.prepared_sample_path);
+    return std::make_unique<Simulation<HertzMindlin>>(
+        state, law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+  }
+  if (options.stage_started) options.stage_started(StageId::generation);
+  const auto start = Clock::now();
+  const Packing gas = generate_gas(d);
+  run.progress.stage_seconds[0] = std::chrono::duration<double>(Clock::now() - start).count();
+  return std::make_unique<Simulation<HertzMindlin>>(
+      gas, d.material, law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+}
+
+/// The bonding event (docs/model.md#protocol, bonding), once per run: with Γ > 0 every touching
+/// pair of the Hertz scene is bonded and the scene runs the bonded law from then on.
+void bonding_event(Run& run, Scene& scene) {
+  if (run.progress.bonding_done) return;
+  run.progress.bonding_done = 1;
+  const CaseDescription& d = run.d;
+  if (!(d.bond_strength > 0.0)) return;
+  const auto& hertz = std::get<std::unique_ptr<Simulation<HertzMindlin>>>(scene);
+  const auto start = Clock::now();
+  const BondedHertzMindlin law = law_of(d, d.shear_friction, static_cast<const BondedHertzMindlin*>(nullptr));
+  std::int64_t created = 0;
+  auto bonded = std::make_unique<Simulation<BondedHertzMindlin>>(
+      *hertz, law, [&](const HertzMindlin::History& h, double overlap, double effective_radius) {
+        bool bonded_now = false;
+        const auto out = BondedHertzMindlin::from_hertz(h, law, overlap, effective_radius, bonded_now);
+        created += bonded_now ? 1 : 0;
+        return out;
+      });
+  run.progress.bonds_created = created;
+  run.progress.bonded_scene = 1;
+  run.progress.stage_seconds[static_cast<int>(StageId::bonding) - 1] +=
+      std::chrono::duration<double>(Clock::now() - start).count();
+  run.checkpoint(*bonded);
+  scene = std::move(bonded);
+}
+
+std::int64_t step_count(const Scene& scene) {
+  return std::visit([](const auto& sim) { return sim->step_count(); }, scene);
+}
+
+/// The summary of a run that stopped once its sample was prepared.
+CaseSummary preparation_summary(Run& run, const Scene& scene, std::vector<SeriesRow>* rows_out) {
+  CaseSummary summary;
+  summary.total_steps = step_count(scene);
+  summary.stage_seconds.assign(run.progress.stage_seconds, run.progress.stage_seconds + 6);
+  if (rows_out) *rows_out = run.rows;
+  return summary;
+}
+
+}  // namespace
+
+CaseSummary summarize_shear(const std::vector<SeriesRow>& rows, double final_axial_strain) {
+  CaseSummary s;
+  std::vector<const SeriesRow*> shear;
+  for (const SeriesRow& r : rows)
+    if (r.stage == static_cast<int>(StageId::shear)) shear.push_back(&r);
+  if (shear.empty()) return s;
+  const SeriesRow* peak = shear.front();
+  for (const SeriesRow* r : shear)
+    if (r->deviator_stress > peak->deviator_stress) peak = r;
+  s.peak_deviator_stress = peak->deviator_stress;
+  s.peak_axial_strain = peak->axial_strain;
+  s.peak_mean_stress = peak->mean_stress;
+  s.void_ratio_start_of_shear = shear.front()->void_ratio;
+  s.shear_steps = shear.back()->step - shear.front()->step;
+  s.shear_end_strain = shear.back()->axial_strain;
+  // The stage records its last row where it ends; a shear ended before final_axial_strain
+  // (docs/early-stop.md) has no end window, and no critical state rather than one averaged over
+  // part of a window.
+  s.reached_final_strain = shear.back()->axial_strain >= final_axial_strain;
+  constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+  if (!s.reached_final_strain) {
+    s.critical_mean_stress = s.critical_deviator_stress = s.critical_void_ratio = nan;
+    s.critical_q_slope = s.critical_e_slope = nan;
+    return s;
+  }
+  // Critical state: the last 10% of strain (docs/model.md#analysis), with least-squares slopes.
+  const double from = 0.9 * final_axial_strain;
+  double n = 0, sx = 0, sp = 0, sq = 0, se = 0, sxx = 0, sxq = 0, sxe = 0;
+  for (const SeriesRow* r : shear) {
+    if (r->axial_strain < from) continue;
+    n += 1;
+    sx += r->axial_strain;
+    sp += r->mean_stress;
+    sq += r->deviator_stress;
+    se += r->void_ratio;
+    sxx += r->axial_strain * r->axial_strain;
+    sxq += r->axial_strain * r->deviator_stress;
+    sxe += r->axial_strain * r->void_ratio;
+  }
+  if (n > 0) {
+    s.critical_mean_stress = sp / n;
+    s.critical_deviator_stress = sq / n;
+    s.critical_void_ratio = se / n;
+    const double denominator = n * sxx - sx * sx;
+    if (n > 1 && denominator > 0) {
+      s.critical_q_slope = (n * sxq - sx * sq) / denominator;
+      s.critical_e_slope = (n * sxe - sx * se) / denominator;
+    }
+  }
+  return s;
+}
+
+CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& options, std::vector<SeriesRow>* rows_out) {
+  Run run(d, options);
+  Scene scene = open_scene(run, scene_config(d, options.threads));
+  if (step_count(scene) > 0 || run.progress.bonded_scene) {
+    if (options.resumed) options.resumed(step_count(scene));
+  }
+  // A preparation-only run stops at the first row after the prepared sample, while the scene is
+  // not yet bonded.
+  const auto stop_here = [&](bool prepared) {
+    return prepared && options.stop_after_preparation &&
+           std::holds_alternative<std::unique_ptr<Simulation<HertzMindlin>>>(scene);
+  };
+  bool prepared = false;
+  for (const StagePlan& row : plan_stages(d)) {
+    const bool done = static_cast<int>(row.stage) < run.progress.stage;
+    if (!done) {
+      if (stop_here(prepared)) return preparation_summary(run, scene, rows_out);
+      if (row.bonding_event_before) bonding_event(run, scene);
+      std::visit([&](auto& sim) { run.run_row(row, *sim); }, scene);
+      if (row.ends_preparation && !options.prepared_sample_path.empty() && !file_exists(options.prepared_sample_path))
+        std::visit([&](const auto& sim) { run.save(options.prepared_sample_path, *sim); }, scene);
+      std::visit([&](const auto& sim) { run.checkpoint(*sim); }, scene);
+    }
+    prepared = prepared || row.ends_preparation;
+  }
+  if (stop_here(prepared)) return preparation_summary(run, scene, rows_out);
+  CaseSummary summary = summarize_shear(run.rows, d.fidelity.final_axial_strain);
+  summary.total_steps = step_count(scene);
+  summary.bonds_created = run.progress.bonds_created;
+  summary.bonds_broken = std::visit([](const auto& sim) { return sim->broken_bond_count(); }, scene);
+  summary.stage_seconds.assign(run.progress.stage_seconds, run.progress.stage_seconds + 6);
+  if (rows_out) *rows_out = std::move(run.rows);
+  return summary;
+}
+
+}  // namespace triax
