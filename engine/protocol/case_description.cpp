@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include "engine/core/content_hash.h"
 #include "engine/protocol/peak_confirmation.h"
 
 namespace triax {
@@ -40,39 +41,65 @@ std::int64_t CaseDescription::shear_record_interval() const {
 
 double CaseDescription::neighbour_skin() const { return kSkinPerMinDiameter * psd.min_diameter(); }
 
-std::string CaseDescription::preparation_canonical_text() const {
+// The key texts name every field of the description through structured bindings: a field added
+// to CaseDescription, Fidelity, Material or SizeClass does not compile here until it is either
+// written into a key text or marked as not part of the physics (a `[[maybe_unused]]` binding
+// below, with the reason).
+std::string preparation_key_text(const CaseDescription& d) {
+  [[maybe_unused]] const auto& [name,  // a label, not physics
+                                material, psd, density, generation_friction, shear_friction,
+                                bond_strength,       // case_key_text: the preparation does not depend on Γ
+                                confining_pressure,  // case_key_text: nor on σc
+                                seed, initial_solid_fraction, first_pressure, bonding_pressure, damping_fraction,
+                                damping_frequency, fidelity,
+                                snapshot_strains,          // outputs only: what is saved, not what is computed
+                                record_interval,           // outputs only: rows of the isotropic stages
+                                shear_record_strain] = d;  // case_key_text
+  [[maybe_unused]] const auto& [preset,                    // a label: the knobs below are what the preset set
+                                particle_count, time_step_factor,
+                                shear_strain_rate,   // case_key_text
+                                final_axial_strain,  // case_key_text
+                                preparation_inertial_number, first_compression_min_steps, first_compression_max_steps,
+                                equilibration_steps,
+                                shear_stop] = fidelity;  // case_key_text
+  const auto& [young_modulus, poisson_ratio, material_density] = material;
   std::string text = fmt::format("model={}\n", kModelVersion);
   text += fmt::format("material.young_modulus={:.17g}\nmaterial.poisson_ratio={:.17g}\nmaterial.density={:.17g}\n",
-                      material.young_modulus, material.poisson_ratio, material.density);
-  for (const auto& c : psd.classes) text += fmt::format("psd={:.17g}:{}\n", c.diameter, c.count);
+                      young_modulus, poisson_ratio, material_density);
+  for (const auto& [diameter, count] : psd.classes) text += fmt::format("psd={:.17g}:{}\n", diameter, count);
   text += fmt::format("density={}\ngeneration_friction={:.17g}\nshear_friction={:.17g}\nseed={}\n", to_string(density),
                       generation_friction, shear_friction, seed);
   text += fmt::format("initial_solid_fraction={:.17g}\nfirst_pressure={:.17g}\nbonding_pressure={:.17g}\n",
                       initial_solid_fraction, first_pressure, bonding_pressure);
   text += fmt::format("damping_fraction={:.17g}\ndamping_frequency={:.17g}\n", damping_fraction, damping_frequency);
   text += fmt::format("particle_count={}\ntime_step_factor={:.17g}\npreparation_inertial_number={:.17g}\n",
-                      fidelity.particle_count, fidelity.time_step_factor, fidelity.preparation_inertial_number);
+                      particle_count, time_step_factor, preparation_inertial_number);
   text += fmt::format("first_compression_min_steps={}\nfirst_compression_max_steps={}\nequilibration_steps={}\n",
-                      fidelity.first_compression_min_steps, fidelity.first_compression_max_steps,
-                      fidelity.equilibration_steps);
+                      first_compression_min_steps, first_compression_max_steps, equilibration_steps);
   return text;
 }
 
-std::string CaseDescription::case_canonical_text() const {
-  std::string text = preparation_canonical_text();
-  text += fmt::format("bond_strength={:.17g}\nconfining_pressure={:.17g}\n", bond_strength, confining_pressure);
+std::string case_key_text(const CaseDescription& d) {
+  std::string text = preparation_key_text(d);
+  text += fmt::format("bond_strength={:.17g}\nconfining_pressure={:.17g}\n", d.bond_strength, d.confining_pressure);
   text += fmt::format("shear_strain_rate={:.17g}\nfinal_axial_strain={:.17g}\nshear_record_strain={:.17g}\n",
-                      fidelity.shear_strain_rate, fidelity.final_axial_strain, shear_record_strain);
+                      d.fidelity.shear_strain_rate, d.fidelity.final_axial_strain, d.shear_record_strain);
   // Only the early stop adds a line, with the rule's numbers: a case run to its final strain keeps
   // the text (and the cache key) it had before the knob existed.
-  if (fidelity.shear_stop == ShearStop::after_peak) {
-    const PeakConfirmation& rule = kPeakConfirmation;
+  if (d.fidelity.shear_stop == ShearStop::after_peak) {
+    const auto& [drop, strain_window, rows, minimum_strain] = kPeakConfirmation;
     text += fmt::format(
         "shear_stop=after_peak\npeak_drop={:.17g}\npeak_strain_window={:.17g}\npeak_rows={}\n"
         "peak_minimum_strain={:.17g}\n",
-        rule.drop, rule.strain_window, rule.rows, rule.minimum_strain);
+        drop, strain_window, rows, minimum_strain);
   }
   return text;
 }
+
+std::string preparation_key(const CaseDescription& d) { return node_key("preparation", preparation_key_text(d)); }
+std::string case_key(const CaseDescription& d) { return node_key("case", case_key_text(d)); }
+
+std::string CaseDescription::preparation_canonical_text() const { return preparation_key_text(*this); }
+std::string CaseDescription::case_canonical_text() const { return case_key_text(*this); }
 
 }  // namespace triax

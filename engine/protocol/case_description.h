@@ -1,6 +1,6 @@
 #pragma once
 // What one triaxial test is (docs/model.md#protocol), as a study file or a case file describes it. Plain
-// data: the runner (protocol/triaxial_test.h) executes it; canonical_text() is what its cache key
+// data: the runner (protocol/triaxial_run.h) executes it; canonical_text() is what its cache key
 // hashes.
 #include <cstdint>
 #include <string>
@@ -87,6 +87,19 @@ struct CaseDescription {
   /// Canonical text of everything the whole case depends on (preparation + Γ, σc, shear).
   [[nodiscard]] std::string case_canonical_text() const;
 };
+
+/// Canonical text of everything the prepared sample (stages 1–4 up to the bonding moment) depends
+/// on: the model version, density class, seed, PSD, material, generation and preparation knobs.
+/// Fails to compile when a field of the description is neither in a key text nor marked as not
+/// physics (case_description.cpp).
+std::string preparation_key_text(const CaseDescription& description);
+/// Canonical text of everything the whole case depends on (preparation + Γ, σc, shear).
+std::string case_key_text(const CaseDescription& description);
+/// The cache key of the prepared sample: 64 hex digits of SHA-256("preparation\n" + text).
+std::string preparation_key(const CaseDescription& description);
+/// The cache key of the case: 64 hex digits of SHA-256("case\n" + text), the key of its node in
+/// a study's stage graph and its database rows.
+std::string case_key(const CaseDescription& description);
 
 /// Neighbour-list skin over the smallest sphere diameter, for every scene of a case.
 inline constexpr double kSkinPerMinDiameter = 0.05;

@@ -132,13 +132,13 @@ std::set<std::string> nodes_to_run(const StageGraph& graph, const std::map<std::
     const auto found = status.find(key);
     const NodeStatus stored = found == status.end() ? NodeStatus::pending : found->second;
     // A preparation recorded done whose prepared sample has gone is made again.
-    if (stored == NodeStatus::done && graph.find(key)->kind == StageKind::preparation &&
+    if (stored == NodeStatus::done && graph.find(key)->kind == NodeKind::preparation &&
         !std::filesystem::exists(prepared_sample_path(results, key)))
       return NodeStatus::pending;
     return stored;
   };
   std::set<std::string> run;
-  for (const StageNode* node : graph.of_kind(StageKind::triaxial_case)) {
+  for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case)) {
     const NodeStatus own = state(node->key);
     if (own == NodeStatus::done || (own == NodeStatus::failed && !retry_failed)) continue;
     if (own == NodeStatus::running) {  // expired leases were reset before: this one is live
@@ -257,12 +257,12 @@ int study_submit(const Arguments& args) {
   const std::set<std::string> to_run = nodes_to_run(graph, status, options.flag("retry-failed"), results, blocked);
   for (const std::string& label : blocked)
     fmt::print("not submitted: {}\n", label);
-  const std::size_t case_count = graph.of_kind(StageKind::triaxial_case).size();
+  const std::size_t case_count = graph.of_kind(NodeKind::triaxial_case).size();
   std::size_t cases_to_run = 0;
-  for (const std::string& key : to_run) cases_to_run += graph.find(key)->kind == StageKind::triaxial_case ? 1 : 0;
+  for (const std::string& key : to_run) cases_to_run += graph.find(key)->kind == NodeKind::triaxial_case ? 1 : 0;
   if (to_run.empty()) {
     std::size_t done = 0, failed = 0;
-    for (const StageNode* node : graph.of_kind(StageKind::triaxial_case)) {
+    for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case)) {
       const auto found = status.find(node->key);
       if (found != status.end()) {
         done += found->second == NodeStatus::done ? 1 : 0;

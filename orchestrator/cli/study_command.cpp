@@ -144,7 +144,7 @@ int study_status(const Arguments& args) {
 /// The measured error of each fidelity preset the study uses, against paper fidelity.
 void print_fidelity_error_bands(const StageGraph& graph) {
   std::set<std::string> presets;
-  for (const StageNode* node : graph.of_kind(StageKind::triaxial_case)) presets.insert(node->description->fidelity.preset);
+  for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case)) presets.insert(node->description->fidelity.preset);
   const FidelityErrorBand* scatter = paper_seed_scatter();
   for (const std::string& preset : presets) {
     if (preset == "paper") {
@@ -186,7 +186,7 @@ int study_estimate(const Arguments& args) {
   QueryResult table;
   table.columns = {"node", "kind", "spheres", "steps", "core_s", "range_core_s", "cached"};
   for (const NodeEstimate& node : estimate.nodes)
-    table.rows.push_back({node.label, node.kind == StageKind::preparation ? "preparation" : "case",
+    table.rows.push_back({node.label, node.kind == NodeKind::preparation ? "preparation" : "case",
                           std::to_string(node.particles), fmt::format("{:.3g}", node.steps.typical),
                           fmt::format("{:.0f}", node.core_seconds.typical),
                           fmt::format("{:.0f}–{:.0f}", node.core_seconds.low, node.core_seconds.high),

@@ -44,8 +44,10 @@ SubmissionPlan plan_shares(const StageGraph& graph, const std::set<std::string>&
     const StageNode& node = graph.nodes[k];
     if (!to_run.count(node.key)) continue;
     position[node.key] = k;
-    if (node.kind == StageKind::preparation) preparations.push_back(node.key);
-    else if (node.kind == StageKind::triaxial_case) cases.push_back(node.key);
+    if (node.kind == NodeKind::preparation)
+      preparations.push_back(node.key);
+    else if (node.kind == NodeKind::triaxial_case)
+      cases.push_back(node.key);
   }
   const auto deal = [&](std::vector<std::string> keys, std::vector<std::vector<std::string>>& shares,
                         std::vector<double>& work) {

@@ -66,14 +66,14 @@ StudyEstimate estimate_study(const StageGraph& graph, const std::set<std::string
   std::map<std::string, StepRange> chain;  // the longest path in core-seconds up to and including a node
   StepRange longest;
   for (const StageNode& node : graph.nodes) {
-    if (node.kind == StageKind::fit || !node.description) continue;
+    if (node.kind == NodeKind::analysis || !node.description) continue;
     NodeEstimate estimate;
     estimate.label = node.label;
     estimate.key = node.key;
     estimate.kind = node.kind;
     estimate.cached = done_keys.count(node.key) > 0;
     estimate.particles = node.description->fidelity.particle_count;
-    const bool preparation = node.kind == StageKind::preparation;
+    const bool preparation = node.kind == NodeKind::preparation;
     estimate.steps = preparation ? preparation_steps(*node.description) : case_steps(*node.description);
     const bool bonded = !preparation && node.description->bond_strength > 0.0;
     const double per_step = static_cast<double>(estimate.particles) * particle_step_seconds(*node.description, bonded, cost);

@@ -30,7 +30,7 @@ struct StepRange {
 struct NodeEstimate {
   std::string key;  ///< the node's content key
   std::string label;
-  StageKind kind = StageKind::triaxial_case;
+  NodeKind kind = NodeKind::triaxial_case;
   bool cached = false;      ///< already done in the database: costs nothing
   std::int64_t particles = 0;
   StepRange steps;

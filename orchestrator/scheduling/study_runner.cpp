@@ -15,11 +15,11 @@
 #include <tbb/task_arena.h>
 #include <tbb/task_group.h>
 
+#include "engine/protocol/triaxial_run.h"
 #include "orchestrator/scheduling/case_recording.h"
-#include "engine/protocol/triaxial_test.h"
+#include "orchestrator/scheduling/task_progress.h"
 #include "orchestrator/store/case_records.h"
 #include "orchestrator/store/results_store.h"
-#include "orchestrator/scheduling/task_progress.h"
 #include "orchestrator/store/store_error.h"
 #include "orchestrator/study/stage_graph.h"
 #include "orchestrator/study/study_file.h"
@@ -148,7 +148,7 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
   if (shared.options.stop_requested) run.hooks.stop_requested = shared.options.stop_requested;
   run.hooks.warning = [&](const std::string& message) { shared.say(fmt::format("{}: warning: {}", node.label, message), false); };
 
-  if (stage_node->kind == StageKind::preparation) {
+  if (stage_node->kind == NodeKind::preparation) {
     run.prepared_sample_path = shared.paths.prepared_sample(node.key);
     run.checkpoint_path = shared.paths.preparations / (short_key(node.key) + ".checkpoint");
     run.stop_after_preparation = true;
@@ -347,10 +347,10 @@ std::vector<NodeSpec> node_specs(const StudyDefinition& study, const StageGraph&
   const Paths paths(results_dir);
   std::vector<NodeSpec> specs;
   for (const StageNode& n : graph.nodes) {
-    if (n.kind == StageKind::fit) continue;  // the analysis stage is run by `triax fit`
+    if (n.kind == NodeKind::analysis) continue;  // the analysis stage is run by `triax fit`
     NodeSpec spec;
     spec.key = n.key;
-    spec.kind = n.kind == StageKind::preparation ? NodeKind::preparation : NodeKind::triaxial_case;
+    spec.kind = n.kind;
     spec.study = study.name;
     spec.label = n.label;
     spec.parameters_json = fmt::format("{{\"canonical\": \"{}\"}}", [&] {
@@ -359,8 +359,8 @@ std::vector<NodeSpec> node_specs(const StudyDefinition& study, const StageGraph&
       return escaped;
     }());
     spec.depends_on = n.depends_on.empty() ? std::string() : n.depends_on.front();
-    spec.output_path = n.kind == StageKind::preparation ? paths.prepared_sample(n.key).string()
-                                                         : paths.output(n.label, n.key).string();
+    spec.output_path =
+        n.kind == NodeKind::preparation ? paths.prepared_sample(n.key).string() : paths.output(n.label, n.key).string();
     specs.push_back(spec);
   }
   return specs;

@@ -36,7 +36,7 @@ std::string node_columns(std::string_view table_prefix = {}) {
 
 NodeKind parse_kind(const std::filesystem::path& database, const std::string& text) {
   for (const NodeKind kind : {NodeKind::preparation, NodeKind::triaxial_case, NodeKind::analysis})
-    if (text == to_string(kind)) return kind;
+    if (text == stored_text(kind)) return kind;
   throw StoreError(database, fmt::format("unknown node kind '{}'", text));
 }
 
@@ -110,11 +110,11 @@ void upsert_in_transaction(Connection& connection, const NodeSpec& node) {
   if (node.study.empty()) throw StoreError(connection.path(), fmt::format("node {} names no study", node.key));
   Statement existing = connection.prepare("SELECT kind FROM nodes WHERE key = ?1");
   existing.bind(1, node.key);
-  if (existing.step() && existing.column_text(0) != to_string(node.kind))
+  if (existing.step() && existing.column_text(0) != stored_text(node.kind))
     throw StoreError(connection.path(),
                      fmt::format("node {} ('{}') is stored as a {} node, but study '{}' declares it a {} node: one key "
                                  "must always name the same work",
-                                 node.key, node.label, existing.column_text(0), node.study, to_string(node.kind)));
+                                 node.key, node.label, existing.column_text(0), node.study, stored_text(node.kind)));
   Statement upsert = connection.prepare(R"sql(
     INSERT INTO nodes (key, kind, study, label, parameters_json, depends_on, output_path, checkpoint_path)
     VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)
@@ -123,7 +123,7 @@ void upsert_in_transaction(Connection& connection, const NodeSpec& node) {
       output_path = excluded.output_path, checkpoint_path = excluded.checkpoint_path
     WHERE nodes.status IN ('pending', 'failed'))sql");
   upsert.bind(1, node.key)
-      .bind(2, to_string(node.kind))
+      .bind(2, stored_text(node.kind))
       .bind(3, node.study)
       .bind(4, node.label)
       .bind(5, or_empty_object(node.parameters_json))
@@ -148,18 +148,6 @@ void require_known_dependencies(const Connection& connection) {
 }
 
 }  // namespace
-
-const char* to_string(NodeKind kind) {
-  switch (kind) {
-    case NodeKind::preparation:
-      return "preparation";
-    case NodeKind::triaxial_case:
-      return "case";
-    case NodeKind::analysis:
-      return "analysis";
-  }
-  return "?";
-}
 
 const char* to_string(NodeStatus status) {
   switch (status) {
@@ -408,7 +396,7 @@ void ResultsStore::complete_case(std::string_view key, std::string_view owner, c
   const std::optional<NodeRecord> stored = read_node_by_key(connection_, key);
   if (stored && stored->kind != NodeKind::triaxial_case)
     throw StoreError(path(), fmt::format("node {} ('{}') is a {} node, not a case: complete it with complete_node", key,
-                                         stored->label, to_string(stored->kind)));
+                                         stored->label, stored_text(stored->kind)));
   finish_held_node(key, owner, "done", {}, outcome.wall_seconds, outcome.output_path);
 
   for (const char* table : {"case_curves", "case_summaries", "cases"}) {

@@ -20,14 +20,12 @@
 #include "orchestrator/store/case_records.h"
 #include "orchestrator/store/sqlite_connection.h"
 #include "orchestrator/store/store_error.h"
+#include "orchestrator/study/node_kind.h"
 
 namespace triax {
 
-enum class NodeKind { preparation, triaxial_case, analysis };
 enum class NodeStatus { pending, running, done, failed };
 
-/// "preparation", "case", "analysis": the text stored in nodes.kind.
-const char* to_string(NodeKind kind);
 /// "pending", "running", "done", "failed": the text stored in nodes.status.
 const char* to_string(NodeStatus status);
 

@@ -8,7 +8,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
-#include "orchestrator/study/content_hash.h"
+#include "engine/core/content_hash.h"
 
 namespace triax {
 namespace {
@@ -30,13 +30,25 @@ std::string preparation_label(const StudyDefinition& study, const std::vector<st
 
 }  // namespace
 
-const char* to_string(StageKind kind) {
+const char* stored_text(NodeKind kind) {
   switch (kind) {
-    case StageKind::preparation:
+    case NodeKind::preparation:
       return "preparation";
-    case StageKind::triaxial_case:
+    case NodeKind::triaxial_case:
       return "case";
-    case StageKind::fit:
+    case NodeKind::analysis:
+      return "analysis";
+  }
+  return "?";
+}
+
+const char* to_string(NodeKind kind) {
+  switch (kind) {
+    case NodeKind::preparation:
+      return "preparation";
+    case NodeKind::triaxial_case:
+      return "case";
+    case NodeKind::analysis:
       return "fit";
   }
   return "?";
@@ -47,7 +59,7 @@ const StageNode* StageGraph::find(std::string_view key) const {
   return found == nodes.end() ? nullptr : &*found;
 }
 
-std::vector<const StageNode*> StageGraph::of_kind(StageKind kind) const {
+std::vector<const StageNode*> StageGraph::of_kind(NodeKind kind) const {
   std::vector<const StageNode*> found;
   for (const StageNode& node : nodes)
     if (node.kind == kind) found.push_back(&node);
@@ -82,8 +94,8 @@ StageGraph expand(const StudyDefinition& study) {
   std::vector<std::vector<std::size_t>> cases_of_preparation;
   std::vector<std::size_t> preparation_of_case;
   for (std::size_t c = 0; c < study.cases.size(); ++c) {
-    const auto [found, inserted] = preparation_of_text.emplace(study.cases[c].description.preparation_canonical_text(),
-                                                               cases_of_preparation.size());
+    const auto [found, inserted] =
+        preparation_of_text.emplace(preparation_key_text(study.cases[c].description), cases_of_preparation.size());
     if (inserted) cases_of_preparation.emplace_back();
     cases_of_preparation[found->second].push_back(c);
     preparation_of_case.push_back(found->second);
@@ -93,9 +105,9 @@ StageGraph expand(const StudyDefinition& study) {
   for (std::size_t p = 0; p < cases_of_preparation.size(); ++p) {
     const CaseDescription& description = study.cases[cases_of_preparation[p].front()].description;
     StageNode node;
-    node.kind = StageKind::preparation;
-    node.canonical_text = description.preparation_canonical_text();
-    node.key = node_key(to_string(node.kind), node.canonical_text);
+    node.kind = NodeKind::preparation;
+    node.canonical_text = preparation_key_text(description);
+    node.key = preparation_key(description);
     node.label = preparation_label(study, cases_of_preparation[p]);
     if (const int uses = ++label_uses[node.label]; uses > 1) node.label += fmt::format("-{}", uses);
     node.description = description;
@@ -108,9 +120,9 @@ StageGraph expand(const StudyDefinition& study) {
   for (std::size_t c = 0; c < study.cases.size(); ++c) {
     const StudyCase& study_case = study.cases[c];
     StageNode node;
-    node.kind = StageKind::triaxial_case;
-    node.canonical_text = study_case.description.case_canonical_text();
-    node.key = node_key(to_string(node.kind), node.canonical_text);
+    node.kind = NodeKind::triaxial_case;
+    node.canonical_text = case_key_text(study_case.description);
+    node.key = case_key(study_case.description);
     node.label = study_case.name;
     node.depends_on = {preparation_keys[preparation_of_case[c]]};
     node.description = study_case.description;
@@ -122,7 +134,7 @@ StageGraph expand(const StudyDefinition& study) {
   }
 
   StageNode fit;
-  fit.kind = StageKind::fit;
+  fit.kind = NodeKind::analysis;
   fit.canonical_text = fit_canonical_text(case_keys, study.analysis.outputs, study.analysis.lab_peaks_sha256);
   fit.key = node_key(to_string(fit.kind), fit.canonical_text);
   fit.label = fmt::format("{}-fit", study.name);

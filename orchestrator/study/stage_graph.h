@@ -1,7 +1,7 @@
 #pragma once
 // The work of a study as a graph of stages, each keyed by the hash of what it computes
 // (docs/conventions.md, "describe, then run"): one preparation per distinct prepared sample (docs/model.md#protocol,
-// generation to bonding do not depend on Γ or σc), one case per triaxial test, one fit over all cases.
+// generation to bonding do not depend on Γ or σc), one case per triaxial test, one analysis over all cases.
 // Keys are stable across runs and processes; names and labels never enter them.
 #include <optional>
 #include <string>
@@ -9,27 +9,19 @@
 #include <vector>
 
 #include "engine/protocol/case_description.h"
+#include "orchestrator/study/node_kind.h"
 #include "orchestrator/study/study_file.h"
 
 namespace triax {
 
-enum class StageKind {
-  preparation,  ///< docs/model.md#protocol, generation to bonding up to the bonding moment: one sample for many cases
-  triaxial_case,  ///< one triaxial test from its prepared sample to the end of the shear
-  fit,          ///< the analysis of docs/model.md#analysis over every case of the study
-};
-
-/// "preparation", "case" or "fit": the kind as it enters node_key()
-const char* to_string(StageKind kind);
-
 struct StageNode {
-  std::string key;             ///< node_key(to_string(kind), canonical_text): 64 hex digits
-  StageKind kind = StageKind::triaxial_case;
+  std::string key;  ///< node_key(to_string(kind), canonical_text): 64 hex digits (case_key() for a case)
+  NodeKind kind = NodeKind::triaxial_case;
   std::string label;           ///< for people (e.g. "loose-p300-G20"); not part of the key
   std::string canonical_text;  ///< everything the stage's result depends on
   std::vector<std::string> depends_on;  ///< keys of the nodes whose results it reads
   /// Case nodes: the test. Preparation nodes: the first case that uses the sample (only its
-  /// preparation fields matter). Fit nodes: none.
+  /// preparation fields matter). The analysis node: none.
   std::optional<CaseDescription> description;
 };
 
@@ -40,7 +32,7 @@ struct StageGraph {
 
   /// The node of `key`, or nullptr.
   [[nodiscard]] const StageNode* find(std::string_view key) const;
-  [[nodiscard]] std::vector<const StageNode*> of_kind(StageKind kind) const;
+  [[nodiscard]] std::vector<const StageNode*> of_kind(NodeKind kind) const;
 };
 
 /// The stages of `study`. Throws std::invalid_argument when two cases are the same test, or when

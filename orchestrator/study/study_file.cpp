@@ -15,9 +15,9 @@
 #include <fmt/ranges.h>
 #include <toml++/toml.h>
 
+#include "engine/core/content_hash.h"
 #include "orchestrator/study/case_file.h"
 #include "orchestrator/study/toml_text.h"
-#include "orchestrator/study/content_hash.h"
 
 namespace triax {
 namespace {

@@ -28,7 +28,7 @@ StageGraph paper_graph() { return expand(read_study_file(fs::path(TRIAX_SOURCE_D
 std::set<std::string> all_nodes(const StageGraph& graph) {
   std::set<std::string> keys;
   for (const StageNode& node : graph.nodes)
-    if (node.kind != StageKind::fit) keys.insert(node.key);
+    if (node.kind != NodeKind::analysis) keys.insert(node.key);
   return keys;
 }
 
@@ -39,17 +39,17 @@ TEST(PlanShares, EveryNodeLandsInExactlyOneShareOfItsKind) {
   for (const auto& share : plan.preparations)
     for (const std::string& key : share) {
       ++seen[key];
-      EXPECT_EQ(graph.find(key)->kind, StageKind::preparation);
+      EXPECT_EQ(graph.find(key)->kind, NodeKind::preparation);
     }
   for (const auto& share : plan.cases)
     for (const std::string& key : share) {
       ++seen[key];
-      EXPECT_EQ(graph.find(key)->kind, StageKind::triaxial_case);
+      EXPECT_EQ(graph.find(key)->kind, NodeKind::triaxial_case);
     }
   EXPECT_EQ(seen.size(), all_nodes(graph).size());
   for (const auto& [key, count] : seen) EXPECT_EQ(count, 1) << key;
   EXPECT_EQ(plan.cases.size(), 7u);
-  EXPECT_EQ(plan.preparations.size(), graph.of_kind(StageKind::preparation).size());  // fewer than 7
+  EXPECT_EQ(plan.preparations.size(), graph.of_kind(NodeKind::preparation).size());  // fewer than 7
 }
 
 TEST(PlanShares, LoadsDifferByNoMoreThanTheLargestNode) {
@@ -60,7 +60,7 @@ TEST(PlanShares, LoadsDifferByNoMoreThanTheLargestNode) {
   double largest = 0.0;
   for (const NodeEstimate& node : estimate_study(graph, {}, 1).nodes) {
     cost[node.key] = node.core_seconds.typical;
-    if (node.kind == StageKind::triaxial_case) largest = std::max(largest, node.core_seconds.typical);
+    if (node.kind == NodeKind::triaxial_case) largest = std::max(largest, node.core_seconds.typical);
   }
   for (int tasks : {2, 3, 6, 13}) {
     const cluster::SubmissionPlan plan = cluster::plan_shares(graph, all_nodes(graph), tasks);
@@ -82,7 +82,7 @@ TEST(PlanShares, TheLargestNodesGoToDistinctTasksFirst) {
   const StageGraph graph = paper_graph();
   std::vector<std::pair<double, std::string>> by_cost;
   for (const NodeEstimate& node : estimate_study(graph, {}, 1).nodes)
-    if (node.kind == StageKind::triaxial_case) by_cost.emplace_back(node.core_seconds.typical, node.key);
+    if (node.kind == NodeKind::triaxial_case) by_cost.emplace_back(node.core_seconds.typical, node.key);
   std::stable_sort(by_cost.begin(), by_cost.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
   for (int tasks : {2, 5, 9}) {
     const cluster::SubmissionPlan plan = cluster::plan_shares(graph, all_nodes(graph), tasks);
@@ -98,7 +98,7 @@ TEST(PlanShares, TheLargestNodesGoToDistinctTasksFirst) {
 TEST(PlanShares, NeverMoreTasksThanNodesAndKeepsTheStudysOrderWithinATask) {
   const StageGraph graph = paper_graph();
   std::set<std::string> three;
-  for (const StageNode* node : graph.of_kind(StageKind::triaxial_case))
+  for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case))
     if (three.size() < 3) three.insert(node->key);
   const cluster::SubmissionPlan plan = cluster::plan_shares(graph, three, 64);
   EXPECT_EQ(plan.cases.size(), 3u);
@@ -106,7 +106,7 @@ TEST(PlanShares, NeverMoreTasksThanNodesAndKeepsTheStudysOrderWithinATask) {
   const cluster::SubmissionPlan one = cluster::plan_shares(graph, all_nodes(graph), 1);
   ASSERT_EQ(one.cases.size(), 1u);
   std::vector<std::string> in_study_order;
-  for (const StageNode* node : graph.of_kind(StageKind::triaxial_case)) in_study_order.push_back(node->key);
+  for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case)) in_study_order.push_back(node->key);
   EXPECT_EQ(one.cases[0], in_study_order);
   EXPECT_EQ(cluster::plan_shares(graph, all_nodes(graph), 5).cases, cluster::plan_shares(graph, all_nodes(graph), 5).cases);
 }

@@ -26,7 +26,7 @@ double rayleigh_time(double radius, double young, double poisson, double density
 
 TEST(CostEstimate, ShearStepsAreTheStrainOverRateTimesStep) {
   const StageGraph graph = expand(read_study_file(kStudies / "paper.toml"));
-  const CaseDescription& d = *graph.of_kind(StageKind::triaxial_case).front()->description;
+  const CaseDescription& d = *graph.of_kind(NodeKind::triaxial_case).front()->description;
   // The reference PSD's smallest diameter is 0.15 mm; paper fidelity: c = 0.2, ε̇ = 1e-4 1/s, εa = 0.46.
   const double dt = 0.2 * rayleigh_time(0.075e-3, 70e9, 0.3, 2.605e15);
   const double shear = 0.46 / (1e-4 * dt);
@@ -44,11 +44,12 @@ TEST(CostEstimate, CachedNodesCostNothingAndWallTimeHasItsLowerBounds) {
   double sum = 0.0, longest_preparation = 0.0;
   for (const NodeEstimate& node : all.nodes) {
     sum += node.core_seconds.typical;
-    const double per_step = node.kind == StageKind::preparation || node.label.ends_with("-G0") ? cost.hertz_seconds
-                                                                                               : cost.bonded_seconds;
+    const double per_step =
+        node.kind == NodeKind::preparation || node.label.ends_with("-G0") ? cost.hertz_seconds : cost.bonded_seconds;
     EXPECT_NEAR(node.core_seconds.typical, node.steps.typical * 5206 * per_step, 1e-9 * node.core_seconds.typical)
         << node.label;
-    if (node.kind == StageKind::preparation) longest_preparation = std::max(longest_preparation, node.core_seconds.typical);
+    if (node.kind == NodeKind::preparation)
+      longest_preparation = std::max(longest_preparation, node.core_seconds.typical);
     EXPECT_LE(node.core_seconds.low, node.core_seconds.typical);
     EXPECT_LE(node.core_seconds.typical, node.core_seconds.high);
   }

@@ -30,7 +30,9 @@ struct ShareStudy {
     std::ofstream(path) << kTwoCases;
     graph = expand(read_study_file(path));
   }
-  [[nodiscard]] std::string key_of(StageKind kind, std::size_t index = 0) const { return graph.of_kind(kind).at(index)->key; }
+  [[nodiscard]] std::string key_of(NodeKind kind, std::size_t index = 0) const {
+    return graph.of_kind(kind).at(index)->key;
+  }
   [[nodiscard]] StudyRunOptions share_run(const fs::path& shard, std::vector<std::string> share) const {
     StudyRunOptions run;
     run.study_path = path;
@@ -51,14 +53,14 @@ TEST(StudyShare, ACaseShareNamesTheMissingPreparationAndRunsNothing) {
   const ScratchFolder folder;
   const ShareStudy study(folder);
   const fs::path shard = folder.file("cases-000.sqlite");
-  StudyRunOptions run = study.share_run(shard, {study.key_of(StageKind::triaxial_case)});
+  StudyRunOptions run = study.share_run(shard, {study.key_of(NodeKind::triaxial_case)});
   run.progress_path = folder.file("cases-000.progress");
   try {
     run_study(run);
     FAIL() << "a share without its prepared sample ran";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("are not there"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find(study.graph.of_kind(StageKind::preparation).front()->label), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find(study.graph.of_kind(NodeKind::preparation).front()->label), std::string::npos)
         << e.what();
   }
   EXPECT_EQ(raw_scalar(shard, "SELECT count(*) FROM nodes WHERE status <> 'pending'"), "0");
@@ -73,12 +75,12 @@ TEST(StudyShare, SharesRunOnlyTheirNodesAndTakeThePreparationAsMadeElsewhere) {
   const ScratchFolder folder;
   const ShareStudy study(folder);
   const fs::path prepare = folder.file("prepare-000.sqlite"), cases = folder.file("cases-000.sqlite");
-  run_study(study.share_run(prepare, {study.key_of(StageKind::preparation)}));
+  run_study(study.share_run(prepare, {study.key_of(NodeKind::preparation)}));
   EXPECT_EQ(raw_scalar(prepare, "PRAGMA journal_mode"), "delete");
   EXPECT_EQ(raw_scalar(prepare, "SELECT group_concat(kind || ' ' || status || ' ' || attempts) FROM nodes"),
             "preparation done 1");
 
-  const StudyRunReport report = run_study(study.share_run(cases, {study.key_of(StageKind::triaxial_case, 1)}));
+  const StudyRunReport report = run_study(study.share_run(cases, {study.key_of(NodeKind::triaxial_case, 1)}));
   EXPECT_EQ(report.nodes, 1);
   EXPECT_EQ(report.completed, 1);
   EXPECT_EQ(raw_scalar(cases, "SELECT group_concat(kind || ' ' || status || ' ' || attempts, ', ') FROM "
@@ -90,9 +92,9 @@ TEST(StudyShare, SharesRunOnlyTheirNodesAndTakeThePreparationAsMadeElsewhere) {
 TEST(StudyShare, AStopRequestLeavesTheCaseCheckpointedAndTheNextRunContinuesIt) {
   const ScratchFolder folder;
   const ShareStudy study(folder);
-  run_study(study.share_run(folder.file("prepare-000.sqlite"), {study.key_of(StageKind::preparation)}));
+  run_study(study.share_run(folder.file("prepare-000.sqlite"), {study.key_of(NodeKind::preparation)}));
   const fs::path shard = folder.file("cases-000.sqlite");
-  StudyRunOptions stopping = study.share_run(shard, {study.key_of(StageKind::triaxial_case)});
+  StudyRunOptions stopping = study.share_run(shard, {study.key_of(NodeKind::triaxial_case)});
   stopping.lease_seconds = 1.0;
   int polls = 0;
   stopping.stop_requested = [&] { return ++polls > 3; };  // a few records into the case
@@ -105,7 +107,7 @@ TEST(StudyShare, AStopRequestLeavesTheCaseCheckpointedAndTheNextRunContinuesIt) 
     checkpoints += entry.path().extension() == ".checkpoint" ? 1 : 0;
   EXPECT_EQ(checkpoints, 1);
 
-  StudyRunOptions continuing = study.share_run(shard, {study.key_of(StageKind::triaxial_case)});
+  StudyRunOptions continuing = study.share_run(shard, {study.key_of(NodeKind::triaxial_case)});
   continuing.lease_seconds = 1.0;
   std::string said;
   continuing.report = [&](const std::string& line, bool) { said += line + "\n"; };

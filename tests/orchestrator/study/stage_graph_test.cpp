@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "orchestrator/study/content_hash.h"
+#include "engine/core/content_hash.h"
 #include "orchestrator/study/study_file.h"
 
 namespace triax {
@@ -33,9 +33,9 @@ std::vector<std::string> keys_of(const StageGraph& graph) {
 
 TEST(StageGraph, PaperStudyHas40CasesOn2SharedPreparationsAndOneFit) {
   const StageGraph graph = expand(read_study_file(kStudies / "paper.toml"));
-  const auto preparations = graph.of_kind(StageKind::preparation);
-  const auto cases = graph.of_kind(StageKind::triaxial_case);
-  const auto fits = graph.of_kind(StageKind::fit);
+  const auto preparations = graph.of_kind(NodeKind::preparation);
+  const auto cases = graph.of_kind(NodeKind::triaxial_case);
+  const auto fits = graph.of_kind(NodeKind::analysis);
   ASSERT_EQ(preparations.size(), 2u);  // one sample per density (docs/model.md#protocol, after bonding)
   ASSERT_EQ(cases.size(), 40u);
   ASSERT_EQ(fits.size(), 1u);
@@ -59,7 +59,7 @@ TEST(StageGraph, PaperStudyHas40CasesOn2SharedPreparationsAndOneFit) {
     ASSERT_EQ(node->depends_on.size(), 1u);
     const StageNode* preparation = graph.find(node->depends_on[0]);
     ASSERT_NE(preparation, nullptr);
-    EXPECT_EQ(preparation->kind, StageKind::preparation);
+    EXPECT_EQ(preparation->kind, NodeKind::preparation);
     ASSERT_TRUE(node->description.has_value());
     EXPECT_EQ(preparation->label, to_string(node->description->density));
     EXPECT_EQ(preparation->canonical_text, node->description->preparation_canonical_text());
@@ -78,7 +78,7 @@ TEST(StageGraph, PaperStudyHas40CasesOn2SharedPreparationsAndOneFit) {
   std::sort(fit_inputs.begin(), fit_inputs.end());
   EXPECT_EQ(fit_inputs, case_keys);
   EXPECT_EQ(fits[0]->label, "paper-fit");
-  EXPECT_EQ(graph.nodes.back().kind, StageKind::fit);
+  EXPECT_EQ(graph.nodes.back().kind, NodeKind::analysis);
 }
 
 TEST(StageGraph, KeysAreTheHashOfKindAndCanonicalTextAndStableAcrossParses) {
@@ -93,15 +93,15 @@ TEST(StageGraph, KeysAreTheHashOfKindAndCanonicalTextAndStableAcrossParses) {
 
 TEST(StageGraph, QuickAndFidelityStudiesSharePreparationsPerSample) {
   const StageGraph quick = expand(read_study_file(kStudies / "quick.toml"));
-  EXPECT_EQ(quick.of_kind(StageKind::preparation).size(), 2u);
-  EXPECT_EQ(quick.of_kind(StageKind::fit).size(), 1u);
+  EXPECT_EQ(quick.of_kind(NodeKind::preparation).size(), 2u);
+  EXPECT_EQ(quick.of_kind(NodeKind::analysis).size(), 1u);
 
   const StudyDefinition fidelity_study = read_study_file(kStudies / "fidelity.toml");
   const StageGraph fidelity = expand(fidelity_study);
   // one sample per density, preset (particle count, time step, budgets) and seed
-  EXPECT_EQ(fidelity.of_kind(StageKind::preparation).size(), 2u * 4u * 3u);
-  EXPECT_EQ(fidelity.of_kind(StageKind::triaxial_case).size(), fidelity_study.cases.size());
-  EXPECT_EQ(fidelity.of_kind(StageKind::preparation)[0]->label, "loose-paper-s1");
+  EXPECT_EQ(fidelity.of_kind(NodeKind::preparation).size(), 2u * 4u * 3u);
+  EXPECT_EQ(fidelity.of_kind(NodeKind::triaxial_case).size(), fidelity_study.cases.size());
+  EXPECT_EQ(fidelity.of_kind(NodeKind::preparation)[0]->label, "loose-paper-s1");
 }
 
 /// A one-case study: the lines of [base] below (dotted keys), each replaced by the line of
@@ -124,8 +124,8 @@ struct Keys {
 
 Keys keys_of_study(const std::string& text) {
   const StageGraph graph = expand(parse_study_toml(text, "probe.toml"));
-  return {graph.of_kind(StageKind::preparation).at(0)->key, graph.of_kind(StageKind::triaxial_case).at(0)->key,
-          graph.of_kind(StageKind::fit).at(0)->key};
+  return {graph.of_kind(NodeKind::preparation).at(0)->key, graph.of_kind(NodeKind::triaxial_case).at(0)->key,
+          graph.of_kind(NodeKind::analysis).at(0)->key};
 }
 
 TEST(StageGraph, EveryPhysicsParameterChangesTheKeysOfWhatDependsOnIt) {
@@ -214,8 +214,8 @@ TEST(StageGraph, FitKeyDependsOnTheOutputsAskedFor) {
 TEST(StageGraph, APeakOnlyStudyGivesItsCasesTheEarlyStopAndACriticalStateStudyDoesNot) {
   const StageGraph peak_only = expand(parse_study_toml(one_case_study("[analysis]\noutputs = [\"peak\"]\n"), "p.toml"));
   const StageGraph both = expand(parse_study_toml(one_case_study(""), "b.toml"));
-  const StageNode* early = peak_only.of_kind(StageKind::triaxial_case).at(0);
-  const StageNode* full = both.of_kind(StageKind::triaxial_case).at(0);
+  const StageNode* early = peak_only.of_kind(NodeKind::triaxial_case).at(0);
+  const StageNode* full = both.of_kind(NodeKind::triaxial_case).at(0);
   ASSERT_TRUE(early->description && full->description);
   EXPECT_EQ(early->description->fidelity.shear_stop, ShearStop::after_peak);
   EXPECT_EQ(full->description->fidelity.shear_stop, ShearStop::final_strain);

@@ -1,4 +1,4 @@
-#include "orchestrator/study/content_hash.h"
+#include "engine/core/content_hash.h"
 
 #include <algorithm>
 #include <bit>
