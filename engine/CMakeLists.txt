@@ -1,10 +1,27 @@
-# The engine library: everything needed to run one DEM scene. Sources are the .cpp files of the
-# concept folders below (cell, contact, neighbour, dynamics, observables, io, ...).
-file(GLOB_RECURSE TRIAX_ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_library(engine ${TRIAX_ENGINE_SOURCES})
-target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(engine
-  PUBLIC Eigen3::Eigen TBB::tbb fmt::fmt ${HDF5_LIBRARIES} triax_flags
+# The engine library: everything needed to run one DEM scene, one concept per folder (cell,
+# contact, neighbour, dynamics, observables, io, ...; docs/engine.md has the map). Headers-only
+# concepts (contact laws, the loop) have no sources here.
+add_library(engine
+  cell/periodic_cell.cpp
+  core/content_hash.cpp
+  dynamics/blow_up.cpp
+  dynamics/list_upkeep.cpp
+  dynamics/work_chunks.cpp
+  io/case_output.cpp
+  io/checkpoint_file.cpp
+  io/hdf5_support.cpp
+  io/packing_io.cpp
+  io/xdmf_particles.cpp
+  material/psd.cpp
+  neighbour/verlet_list.cpp
+  particles/packing.cpp
+  protocol/case_description.cpp
+  protocol/fidelity_presets.cpp
+  protocol/generation.cpp
+  protocol/servo.cpp
+  protocol/stage_loop.cpp
+  protocol/stage_plan.cpp
+  protocol/triaxial_run.cpp
 )
-target_include_directories(engine SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
-target_compile_definitions(engine PUBLIC ${HDF5_DEFINITIONS})
+target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(engine PUBLIC Eigen3::Eigen TBB::tbb fmt::fmt hdf5::hdf5_cpp hdf5::hdf5 triax_flags)

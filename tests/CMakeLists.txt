@@ -1,8 +1,47 @@
 # GoogleTest suite mirroring the source tree: tests/engine/..., tests/orchestrator/...
 find_package(GTest REQUIRED)
 include(GoogleTest)
-file(GLOB_RECURSE TRIAX_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
-add_executable(triax_tests ${TRIAX_TEST_SOURCES})
+add_executable(triax_tests
+  engine/cell/periodic_cell_test.cpp
+  engine/cell/periodic_images_test.cpp
+  engine/contact/hertz_mindlin_test.cpp
+  engine/contact/jkr_bond_test.cpp
+  engine/contact/lane_kernel_test.cpp
+  engine/contact/tangential_force_test.cpp
+  engine/dynamics/affine_field_test.cpp
+  engine/dynamics/bond_breakage_test.cpp
+  engine/dynamics/bonded_pairs_test.cpp
+  engine/dynamics/conservation_test.cpp
+  engine/dynamics/determinism_test.cpp
+  engine/dynamics/pair_collision_test.cpp
+  engine/io/case_output_test.cpp
+  engine/io/checkpoint_file_test.cpp
+  engine/io/packing_io_test.cpp
+  engine/neighbour/verlet_list_test.cpp
+  engine/observables/lattice_stress_test.cpp
+  engine/protocol/peak_confirmation_test.cpp
+  engine/protocol/servo_test.cpp
+  engine/protocol/triaxial_run_test.cpp
+  engine/stability/blow_up_detection_test.cpp
+  engine/stability/extremes_test.cpp
+  engine/stability/particle_count_test.cpp
+  engine/stability/time_step_factor_test.cpp
+  orchestrator/cli/contact_curve_test.cpp
+  orchestrator/cli/plot_report_test.cpp
+  orchestrator/cluster/shard_merge_test.cpp
+  orchestrator/cluster/submission_test.cpp
+  orchestrator/fitting/analysis_queries_test.cpp
+  orchestrator/fitting/fidelity_trade_test.cpp
+  orchestrator/fitting/fits_test.cpp
+  orchestrator/scheduling/cost_estimate_test.cpp
+  orchestrator/scheduling/study_runner_test.cpp
+  orchestrator/scheduling/study_share_test.cpp
+  orchestrator/scheduling/task_progress_test.cpp
+  orchestrator/store/results_store_test.cpp
+  orchestrator/study/case_file_test.cpp
+  orchestrator/study/stage_graph_test.cpp
+  orchestrator/study/study_file_test.cpp
+)
 target_link_libraries(triax_tests PRIVATE orchestrator GTest::gtest GTest::gtest_main)
 target_compile_definitions(triax_tests PRIVATE TRIAX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TRIAX_EXECUTABLE="$<TARGET_FILE:triax>")
