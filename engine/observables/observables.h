@@ -49,7 +49,7 @@ Observables observe(const Simulation<Law>& sim, const Material& material) {
   sim.for_each_pair([&](std::size_t i, std::uint32_t j, std::uint32_t, const Vec3& l, double overlap,
                         const typename Law::History& history) {
     bool bonded = false;
-    if constexpr (requires { Law::is_bonded(history); }) bonded = Law::is_bonded(history);
+    if constexpr (Law::kHasBonds) bonded = Law::is_bonded(history);
     out.bonds_intact += bonded ? 1 : 0;
     if (!Law::interacts(overlap, history)) return;
     const double distance = norm(l);
