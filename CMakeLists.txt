@@ -11,6 +11,9 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(TRIAX_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
+# With TRIAX_NATIVE=OFF: the CPU the build is for, as -march takes it (the `portable` preset:
+# x86-64-v3, i.e. AVX2 and FMA; empty: the compiler's default or CMAKE_CXX_FLAGS). docs/cluster.md.
+set(TRIAX_PORTABLE_ARCH "" CACHE STRING "-march of a build with TRIAX_NATIVE=OFF (e.g. x86-64-v3)")
 option(TRIAX_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
 option(TRIAX_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
 
@@ -36,6 +39,12 @@ target_compile_options(triax_flags INTERFACE -Wall -Wextra -Wpedantic
   $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-maybe-uninitialized>)
 if(TRIAX_NATIVE)
   target_compile_options(triax_flags INTERFACE -march=native)
+  set(TRIAX_COMPILED_TARGET "native (-march=native: the building machine's CPU)")
+elseif(TRIAX_PORTABLE_ARCH)
+  target_compile_options(triax_flags INTERFACE -march=${TRIAX_PORTABLE_ARCH} -mtune=generic)
+  set(TRIAX_COMPILED_TARGET "portable (-march=${TRIAX_PORTABLE_ARCH})")
+else()
+  set(TRIAX_COMPILED_TARGET "portable (the compiler's default CPU; CMAKE_CXX_FLAGS: '${CMAKE_CXX_FLAGS}')")
 endif()
 if(TRIAX_SANITIZE)
   target_compile_options(triax_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)

@@ -26,11 +26,14 @@ add_executable(triax_tests
   engine/stability/extremes_test.cpp
   engine/stability/particle_count_test.cpp
   engine/stability/time_step_factor_test.cpp
+  orchestrator/cli/command_line_test.cpp
   orchestrator/cli/contact_curve_test.cpp
+  orchestrator/cli/cpu_guard_test.cpp
   orchestrator/cli/plot_report_test.cpp
   orchestrator/cluster/shard_merge_test.cpp
   orchestrator/cluster/submission_test.cpp
   orchestrator/fitting/analysis_queries_test.cpp
+  orchestrator/format/json_writer_test.cpp
   orchestrator/fitting/fidelity_trade_test.cpp
   orchestrator/fitting/fits_test.cpp
   orchestrator/scheduling/cost_estimate_test.cpp
@@ -39,12 +42,14 @@ add_executable(triax_tests
   orchestrator/scheduling/task_progress_test.cpp
   orchestrator/store/results_store_test.cpp
   orchestrator/study/case_file_test.cpp
+  orchestrator/study/quick_study_test.cpp
   orchestrator/study/stage_graph_test.cpp
   orchestrator/study/study_file_test.cpp
 )
 target_link_libraries(triax_tests PRIVATE orchestrator GTest::gtest GTest::gtest_main)
 target_compile_definitions(triax_tests PRIVATE TRIAX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  TRIAX_EXECUTABLE="$<TARGET_FILE:triax>")
+  TRIAX_EXECUTABLE="$<TARGET_FILE:triax>" TRIAX_TEST_PROJECT_VERSION="${PROJECT_VERSION}"
+  TRIAX_TEST_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 add_dependencies(triax_tests triax)
 gtest_discover_tests(triax_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 

@@ -33,6 +33,28 @@ OptionReader::OptionReader(const Arguments& args, std::set<std::string> with_val
   }
 }
 
+std::optional<OptionReader> read_command_line(const Arguments& args, const CommandLine& line) {
+  std::set<std::string> flags = line.flags;
+  flags.insert("help");
+  std::optional<OptionReader> options;
+  try {
+    options.emplace(args, line.with_value, flags);
+  } catch (const UsageError& e) {
+    throw UsageError(e.what(), line.usage);
+  }
+  if (options->flag("help")) {
+    fmt::print("{}", line.usage);
+    return std::nullopt;
+  }
+  const std::size_t count = options->positionals().size();
+  if (count < line.min_positionals || count > line.max_positionals)
+    throw UsageError(!line.wrong_positionals.empty() ? line.wrong_positionals
+                     : count > 0                     ? fmt::format("unexpected argument '{}'", options->positionals().back())
+                                                     : std::string("missing arguments"),
+                     line.usage);
+  return options;
+}
+
 std::optional<std::string> OptionReader::value(const std::string& name) const {
   const auto it = values_.find(name);
   if (it == values_.end()) return std::nullopt;

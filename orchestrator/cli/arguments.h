@@ -2,6 +2,7 @@
 // A small option reader for the subcommands: `--name value`, `--flag`, positionals.
 #include <filesystem>
 #include <map>
+#include <cstddef>
 #include <optional>
 #include <set>
 #include <string>
@@ -27,6 +28,22 @@ class OptionReader {
   std::map<std::string, std::string> values_;
   std::set<std::string> flags_seen_;
 };
+
+/// A command's line, one value per command: its --help and its usage errors both come from it.
+struct CommandLine {
+  std::string usage;                      ///< "usage: triax NAME …\n" and what the command does
+  std::set<std::string> with_value = {};  ///< options that take a value (--name V or --name=V)
+  std::set<std::string> flags = {};       ///< options without a value (--help is always one)
+  std::size_t min_positionals = 0;        ///< arguments that are not options: at least …
+  std::size_t max_positionals = 0;        ///< … and at most
+  std::string wrong_positionals = "";     ///< the error for another count, e.g. "expected one results database"
+};
+
+/// Reads `args` as `line` says. --help: prints the usage on standard output and returns nothing
+/// (the command then returns 0). An unknown option, an option without its value or a wrong count
+/// of positionals throws UsageError carrying the usage, which `triax` prints on standard error
+/// (rc 2).
+std::optional<OptionReader> read_command_line(const Arguments& args, const CommandLine& line);
 
 /// The results database a `triax study` command means: --db, else FILE_OR_DB itself when it is a
 /// database (.sqlite, .db), else <--results or "results">/<the study's name>.sqlite.

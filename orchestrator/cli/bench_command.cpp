@@ -111,23 +111,25 @@ BenchResult time_scene(const Packing& packing, const Material& material, long lo
   return time_steps(bonded, material, steps, packing.size());
 }
 
+const CommandLine kBenchLine{
+    "usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S] [--skin M]\n"
+    "                   [--candidate-skin M] [--gamma J/M2] [--tile K]\n"
+    "  Runs the scene (default: the reference jammed-5206 packing) under axial compression at a true\n"
+    "  strain rate of 1e-4 1/s with fixed lateral edges, Hertz–Mindlin–Thornton, mu = 0.3, and prints\n"
+    "  ns_per_particle_step for one thread and for T threads (default: all cores). The neighbour list\n"
+    "  is the one `triax run` uses: skin 0.05 d_min of the scene, rebuilt from a candidate list of 4x\n"
+    "  that skin (--skin, --candidate-skin; --candidate-skin 0 searches the bins at every rebuild;\n"
+    "  the peers' input files use --skin 1.5e-5). --gamma bonds every touching pair first (the\n"
+    "  modified JKR law). --tile K runs K×K×K periodic copies of the scene (K = 2: 41 648 spheres,\n"
+    "  K = 3: 140 562 from the reference); the peak resident memory is printed.\n",
+    {"scene", "steps", "threads", "time-step", "skin", "candidate-skin", "gamma", "tile"}};
+
 }  // namespace
 
 int bench_command(const Arguments& args) {
-  const OptionReader options(args, {"scene", "steps", "threads", "time-step", "skin", "candidate-skin", "gamma", "tile"}, {"help"});
-  if (options.flag("help")) {
-    fmt::print("usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S] [--skin M]\n"
-               "                   [--candidate-skin M] [--gamma J/M2] [--tile K]\n"
-               "  Runs the scene (default: the reference jammed-5206 packing) under axial compression at a true\n"
-               "  strain rate of 1e-4 1/s with fixed lateral edges, Hertz–Mindlin–Thornton, mu = 0.3, and prints\n"
-               "  ns_per_particle_step for one thread and for T threads (default: all cores). The neighbour list\n"
-               "  is the one `triax run` uses: skin 0.05 d_min of the scene, rebuilt from a candidate list of 4x\n"
-               "  that skin (--skin, --candidate-skin; --candidate-skin 0 searches the bins at every rebuild;\n"
-               "  the peers' input files use --skin 1.5e-5). --gamma bonds every touching pair first (the\n"
-               "  modified JKR law). --tile K runs K×K×K periodic copies of the scene (K = 2: 41 648 spheres,\n"
-               "  K = 3: 140 562 from the reference); the peak resident memory is printed.\n");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kBenchLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path scene_path = options.value("scene") ? std::filesystem::path(*options.value("scene")) : default_scene();
   const long long steps = options.integer("steps", 20000);
   const int threads = static_cast<int>(options.integer("threads", std::max(1u, std::thread::hardware_concurrency())));

@@ -67,19 +67,26 @@ std::vector<LabPeak> read_lab_peaks(const std::filesystem::path& file) {
 
 }  // namespace
 
+namespace {
+
+const CommandLine kCalibrateLine{
+    "usage: triax calibrate DB (--density D --sigma3 PA --q PA | --csv FILE) [--study NAME] [--out FILE.csv]\n"
+    "  The bond strength Γ reproducing a laboratory peak: c' = q/(2 cos φ) − (2σ3 + q) tan φ / 2 with\n"
+    "  the density's φ, then c'(Γ) = c' solved on the chosen correlation stored by `triax fit`.\n"
+    "  --csv: columns sample,density,sigma3_pa,q_pa (example: studies/example-lab-peaks.csv).\n"
+    "  --out: also write the results as CSV (sample,density,sigma3_pa,q_pa,phi_deg,c_prime_pa,gamma_j_m2,\n"
+    "         gamma_standard_error_j_m2,form,extrapolated,remark; empty Γ when none was found).\n",
+    {"density", "sigma3", "q", "csv", "study", "out"}, {}, 1, 1,
+    "expected a database and either --density/--sigma3/--q or --csv"};
+
+}  // namespace
+
 int calibrate_command(const Arguments& args) {
-  const OptionReader options(args, {"density", "sigma3", "q", "csv", "study", "out"}, {"help"});
+  const std::optional<OptionReader> read = read_command_line(args, kCalibrateLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const bool single = options.value("density") || options.value("sigma3") || options.value("q");
-  if (options.flag("help") || options.positionals().size() != 1 || single == options.value("csv").has_value()) {
-    fmt::print("usage: triax calibrate DB (--density D --sigma3 PA --q PA | --csv FILE) [--study NAME] [--out FILE.csv]\n"
-               "  The bond strength Γ reproducing a laboratory peak: c' = q/(2 cos φ) − (2σ3 + q) tan φ / 2 with\n"
-               "  the density's φ, then c'(Γ) = c' solved on the chosen correlation stored by `triax fit`.\n"
-               "  --csv: columns sample,density,sigma3_pa,q_pa (example: studies/example-lab-peaks.csv).\n"
-               "  --out: also write the results as CSV (sample,density,sigma3_pa,q_pa,phi_deg,c_prime_pa,gamma_j_m2,\n"
-               "         gamma_standard_error_j_m2,form,extrapolated,remark; empty Γ when none was found).\n");
-    if (!options.flag("help")) throw UsageError("expected a database and either --density/--sigma3/--q or --csv");
-    return 0;
-  }
+  if (single == options.value("csv").has_value()) throw UsageError(kCalibrateLine.wrong_positionals, kCalibrateLine.usage);
   const std::filesystem::path db = options.positionals()[0];
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {}", db.string()));
   std::vector<LabPeak> peaks;

@@ -47,11 +47,6 @@ void stop_on_termination_signals() {
   sigaction(SIGINT, &action, nullptr);
 }
 
-/// A wait for people, with hundredths below 10 s (Slurm starts jobs within seconds).
-std::string wait_text(double seconds) {
-  return seconds < 10.0 ? fmt::format("{:.2f} s", seconds) : duration_text(seconds);
-}
-
 /// Prints what a merge did, one line per shard.
 void print_merge(const cluster::MergeReport& report, const std::filesystem::path& cluster_dir) {
   for (const cluster::ShardOutcome& shard : report.shards) {
@@ -180,7 +175,7 @@ std::filesystem::path this_executable() {
   return self;
 }
 
-constexpr const char* kSubmitUsage =
+const CommandLine kSubmitLine{
     "usage: triax study submit FILE --slurm [--tasks N] [--cpus-per-task C] [--partition P] [--time T]\n"
     "                          [--dry-run] [--retry-failed] [--db PATH] [--results DIR]\n"
     "                          [--checkpoint-interval STEPS]\n"
@@ -192,108 +187,147 @@ constexpr const char* kSubmitUsage =
     "  --cpus-per-task C  cores (TBB threads) of each job (default 1)\n"
     "  --partition P      Slurm partition (default: the cluster's)\n"
     "  --time T           time limit of each job, Slurm's notation, e.g. 2:00:00 (default: the partition's)\n"
-    "  --dry-run          print the plan and the batch scripts; write and submit nothing\n";
+    "  --dry-run          print the plan and the batch scripts; write and submit nothing\n",
+    {"tasks", "cpus-per-task", "partition", "time", "db", "results", "checkpoint-interval"},
+    {"slurm", "dry-run", "retry-failed"}, 1, 1, "expected one study file"};
+
+const CommandLine kTaskLine{
+    "usage: triax study task SUBMISSION_FOLDER --part prepare|cases [--index I] [--threads N]\n"
+    "  One job of a cluster submission, as its batch script runs it (docs/cluster.md): the share of\n"
+    "  plan.tsv named by --part and --index, on a TBB pool of N threads, into its own shard database.\n",
+    {"part", "index", "threads"}, {}, 1, 1, "expected a submission folder"};
+
+const CommandLine kMergeLine{
+    "usage: triax study merge FILE|DB [--db PATH] [--results DIR] [--fit]\n"
+    "  Folds the shard databases of the study's finished cluster tasks into its database, by content\n"
+    "  key (docs/cluster.md): running it again changes nothing. Shards of tasks still in Slurm's queue\n"
+    "  are left for a later merge. --fit: then run the analysis (`triax fit`) once every case is done,\n"
+    "  if the merge brought anything new or the study has no fits yet.\n",
+    {"db", "results"}, {"fit"}, 1, 1, "expected a study file or its database"};
 
 }  // namespace
 
-int study_submit(const Arguments& args) {
-  const OptionReader options(args, {"tasks", "cpus-per-task", "partition", "time", "db", "results", "checkpoint-interval"},
-                             {"slurm", "dry-run", "retry-failed", "help"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("{}", kSubmitUsage);
-    if (!options.flag("help")) throw UsageError("expected one study file");
-    return 0;
-  }
+namespace {
+
+/// What `triax study submit` was asked, checked.
+struct SubmitRequest {
+  std::filesystem::path study_file;
+  long long tasks = 0;  ///< array tasks of the cases (0: one per case, at most 64)
+  long long cpus_per_task = 1;
+  long long checkpoint_interval = 50000;  ///< steps
+  bool dry_run = false;
+  bool retry_failed = false;
+  std::string partition, time_limit;  ///< Slurm's, "" for the cluster's defaults
+};
+
+SubmitRequest read_submit_request(const OptionReader& options) {
   if (!options.flag("slurm"))
-    throw UsageError("say which scheduler: --slurm (the one triax submits to; `triax study run` runs on this machine)");
-  const long long tasks_requested = options.integer("tasks", 0);
-  if (tasks_requested < 0 || tasks_requested > 100000)
+    throw UsageError("say which scheduler: --slurm (the one triax submits to; `triax study run` runs on this machine)",
+                     kSubmitLine.usage);
+  SubmitRequest request;
+  request.study_file = options.positionals()[0];
+  request.tasks = options.integer("tasks", 0);
+  if (request.tasks < 0 || request.tasks > 100000)
     throw UsageError(fmt::format("--tasks = {}: give 1 to 100000 array tasks (or leave it out: one per case, at most 64)",
-                                 tasks_requested));
-  const long long cpus = options.integer("cpus-per-task", 1);
-  if (cpus < 1 || cpus > 1024) throw UsageError(fmt::format("--cpus-per-task = {}: give 1 to 1024 cores", cpus));
-  const long long checkpoint_interval = options.integer("checkpoint-interval", 50000);
-  if (checkpoint_interval < 1)
-    throw UsageError(fmt::format("--checkpoint-interval = {}: give at least 1 step", checkpoint_interval));
-  const bool dry_run = options.flag("dry-run");
+                                 request.tasks));
+  request.cpus_per_task = options.integer("cpus-per-task", 1);
+  if (request.cpus_per_task < 1 || request.cpus_per_task > 1024)
+    throw UsageError(fmt::format("--cpus-per-task = {}: give 1 to 1024 cores", request.cpus_per_task));
+  request.checkpoint_interval = options.integer("checkpoint-interval", 50000);
+  if (request.checkpoint_interval < 1)
+    throw UsageError(fmt::format("--checkpoint-interval = {}: give at least 1 step", request.checkpoint_interval));
+  request.dry_run = options.flag("dry-run");
+  request.retry_failed = options.flag("retry-failed");
+  request.partition = options.value("partition").value_or("");
+  request.time_limit = options.value("time").value_or("");
+  return request;
+}
 
-  const std::filesystem::path study_file = options.positionals()[0];
-  const StudyDefinition study = read_study_file(study_file);
-  if (!dry_run) {
-    const std::string missing = cluster::missing_slurm_commands();
-    if (!missing.empty()) {
-      fmt::print(stderr, "triax study submit --slurm: {}\n", missing);
-      return 2;
-    }
-  }
-  const StageGraph graph = expand(study);
-  const std::filesystem::path db = std::filesystem::absolute(study_database(study_file.string(), options));
-  const std::filesystem::path results =
-      std::filesystem::absolute(options.value("results") ? *options.value("results") : "results");
-  const std::filesystem::path cluster_dir = cluster::cluster_folder(db);
+/// Where a submission's study keeps its results.
+struct StudyPlace {
+  std::filesystem::path db, results, cluster_dir;
+};
 
-  refuse_while_jobs_run(cluster_dir, db, "submit again");
-
-  // The state to plan from: the study database with every finished shard folded in.
+/// The state to plan from: the study database with every finished shard folded in (a dry run
+/// reads the database as it is and folds nothing).
+std::map<std::string, NodeStatus> status_to_plan_from(const SubmitRequest& request, const StudyDefinition& study,
+                                                      const StageGraph& graph, const StudyPlace& place) {
   std::map<std::string, NodeStatus> status;
-  if (!dry_run) {
-    ResultsStore store = ResultsStore::open(db, cluster_database_options());
-    const cluster::MergeReport merged = cluster::merge_shards(store, cluster_dir, cluster::slurm_liveness());
-    print_merge(merged, cluster_dir);
-    store.register_study(study.name, study_file, study.source_text, node_specs(study, graph, results));
-    if (options.flag("retry-failed")) store.reset_failed(study.name);
+  if (!request.dry_run) {
+    ResultsStore store = ResultsStore::open(place.db, cluster_database_options());
+    const cluster::MergeReport merged = cluster::merge_shards(store, place.cluster_dir, cluster::slurm_liveness());
+    print_merge(merged, place.cluster_dir);
+    store.register_study(study.name, request.study_file, study.source_text, node_specs(study, graph, place.results));
+    if (request.retry_failed) store.reset_failed(study.name);
     store.reset_interrupted();
     for (const NodeRecord& node : store.nodes(study.name)) status[node.key] = node.status;
-  } else if (std::filesystem::exists(db)) {
-    for (const NodeRecord& node : ResultsStore::open_read_only(db).nodes(study.name)) {
+  } else if (std::filesystem::exists(place.db)) {
+    for (const NodeRecord& node : ResultsStore::open_read_only(place.db).nodes(study.name)) {
       const bool expired = node.status == NodeStatus::running && node.lease_expires && *node.lease_expires <= unix_now();
       status[node.key] = expired ? NodeStatus::pending : node.status;  // as reset_interrupted would
     }
-    if (!cluster::submission_folders(cluster_dir).empty())
+    if (!cluster::submission_folders(place.cluster_dir).empty())
       fmt::print("(dry run: the shards of earlier submissions are not merged, so their finished nodes count as "
                  "missing here)\n");
   }
-  std::vector<std::string> blocked;
-  const std::set<std::string> to_run = nodes_to_run(graph, status, options.flag("retry-failed"), results, blocked);
-  for (const std::string& label : blocked)
-    fmt::print("not submitted: {}\n", label);
-  const std::size_t case_count = graph.of_kind(NodeKind::triaxial_case).size();
-  std::size_t cases_to_run = 0;
-  for (const std::string& key : to_run) cases_to_run += graph.find(key)->kind == NodeKind::triaxial_case ? 1 : 0;
-  if (to_run.empty()) {
-    std::size_t done = 0, failed = 0;
-    for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case)) {
-      const auto found = status.find(node->key);
-      if (found != status.end()) {
-        done += found->second == NodeStatus::done ? 1 : 0;
-        failed += found->second == NodeStatus::failed ? 1 : 0;
-      }
-    }
-    fmt::print("study {}: nothing to submit: {} of {} cases are done{}{}.\n", study.name, done, case_count,
-               failed > 0 ? fmt::format(", {} failed (--retry-failed runs them again)", failed) : "",
-               blocked.empty() ? "" : fmt::format(", {} cannot start yet", blocked.size()));
-    return 0;
+  return status;
+}
+
+void print_nothing_to_submit(const StudyDefinition& study, const StageGraph& graph,
+                             const std::map<std::string, NodeStatus>& status, std::size_t blocked) {
+  std::size_t done = 0, failed = 0;
+  for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case)) {
+    const auto found = status.find(node->key);
+    if (found == status.end()) continue;
+    done += found->second == NodeStatus::done ? 1 : 0;
+    failed += found->second == NodeStatus::failed ? 1 : 0;
   }
+  fmt::print("study {}: nothing to submit: {} of {} cases are done{}{}.\n", study.name, done,
+             graph.of_kind(NodeKind::triaxial_case).size(),
+             failed > 0 ? fmt::format(", {} failed (--retry-failed runs them again)", failed) : "",
+             blocked == 0 ? "" : fmt::format(", {} cannot start yet", blocked));
+}
 
-  const int tasks = tasks_requested > 0 ? static_cast<int>(tasks_requested)
-                                        : static_cast<int>(std::min<std::size_t>(std::max<std::size_t>(cases_to_run, 1), 64));
-  SubmissionPlan plan = cluster::plan_shares(graph, to_run, tasks);
-  const std::filesystem::path folder = cluster::next_submission_folder(cluster_dir);
-  plan.study = study.name;
-  plan.study_file = folder / "study.toml";
-  plan.database = db;
-  plan.results_dir = results;
-  plan.threads = static_cast<int>(cpus);
-  plan.checkpoint_interval = checkpoint_interval;
+/// A submission planned: its folder, the tasks' shares, the Slurm settings and the batch scripts.
+struct PlannedSubmission {
+  std::filesystem::path folder;
+  SubmissionPlan plan;
   cluster::SlurmSettings settings;
-  settings.triax = this_executable();
-  settings.folder = folder;
-  settings.working_dir = std::filesystem::current_path();
-  settings.partition = options.value("partition").value_or("");
-  settings.time_limit = options.value("time").value_or("");
-  settings.cpus_per_task = static_cast<int>(cpus);
-  const cluster::JobScripts scripts = cluster::job_scripts(plan, settings);
+  cluster::JobScripts scripts;
+  std::size_t cases_to_run = 0;
+};
 
+PlannedSubmission plan_submission(const SubmitRequest& request, const StudyDefinition& study, const StageGraph& graph,
+                                  const StudyPlace& place, const std::set<std::string>& to_run) {
+  PlannedSubmission planned;
+  for (const std::string& key : to_run) planned.cases_to_run += graph.find(key)->kind == NodeKind::triaxial_case ? 1 : 0;
+  const int tasks = request.tasks > 0
+                        ? static_cast<int>(request.tasks)
+                        : static_cast<int>(std::min<std::size_t>(std::max<std::size_t>(planned.cases_to_run, 1), 64));
+  planned.plan = cluster::plan_shares(graph, to_run, tasks);
+  planned.folder = cluster::next_submission_folder(place.cluster_dir);
+  SubmissionPlan& plan = planned.plan;
+  plan.study = study.name;
+  plan.study_file = planned.folder / "study.toml";
+  plan.database = place.db;
+  plan.results_dir = place.results;
+  plan.threads = static_cast<int>(request.cpus_per_task);
+  plan.checkpoint_interval = request.checkpoint_interval;
+  cluster::SlurmSettings& settings = planned.settings;
+  settings.triax = this_executable();
+  settings.folder = planned.folder;
+  settings.working_dir = std::filesystem::current_path();
+  settings.partition = request.partition;
+  settings.time_limit = request.time_limit;
+  settings.cpus_per_task = static_cast<int>(request.cpus_per_task);
+  planned.scripts = cluster::job_scripts(plan, settings);
+  return planned;
+}
+
+/// The shares of the plan, one row per array task, with their estimated cost.
+void print_plan(const PlannedSubmission& planned, const StudyDefinition& study, std::size_t nodes_to_run,
+                std::size_t case_count) {
+  const SubmissionPlan& plan = planned.plan;
   QueryResult table;
   table.columns = {"share", "nodes", "estimated_core_s"};
   for (std::size_t t = 0; t < plan.preparations.size(); ++t)
@@ -303,28 +337,37 @@ int study_submit(const Arguments& args) {
     table.rows.push_back({cluster::share_name(cluster::Part::cases, static_cast<int>(t)), std::to_string(plan.cases[t].size()),
                           fmt::format("{:.3g}", plan.case_core_seconds[t])});
   fmt::print("study {}: {} preparations and {} of {} cases to run, as submission {}\n", study.name,
-             to_run.size() - cases_to_run, cases_to_run, case_count, folder.string());
+             nodes_to_run - planned.cases_to_run, planned.cases_to_run, case_count, planned.folder.string());
   print_table(table, false);
+}
 
-  if (dry_run) {
-    if (!plan.preparations.empty()) fmt::print("\n---- prepare.sbatch (sbatch prepare.sbatch)\n{}", scripts.prepare);
-    if (!plan.cases.empty())
-      fmt::print("\n---- cases.sbatch (sbatch{} cases.sbatch)\n{}",
-                 plan.preparations.empty() ? "" : " --dependency=afterok:<prepare> --kill-on-invalid-dep=yes",
-                 scripts.cases);
-    fmt::print("\n---- merge.sbatch (sbatch --dependency=afterany:<the jobs above> merge.sbatch)\n{}", scripts.merge);
-    fmt::print("\n(dry run: nothing written, nothing submitted)\n");
-    return 0;
-  }
+void print_dry_run(const PlannedSubmission& planned) {
+  const SubmissionPlan& plan = planned.plan;
+  if (!plan.preparations.empty()) fmt::print("\n---- prepare.sbatch (sbatch prepare.sbatch)\n{}", planned.scripts.prepare);
+  if (!plan.cases.empty())
+    fmt::print("\n---- cases.sbatch (sbatch{} cases.sbatch)\n{}",
+               plan.preparations.empty() ? "" : " --dependency=afterok:<prepare> --kill-on-invalid-dep=yes",
+               planned.scripts.cases);
+  fmt::print("\n---- merge.sbatch (sbatch --dependency=afterany:<the jobs above> merge.sbatch)\n{}", planned.scripts.merge);
+  fmt::print("\n(dry run: nothing written, nothing submitted)\n");
+}
 
-  std::filesystem::create_directories(folder / "logs");
-  std::filesystem::create_directories(folder / "shards");
-  {
-    std::ofstream copy(plan.study_file);
-    copy << study.source_text;
-    if (!copy.flush()) throw std::runtime_error(fmt::format("{}: cannot write", plan.study_file.string()));
-  }
-  cluster::write_plan(folder / "plan.tsv", plan);
+/// The submission's folder: its logs and shards folders, its own copy of the study file, the plan.
+void write_submission_folder(const PlannedSubmission& planned, const StudyDefinition& study) {
+  std::filesystem::create_directories(planned.folder / "logs");
+  std::filesystem::create_directories(planned.folder / "shards");
+  std::ofstream copy(planned.plan.study_file);
+  copy << study.source_text;
+  if (!copy.flush()) throw std::runtime_error(fmt::format("{}: cannot write", planned.plan.study_file.string()));
+  cluster::write_plan(planned.folder / "plan.tsv", planned.plan);
+}
+
+/// Writes the batch scripts and submits them (preparations, cases after them, the merge after
+/// both), recording each job in the folder. Returns the job ids; on a failure cancels the jobs
+/// already submitted and throws.
+std::vector<std::string> submit_jobs(const PlannedSubmission& planned) {
+  const SubmissionPlan& plan = planned.plan;
+  const std::filesystem::path& folder = planned.folder;
   const auto write_script = [&](const char* name, const std::string& text) {
     const std::filesystem::path path = folder / name;
     std::ofstream out(path);
@@ -338,7 +381,7 @@ int study_submit(const Arguments& args) {
     std::string after;  // the jobs the merge waits for
     std::string prepare_id;
     if (!plan.preparations.empty()) {
-      prepare_id = cluster::sbatch(write_script("prepare.sbatch", scripts.prepare), {});
+      prepare_id = cluster::sbatch(write_script("prepare.sbatch", planned.scripts.prepare), {});
       submitted.push_back(prepare_id);
       cluster::append_job(folder, {"prepare", prepare_id, unix_now(), static_cast<int>(plan.preparations.size())});
       after += ":" + prepare_id;
@@ -346,35 +389,76 @@ int study_submit(const Arguments& args) {
     if (!plan.cases.empty()) {
       std::vector<std::string> dependency;
       if (!prepare_id.empty()) dependency = {"--dependency=afterok:" + prepare_id, "--kill-on-invalid-dep=yes"};
-      const std::string cases_id = cluster::sbatch(write_script("cases.sbatch", scripts.cases), dependency);
+      const std::string cases_id = cluster::sbatch(write_script("cases.sbatch", planned.scripts.cases), dependency);
       submitted.push_back(cases_id);
       cluster::append_job(folder, {"cases", cases_id, unix_now(), static_cast<int>(plan.cases.size())});
       after += ":" + cases_id;
     }
-    const std::string merge_id = cluster::sbatch(write_script("merge.sbatch", scripts.merge), {"--dependency=afterany" + after});
+    const std::string merge_id =
+        cluster::sbatch(write_script("merge.sbatch", planned.scripts.merge), {"--dependency=afterany" + after});
     submitted.push_back(merge_id);
     cluster::append_job(folder, {"merge", merge_id, unix_now(), 0});
   } catch (const std::exception& e) {
     cluster::scancel(submitted);
-    fmt::print(stderr, "{}\n{}", e.what(),
-               submitted.empty() ? "nothing was submitted\n"
-                                 : fmt::format("cancelled the jobs already submitted ({})\n", fmt::join(submitted, ", ")));
+    throw std::runtime_error(fmt::format(
+        "{}\n{}", e.what(),
+        submitted.empty() ? "nothing was submitted" : fmt::format("cancelled the jobs already submitted ({})", fmt::join(submitted, ", "))));
+  }
+  return submitted;
+}
+
+}  // namespace
+
+int study_submit(const Arguments& args) {
+  const std::optional<OptionReader> read = read_command_line(args, kSubmitLine);
+  if (!read) return 0;
+  const SubmitRequest request = read_submit_request(*read);
+  const StudyDefinition study = read_study_file(request.study_file);
+  if (!request.dry_run) {
+    const std::string missing = cluster::missing_slurm_commands();
+    if (!missing.empty()) {
+      fmt::print(stderr, "triax study submit --slurm: {}\n", missing);
+      return 2;
+    }
+  }
+  const StageGraph graph = expand(study);
+  StudyPlace place;
+  place.db = std::filesystem::absolute(study_database(request.study_file.string(), *read));
+  place.results = std::filesystem::absolute(read->value("results").value_or("results"));
+  place.cluster_dir = cluster::cluster_folder(place.db);
+  refuse_while_jobs_run(place.cluster_dir, place.db, "submit again");
+
+  const std::map<std::string, NodeStatus> status = status_to_plan_from(request, study, graph, place);
+  std::vector<std::string> blocked;
+  const std::set<std::string> to_run = nodes_to_run(graph, status, request.retry_failed, place.results, blocked);
+  for (const std::string& label : blocked) fmt::print("not submitted: {}\n", label);
+  if (to_run.empty()) {
+    print_nothing_to_submit(study, graph, status, blocked.size());
+    return 0;
+  }
+  const PlannedSubmission planned = plan_submission(request, study, graph, place, to_run);
+  print_plan(planned, study, to_run.size(), graph.of_kind(NodeKind::triaxial_case).size());
+  if (request.dry_run) {
+    print_dry_run(planned);
+    return 0;
+  }
+  write_submission_folder(planned, study);
+  std::vector<std::string> submitted;
+  try {
+    submitted = submit_jobs(planned);
+  } catch (const std::runtime_error& e) {
+    fmt::print(stderr, "{}\n", e.what());
     return 1;
   }
-  fmt::print("submitted: {}\nfollow it with: {} study status {}\n", fmt::join(submitted, ", "), settings.triax.string(),
-             db.string());
+  fmt::print("submitted: {}\nfollow it with: {} study status {}\n", fmt::join(submitted, ", "),
+             planned.settings.triax.string(), place.db.string());
   return 0;
 }
 
 int study_task(const Arguments& args) {
-  const OptionReader options(args, {"part", "index", "threads"}, {"help"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("usage: triax study task SUBMISSION_FOLDER --part prepare|cases [--index I] [--threads N]\n"
-               "  One job of a cluster submission, as its batch script runs it (docs/cluster.md): the share of\n"
-               "  plan.tsv named by --part and --index, on a TBB pool of N threads, into its own shard database.\n");
-    if (!options.flag("help")) throw UsageError("expected a submission folder");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kTaskLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path folder = std::filesystem::absolute(options.positionals()[0]);
   const SubmissionPlan plan = cluster::read_plan(folder / "plan.tsv");
   const std::string part_name = options.value("part").value_or("");
@@ -420,16 +504,9 @@ int study_task(const Arguments& args) {
 }
 
 int study_merge(const Arguments& args) {
-  const OptionReader options(args, {"db", "results"}, {"fit", "help"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("usage: triax study merge FILE|DB [--db PATH] [--results DIR] [--fit]\n"
-               "  Folds the shard databases of the study's finished cluster tasks into its database, by content\n"
-               "  key (docs/cluster.md): running it again changes nothing. Shards of tasks still in Slurm's queue\n"
-               "  are left for a later merge. --fit: then run the analysis (`triax fit`) once every case is done,\n"
-               "  if the merge brought anything new or the study has no fits yet.\n");
-    if (!options.flag("help")) throw UsageError("expected a study file or its database");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kMergeLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path db = study_database(options.positionals()[0], options);
   if (!std::filesystem::exists(db))
     throw UsageError(fmt::format("no database {}: `triax study submit` creates it", db.string()));
@@ -535,7 +612,7 @@ void print_cluster_status(const std::filesystem::path& db) {
     }
     std::vector<std::string> row{id, share, state, "", "", "", "", "", ""};
     if (progress) {
-      if (progress->started_unix > 0) row[3] = wait_text(std::max(0.0, progress->started_unix - job.submitted_unix));
+      if (progress->started_unix > 0) row[3] = duration_text(std::max(0.0, progress->started_unix - job.submitted_unix));
       row[4] = progress->host;
       row[5] = std::to_string(progress->nodes);
       row[6] = std::to_string(progress->done);

@@ -11,9 +11,16 @@
 
 namespace triax::cli {
 
+/// A wrong command line: `triax` prints the message and the command's usage on stderr, rc 2.
 class UsageError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit UsageError(const std::string& message, std::string_view usage = {})
+      : std::runtime_error(message), usage_(usage) {}
+  /// The command's usage text, or "" when the message stands alone.
+  [[nodiscard]] const std::string& usage() const { return usage_; }
+
+ private:
+  std::string usage_;
 };
 
 using Arguments = std::vector<std::string>;
@@ -24,14 +31,20 @@ struct Command {
   std::function<int(const Arguments&)> run;
 };
 
-/// Every subcommand, in the order `triax --help` lists them.
+/// Every command, in the order `triax --help` lists them. "study" dispatches to study_commands().
 const std::vector<Command>& commands();
+/// The `triax study` commands (run, status, estimate, submit, merge, export, task).
+const std::vector<Command>& study_commands();
 
 int inspect_command(const Arguments& args);
 int bench_command(const Arguments& args);
 int stability_command(const Arguments& args);
 int run_command(const Arguments& args);
 int study_command(const Arguments& args);
+int study_run(const Arguments& args);
+int study_status(const Arguments& args);
+int study_estimate(const Arguments& args);
+int study_export(const Arguments& args);
 /// A study runner's report (StudyRunOptions::report) onto stderr: on a terminal the status line is
 /// rewritten in place at most once a second; in a log it is a new line at most every `log_interval`.
 std::function<void(const std::string& line, bool transient)> progress_reporter(std::chrono::seconds log_interval);

@@ -199,16 +199,13 @@ void plot(const std::filesystem::path& csv, const std::filesystem::path& png) {
 }  // namespace
 
 int contact_curve_command(const Arguments& args) {
-  const OptionReader options(args,
-                             {"radius1", "radius2", "young-modulus", "poisson-ratio", "friction", "gamma", "path",
-                              "from", "to", "points", "out", "plot"},
-                             {"bonded", "help"});
-  if (options.flag("help")) {
-    fmt::print("{}", usage);
-    return 0;
-  }
-  if (!options.positionals().empty())
-    throw UsageError(fmt::format("unexpected argument '{}' (see triax contact-curve --help)", options.positionals()[0]));
+  static const CommandLine line{std::string(usage),
+                                {"radius1", "radius2", "young-modulus", "poisson-ratio", "friction", "gamma", "path",
+                                 "from", "to", "points", "out", "plot"},
+                                {"bonded"}};
+  const std::optional<OptionReader> read = read_command_line(args, line);
+  if (!read) return 0;
+  const OptionReader& options = *read;
 
   const auto positive = [](double x) { return x > 0.0; };
   const auto non_negative = [](double x) { return x >= 0.0; };

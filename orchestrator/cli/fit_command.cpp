@@ -13,16 +13,21 @@
 
 namespace triax::cli {
 
+namespace {
+
+const CommandLine kFitLine{
+    "usage: triax fit DB [--study NAME] [--quiet]\n"
+    "  Fits Mohr–Coulomb envelopes, c' with φ fixed, c'(Γ), critical state lines and λ(Γ), e1(Γ)\n"
+    "  over the finished cases of each study in DB and stores them in its fits and correlations\n"
+    "  tables (replacing earlier ones). Definitions and queries: docs/analysis.md.\n",
+    {"study"}, {"quiet"}, 1, 1, "expected one results database"};
+
+}  // namespace
+
 int fit_command(const Arguments& args) {
-  const OptionReader options(args, {"study"}, {"help", "quiet"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("usage: triax fit DB [--study NAME] [--quiet]\n"
-               "  Fits Mohr–Coulomb envelopes, c' with φ fixed, c'(Γ), critical state lines and λ(Γ), e1(Γ)\n"
-               "  over the finished cases of each study in DB and stores them in its fits and correlations\n"
-               "  tables (replacing earlier ones). Definitions and queries: docs/analysis.md.\n");
-    if (!options.flag("help")) throw UsageError("expected one results database");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kFitLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path db = options.positionals()[0];
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {}", db.string()));
   ResultsStore store = ResultsStore::open(db);

@@ -1,5 +1,7 @@
 // `triax inspect PACKING [--json]`: the static state of a packing, with Hertz forces from the
 // overlaps (no tangential history).
+#include <vector>
+
 #include <fmt/format.h>
 
 #include "engine/contact/hertz_mindlin.h"
@@ -8,17 +10,23 @@
 #include "engine/observables/observables.h"
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
+#include "orchestrator/format/json_writer.h"
 
 namespace triax::cli {
 
+namespace {
+
+const CommandLine kInspectLine{
+    "usage: triax inspect PACKING [--json] [--young-modulus PA] [--poisson-ratio NU]\n"
+    "  PACKING: a CSV (x,y,z,radius with '# cell Lx Ly Lz') or LAMMPS data file (atom_style sphere)\n",
+    {"young-modulus", "poisson-ratio"}, {"json"}, 1, 1, "expected one packing file"};
+
+}  // namespace
+
 int inspect_command(const Arguments& args) {
-  const OptionReader options(args, {"young-modulus", "poisson-ratio"}, {"json", "help"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("usage: triax inspect PACKING [--json] [--young-modulus PA] [--poisson-ratio NU]\n"
-               "  PACKING: a CSV (x,y,z,radius with '# cell Lx Ly Lz') or LAMMPS data file (atom_style sphere)\n");
-    if (!options.flag("help")) throw UsageError("expected one packing file");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kInspectLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   Material material;
   material.young_modulus = options.number("young-modulus", material.young_modulus);
   material.poisson_ratio = options.number("poisson-ratio", material.poisson_ratio);
@@ -31,16 +39,25 @@ int inspect_command(const Arguments& args) {
   const Observables o = observe(scene, material);
   const auto& s = o.stress;
   if (options.flag("json")) {
-    fmt::print(
-        "{{\"particles\": {}, \"cell_edges_m\": [{:.17g}, {:.17g}, {:.17g}], \"stress_pa\": [[{:.17g}, {:.17g}, "
-        "{:.17g}], [{:.17g}, {:.17g}, {:.17g}], [{:.17g}, {:.17g}, {:.17g}]], \"mean_stress_pa\": {:.17g}, "
-        "\"deviator_stress_pa\": {:.17g}, \"void_ratio\": {:.17g}, \"contacts\": {}, \"coordination\": {:.17g}, "
-        "\"mechanical_coordination\": {:.17g}, \"rattlers\": {}, \"single_contact_particles\": {}, "
-        "\"unbalanced_force_ratio\": {:.17g}}}\n",
-        scene.size(), packing.cell_edges.x, packing.cell_edges.y, packing.cell_edges.z, s(0, 0), s(0, 1), s(0, 2),
-        s(1, 0), s(1, 1), s(1, 2), s(2, 0), s(2, 1), s(2, 2), o.mean_stress, o.deviator_stress, o.void_ratio,
-        o.contacts, o.coordination, o.mechanical_coordination, o.particles_without_contact,
-        o.particles_with_one_contact, o.unbalanced_force_ratio);
+    json::Writer out;
+    out.begin_object()
+        .field("particles", scene.size())
+        .field("cell_edges_m", std::vector<double>{packing.cell_edges.x, packing.cell_edges.y, packing.cell_edges.z})
+        .key("stress_pa")
+        .begin_array();
+    for (int a = 0; a < 3; ++a) out.value(std::vector<double>{s(a, 0), s(a, 1), s(a, 2)});
+    out.end_array()
+        .field("mean_stress_pa", o.mean_stress)
+        .field("deviator_stress_pa", o.deviator_stress)
+        .field("void_ratio", o.void_ratio)
+        .field("contacts", o.contacts)
+        .field("coordination", o.coordination)
+        .field("mechanical_coordination", o.mechanical_coordination)
+        .field("rattlers", o.particles_without_contact)
+        .field("single_contact_particles", o.particles_with_one_contact)
+        .field("unbalanced_force_ratio", o.unbalanced_force_ratio)
+        .end_object();
+    fmt::print("{}\n", out.text());
     return 0;
   }
   fmt::print("particles               {}\n", scene.size());

@@ -68,17 +68,17 @@ std::filesystem::path existing_database(const OptionReader& options) {
 }  // namespace
 
 int plot_command(const Arguments& args) {
-  const OptionReader options(args, kFigureValueOptions, {"help"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("usage: triax plot DB [--out DIR] [--study NAME] [--sigma-c KPA] [--gamma J_M2] [--lab FILE.csv]\n"
-               "  Draws the study's figures as PNG and SVG into DIR (default: DB's name + '-figures' beside it):\n"
-               "  shear curves by Γ and by σc per density, Mohr–Coulomb envelopes, c'(Γ) with the calibrated\n"
-               "  laboratory points, critical state lines, λ(Γ) and e1(Γ), the contact law. Run `triax fit DB`\n"
-               "  first for the fitted lines. DIR/figures.json lists them with captions.\n{}",
-               kFigureOptions);
-    if (!options.flag("help")) throw UsageError("expected one results database");
-    return 0;
-  }
+  static const CommandLine line{
+      fmt::format("usage: triax plot DB [--out DIR] [--study NAME] [--sigma-c KPA] [--gamma J_M2] [--lab FILE.csv]\n"
+                  "  Draws the study's figures as PNG and SVG into DIR (default: DB's name + '-figures' beside it):\n"
+                  "  shear curves by Γ and by σc per density, Mohr–Coulomb envelopes, c'(Γ) with the calibrated\n"
+                  "  laboratory points, critical state lines, λ(Γ) and e1(Γ), the contact law. Run `triax fit DB`\n"
+                  "  first for the fitted lines. DIR/figures.json lists them with captions.\n{}",
+                  kFigureOptions),
+      kFigureValueOptions, {}, 1, 1, "expected one results database"};
+  const std::optional<OptionReader> read = read_command_line(args, line);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path db = existing_database(options);
   const std::filesystem::path folder = options.value("out") ? std::filesystem::path(*options.value("out"))
                                                             : beside(db, "-figures");
@@ -87,17 +87,17 @@ int plot_command(const Arguments& args) {
 }
 
 int report_command(const Arguments& args) {
-  const OptionReader options(args, kFigureValueOptions, {"help"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("usage: triax report DB [--out FILE.html] [--study NAME] [--sigma-c KPA] [--gamma J_M2] [--lab FILE.csv]\n"
-               "  Writes one self-contained HTML file (default: DB's name + '-report.html' beside it): the figures\n"
-               "  of `triax plot` embedded, the tables of fits and correlations, the laboratory calibration, and\n"
-               "  every case's parameters, results and provenance. The figures are also kept as PNG and SVG in\n"
-               "  the report's name + '-figures'.\n{}",
-               kFigureOptions);
-    if (!options.flag("help")) throw UsageError("expected one results database");
-    return 0;
-  }
+  static const CommandLine line{
+      fmt::format("usage: triax report DB [--out FILE.html] [--study NAME] [--sigma-c KPA] [--gamma J_M2] [--lab FILE.csv]\n"
+                  "  Writes one self-contained HTML file (default: DB's name + '-report.html' beside it): the figures\n"
+                  "  of `triax plot` embedded, the tables of fits and correlations, the laboratory calibration, and\n"
+                  "  every case's parameters, results and provenance. The figures are also kept as PNG and SVG in\n"
+                  "  the report's name + '-figures'.\n{}",
+                  kFigureOptions),
+      kFigureValueOptions, {}, 1, 1, "expected one results database"};
+  const std::optional<OptionReader> read = read_command_line(args, line);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path db = existing_database(options);
   const std::filesystem::path html = options.value("out") ? std::filesystem::path(*options.value("out"))
                                                           : beside(db, "-report.html");

@@ -12,30 +12,26 @@
 #include "engine/protocol/triaxial_run.h"
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
+#include "orchestrator/format/duration_text.h"
 #include "orchestrator/study/case_file.h"
 
 namespace triax::cli {
 namespace {
 
-std::string format_duration(double seconds) {
-  if (!(seconds >= 0.0) || seconds > 1e7) return "?";
-  const auto s = static_cast<long long>(seconds + 0.5);
-  return s >= 3600 ? fmt::format("{}h{:02}m", s / 3600, s / 60 % 60) : fmt::format("{}m{:02}s", s / 60, s % 60);
-}
+const CommandLine kRunLine{
+    "usage: triax run CASE.toml [--out DIR] [--threads N] [--checkpoint-interval STEPS] [--restart] [--quiet]\n"
+    "  Runs one triaxial test (docs/model.md#protocol) and writes DIR/<name>.h5 (+ .xdmf), default DIR = results/.\n"
+    "  The run checkpoints to DIR/<name>.checkpoint (every stage end and every STEPS steps, default\n"
+    "  50000); run the same command again after an interruption and it continues where it stopped,\n"
+    "  with the same bits. --restart discards an earlier run of the case. Case files: docs/case-file.md.\n",
+    {"out", "threads", "checkpoint-interval"}, {"overwrite", "restart", "quiet"}, 1, 1, "expected one case file"};
 
 }  // namespace
 
 int run_command(const Arguments& args) {
-  const OptionReader options(args, {"out", "threads", "checkpoint-interval"}, {"overwrite", "restart", "help", "quiet"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("usage: triax run CASE.toml [--out DIR] [--threads N] [--checkpoint-interval STEPS] [--restart] [--quiet]\n"
-               "  Runs one triaxial test (docs/model.md#protocol) and writes DIR/<name>.h5 (+ .xdmf), default DIR = results/.\n"
-               "  The run checkpoints to DIR/<name>.checkpoint (every stage end and every STEPS steps, default\n"
-               "  50000); run the same command again after an interruption and it continues where it stopped,\n"
-               "  with the same bits. --restart discards an earlier run of the case. Case files: docs/case-file.md.\n");
-    if (!options.flag("help")) throw UsageError("expected one case file");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kRunLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path case_path = options.positionals()[0];
   const CaseDescription d = read_case_file(case_path);
   const int threads = static_cast<int>(options.integer("threads", 1));
@@ -84,10 +80,10 @@ int run_command(const Arguments& args) {
     std::string eta;
     if (p.stage == StageId::shear) {
       const double remaining = (p.final_axial_strain - p.axial_strain) / d.fidelity.shear_strain_rate / d.time_step();
-      eta = format_duration(remaining / std::max(rate, 1e-9));
+      eta = duration_text(remaining / std::max(rate, 1e-9));
     } else {
       const double budget = static_cast<double>(std::max<std::int64_t>(0, d.fidelity.first_compression_max_steps - p.stage_steps));
-      eta = "≤ " + format_duration((budget + shear_steps) / std::max(rate, 1e-9));
+      eta = "≤ " + duration_text((budget + shear_steps) / std::max(rate, 1e-9));
     }
     fmt::print(stderr, "{}{:<26} εa {:6.3f}  q {:9.4g} Pa  p {:9.4g} Pa  e {:.4f}  bonds {:6}  {:8.0f} steps/s  ETA {}{}",
                terminal ? "\r" : "", stage_name(p.stage), r.axial_strain, r.deviator_stress, r.mean_stress,

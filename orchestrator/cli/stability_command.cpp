@@ -323,12 +323,7 @@ int scan(const SimulationState<typename Law::History>& prepared, const CaseDescr
 }  // namespace
 
 int stability_command(const Arguments& args) {
-  const OptionReader options(args,
-                             {"particles", "sigma", "gamma", "seed", "factors", "strain", "rate", "energy-time",
-                              "threads", "preparation-factor", "density", "prepared-strain"},
-                             {"help"});
-  if (options.flag("help")) {
-    fmt::print(
+  static const CommandLine line{
         "usage: triax stability [--particles N] [--sigma PA] [--gamma J/M2] [--factors C1,C2,...] [--strain S]\n"
         "                       [--rate 1/S] [--energy-time RAYLEIGH_TIMES] [--threads T] [--seed S]\n"
         "                       [--density loose|medium_dense] [--prepared-strain S] [--preparation-factor C]\n"
@@ -337,9 +332,12 @@ int stability_command(const Arguments& args) {
         "  --rate to --prepared-strain (default 0.2, where overlaps are largest). For each c: a shear probe\n"
         "  (the protocol's physics; blow-up or not, drift of σz and q from the smallest c) and an energy probe\n"
         "  (the packing frictionless and unbonded, released without damping in a fixed cell; energy error).\n"
-        "  docs/stability.md.\n");
-    return 0;
-  }
+        "  docs/stability.md.\n",
+      {"particles", "sigma", "gamma", "seed", "factors", "strain", "rate", "energy-time", "threads",
+       "preparation-factor", "density", "prepared-strain"}};
+  const std::optional<OptionReader> read = read_command_line(args, line);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   ScanOptions o;
   o.particles = options.integer("particles", o.particles);
   o.confining_pressure = options.number("sigma", o.confining_pressure);

@@ -44,24 +44,43 @@ std::function<void(const std::string& line, bool transient)> progress_reporter(s
 
 namespace {
 
-constexpr const char* kStudyUsage =
+const CommandLine kStudyRunLine{
     "usage: triax study run FILE [--threads N] [--db PATH] [--results DIR] [--retry-failed]\n"
     "                            [--checkpoint-interval STEPS] [--lease SECONDS]\n"
-    "       triax study status FILE|DB [--db PATH] [--csv]\n"
-    "       triax study estimate FILE [--threads N] [--db PATH] [--csv]\n"
-    "       triax study export DB DIR     (one CSV per table)\n"
-    "       triax study submit FILE --slurm [--tasks N] [--cpus-per-task C] [--partition P] [--time T]\n"
-    "                            [--dry-run] [--retry-failed] [--db PATH] [--results DIR] [--checkpoint-interval STEPS]\n"
-    "       triax study merge FILE|DB [--db PATH] [--fit]\n"
-    "  run     runs or continues the study: finished nodes are cache hits, interrupted ones continue\n"
-    "          from their checkpoint, failed ones run again only with --retry-failed.\n"
-    "          A node being run is held under a lease (default 30 s, renewed while it runs); after a\n"
-    "          crash its node is taken up again once the lease has expired.\n"
-    "  status  a table of the study's nodes: state, attempts, wall time, failure; for a study run on a\n"
-    "          cluster, also its latest submission's jobs, their Slurm states and the shards' progress.\n"
-    "  estimate  before running: each node's steps and core time, the study's wall time on N threads\n"
-    "          (nodes already done in the database cost nothing), and the expected error of its\n"
-    "          fidelity presets against paper fidelity (docs/cost-estimate.md).\n";
+    "  Runs or continues the study: finished nodes are cache hits, interrupted ones continue from\n"
+    "  their checkpoint, failed ones run again only with --retry-failed. A node being run is held\n"
+    "  under a lease (default 30 s, renewed while it runs); after a crash its node is taken up again\n"
+    "  once the lease has expired. Study files: docs/study-file.md.\n",
+    {"threads", "db", "results", "checkpoint-interval", "lease"}, {"retry-failed"}, 1, 1, "expected one study file"};
+
+const CommandLine kStudyStatusLine{
+    "usage: triax study status FILE|DB [--db PATH] [--results DIR] [--csv]\n"
+    "  A table of the study's nodes: state, attempts, wall time, failure; for a study run on a\n"
+    "  cluster, also its latest submission's jobs, their Slurm states and the shards' progress.\n",
+    {"db", "results"}, {"csv"}, 1, 1, "expected a study file or a database"};
+
+const CommandLine kStudyEstimateLine{
+    "usage: triax study estimate FILE [--threads N] [--db PATH] [--results DIR] [--csv]\n"
+    "  Before running: each node's steps and core time, the study's wall time on N threads (nodes\n"
+    "  already done in the database cost nothing), and the expected error of its fidelity presets\n"
+    "  against paper fidelity (docs/cost-estimate.md).\n",
+    {"threads", "db", "results"}, {"csv"}, 1, 1, "expected one study file"};
+
+const CommandLine kStudyExportLine{"usage: triax study export DB DIR\n  Writes every table of the database as DIR/<table>.csv.\n",
+                                   {}, {}, 2, 2, "expected a database and a folder"};
+
+const CommandLine kQueryLine{
+    "usage: triax query DB \"SQL\" [--csv]\n"
+    "  Runs one SQL statement on a read-only connection and prints a table (or CSV).\n"
+    "  The tables are described in docs/database.md.\n",
+    {}, {"csv"}, 2, 2, "expected a database and one SQL statement"};
+
+/// `triax study --help`: the study commands of the table.
+std::string study_usage() {
+  std::string text = "usage: triax study COMMAND [ARGS]\n";
+  for (const Command& c : study_commands()) text += fmt::format("  {:<9} {}\n", c.name, c.summary);
+  return text + "`triax study COMMAND --help` describes a command.\n";
+}
 
 /// `requested` threads, 0 meaning all cores.
 int thread_count(int requested) {
@@ -77,14 +96,12 @@ StudyEstimate estimate_against(const StageGraph& graph, const std::filesystem::p
   return estimate_study(graph, done, threads);
 }
 
+}  // namespace
 
 int study_run(const Arguments& args) {
-  const OptionReader options(args, {"threads", "db", "results", "checkpoint-interval", "lease"}, {"retry-failed", "help"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("{}", kStudyUsage);
-    if (!options.flag("help")) throw UsageError("expected one study file");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kStudyRunLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   StudyRunOptions run;
   run.study_path = options.positionals()[0];
   run.results_dir = options.value("results") ? *options.value("results") : "results";
@@ -123,12 +140,9 @@ int study_run(const Arguments& args) {
 }
 
 int study_status(const Arguments& args) {
-  const OptionReader options(args, {"db", "results"}, {"csv", "help"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("{}", kStudyUsage);
-    if (!options.flag("help")) throw UsageError("expected a study file or a database");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kStudyStatusLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path db = study_database(options.positionals()[0], options);
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {} (run the study first)", db.string()));
   const ResultsStore store = ResultsStore::open_read_only(db);
@@ -140,6 +154,8 @@ int study_status(const Arguments& args) {
   print_table(result, options.flag("csv"));
   return 0;
 }
+
+namespace {
 
 /// The measured error of each fidelity preset the study uses, against paper fidelity.
 void print_fidelity_error_bands(const StageGraph& graph) {
@@ -168,13 +184,12 @@ void print_fidelity_error_bands(const StageGraph& graph) {
   }
 }
 
+}  // namespace
+
 int study_estimate(const Arguments& args) {
-  const OptionReader options(args, {"threads", "db", "results"}, {"help", "csv"});
-  if (options.flag("help") || options.positionals().size() != 1) {
-    fmt::print("{}", kStudyUsage);
-    if (!options.flag("help")) throw UsageError("expected one study file");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kStudyEstimateLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path file = options.positionals()[0];
   const StudyDefinition study = read_study_file(file);
   const StageGraph graph = expand(study);
@@ -204,12 +219,9 @@ int study_estimate(const Arguments& args) {
 }
 
 int study_export(const Arguments& args) {
-  const OptionReader options(args, {}, {"help"});
-  if (options.flag("help") || options.positionals().size() != 2) {
-    fmt::print("{}", kStudyUsage);
-    if (!options.flag("help")) throw UsageError("expected a database and a folder");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kStudyExportLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const ResultsStore store = ResultsStore::open_read_only(options.positionals()[0]);
   const std::filesystem::path dir = options.positionals()[1];
   std::filesystem::create_directories(dir);
@@ -223,34 +235,22 @@ int study_export(const Arguments& args) {
   return 0;
 }
 
-}  // namespace
-
 int study_command(const Arguments& args) {
-  if (args.empty() || args[0] == "--help") {
-    fmt::print("{}", kStudyUsage);
-    if (args.empty()) throw UsageError("expected run, status, estimate, export, submit or merge");
+  if (args.empty()) throw UsageError("expected a study command", study_usage());
+  if (args[0] == "--help") {
+    fmt::print("{}", study_usage());
     return 0;
   }
   const Arguments rest(args.begin() + 1, args.end());
-  if (args[0] == "run") return study_run(rest);
-  if (args[0] == "status") return study_status(rest);
-  if (args[0] == "export") return study_export(rest);
-  if (args[0] == "estimate") return study_estimate(rest);
-  if (args[0] == "submit") return study_submit(rest);
-  if (args[0] == "merge") return study_merge(rest);
-  if (args[0] == "task") return study_task(rest);
-  throw UsageError(fmt::format("unknown study command '{}' (run, status, estimate, export, submit, merge)", args[0]));
+  for (const Command& command : study_commands())
+    if (command.name == args[0]) return command.run(rest);
+  throw UsageError(fmt::format("unknown study command '{}'", args[0]), study_usage());
 }
 
 int query_command(const Arguments& args) {
-  const OptionReader options(args, {}, {"csv", "help"});
-  if (options.flag("help") || options.positionals().size() != 2) {
-    fmt::print("usage: triax query DB \"SQL\" [--csv]\n"
-               "  Runs one SQL statement on a read-only connection and prints a table (or CSV).\n"
-               "  The tables are described in docs/database.md.\n");
-    if (!options.flag("help")) throw UsageError("expected a database and one SQL statement");
-    return 0;
-  }
+  const std::optional<OptionReader> read = read_command_line(args, kQueryLine);
+  if (!read) return 0;
+  const OptionReader& options = *read;
   const std::filesystem::path db = options.positionals()[0];
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {}", db.string()));
   const ResultsStore store = ResultsStore::open_read_only(db);

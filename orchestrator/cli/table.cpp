@@ -57,10 +57,4 @@ void print_table(const QueryResult& result, bool csv) {
   fmt::print("({} row{})\n", result.rows.size(), result.rows.size() == 1 ? "" : "s");
 }
 
-std::string duration_text(double seconds) {
-  if (seconds < 120.0) return fmt::format("{:.0f} s", seconds);
-  if (seconds < 7200.0) return fmt::format("{:.0f} min", seconds / 60.0);
-  return fmt::format("{:.1f} h", seconds / 3600.0);
-}
-
 }  // namespace triax::cli

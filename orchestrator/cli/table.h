@@ -3,14 +3,12 @@
 #include <ostream>
 #include <string>
 
+#include "orchestrator/format/duration_text.h"  // the durations printed beside the tables
 #include "orchestrator/store/results_store.h"
 
 namespace triax::cli {
 
 void print_table(const QueryResult& result, bool csv);
 void write_csv(const QueryResult& result, std::ostream& out);
-
-/// A time for people: "42 s", "17 min", "3.5 h".
-std::string duration_text(double seconds);
 
 }  // namespace triax::cli

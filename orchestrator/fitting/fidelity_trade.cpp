@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "engine/protocol/fidelity_presets.h"
+#include "orchestrator/format/json_writer.h"
 
 namespace triax::fitting {
 namespace {
@@ -199,7 +200,6 @@ std::vector<TradeRow> fidelity_trade(const std::vector<TradeCase>& cases) {
 }
 
 std::vector<FitRecord> trade_fit_records(const std::vector<TradeRow>& rows) {
-  const auto json = [](double x) { return std::isfinite(x) ? fmt::format("{:.17g}", x) : std::string("null"); };
   std::vector<FitRecord> records;
   for (const TradeRow& row : rows) {
     FitRecord record;
@@ -207,9 +207,14 @@ std::vector<FitRecord> trade_fit_records(const std::vector<TradeRow>& rows) {
     record.parameter = row.quantity;
     if (std::isfinite(row.error_rms)) record.value = row.error_rms;
     record.n = row.matched;
-    record.details_json = fmt::format(
-        R"({{"preset": "{}", "seed_scatter_at_paper": {}, "core_seconds_per_case": {}, "particles": {}}})", row.preset,
-        json(row.seed_scatter_rms), json(row.core_seconds_per_case), json(row.particles));
+    record.details_json = json::Writer()
+                              .begin_object()
+                              .field("preset", row.preset)
+                              .field("seed_scatter_at_paper", row.seed_scatter_rms)
+                              .field("core_seconds_per_case", row.core_seconds_per_case)
+                              .field("particles", row.particles)
+                              .end_object()
+                              .text();
     records.push_back(record);
   }
   return records;

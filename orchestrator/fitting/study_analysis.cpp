@@ -2,18 +2,18 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <functional>
 #include <limits>
 #include <set>
 
 #include <fmt/format.h>
 
+#include "orchestrator/format/json_writer.h"
+
 namespace triax::fitting {
 namespace {
 
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
-
-/// A JSON number, or null for NaN and infinities (JSON has neither).
-std::string json(double value) { return std::isfinite(value) ? fmt::format("{}", value) : "null"; }
 
 std::optional<double> stored(double value) {
   return std::isfinite(value) ? std::optional<double>(value) : std::nullopt;
@@ -22,18 +22,27 @@ std::optional<double> stored(double value) {
 std::string gamma_text(double gamma) { return fmt::format("Γ = {:g} J/m²", gamma); }
 
 std::string correlation_coefficients_json(const CorrelationFit& fit, const std::string& value_unit) {
-  std::string out = fmt::format("{{\"value_unit\": \"{}\"", value_unit);
+  json::Writer out;
+  out.begin_object().field("value_unit", value_unit);
   for (std::size_t i = 0; i < fit.coefficients.size(); ++i)
-    out += fmt::format(", \"{0}\": {1}, \"{0}_standard_error\": {2}", fit.coefficient_names[i],
-                       json(fit.coefficients[i]), json(fit.standard_errors[i]));
-  return out + "}";
+    out.field(fit.coefficient_names[i], fit.coefficients[i])
+        .field(fit.coefficient_names[i] + "_standard_error", fit.standard_errors[i]);
+  return out.end_object().text();
 }
 
 std::string correlation_quality_json(const CorrelationFit& fit) {
-  return fmt::format("{{\"criterion\": \"AICc\", \"aicc\": {}, \"sse\": {}, \"r_squared\": {}, \"residual_sd\": {}, "
-                     "\"n\": {}, \"gamma_min_j_m2\": {}, \"gamma_max_j_m2\": {}}}",
-                     json(fit.aicc), json(fit.sse), json(fit.r_squared), json(fit.residual_standard_deviation), fit.n,
-                     json(fit.gamma_min), json(fit.gamma_max));
+  return json::Writer()
+      .begin_object()
+      .field("criterion", "AICc")
+      .field("aicc", fit.aicc)
+      .field("sse", fit.sse)
+      .field("r_squared", fit.r_squared)
+      .field("residual_sd", fit.residual_standard_deviation)
+      .field("n", fit.n)
+      .field("gamma_min_j_m2", fit.gamma_min)
+      .field("gamma_max_j_m2", fit.gamma_max)
+      .end_object()
+      .text();
 }
 
 /// Fits every candidate form of `kind` for one density and appends the rows (the best by AICc chosen).
@@ -105,13 +114,10 @@ StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
         const MohrCoulombFit fit = fit_mohr_coulomb(peaks);
         envelopes.push_back(fit);
         const bool exact = fit.n == 2;
+        std::vector<double> pressures;
+        for (const CaseResult& c : group) pressures.push_back(c.confining_pressure_pa);
         const std::string details =
-            fmt::format("{{\"exact\": {}, \"confining_pressures_pa\": [{}]}}", exact ? "true" : "false",
-                        [&] {
-                          std::string list;
-                          for (const CaseResult& c : group) list += (list.empty() ? "" : ", ") + json(c.confining_pressure_pa);
-                          return list;
-                        }());
+            json::Writer().begin_object().field("exact", exact).field("confining_pressures_pa", pressures).end_object().text();
         const auto r_squared = exact ? std::nullopt : stored(fit.r_squared);
         analysis.fits[kMohrCoulomb].push_back(
             {density, gamma, "phi_deg", fit.phi_deg, stored(fit.phi_standard_error_deg), r_squared, fit.n, details});
@@ -129,14 +135,14 @@ StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
     const Average phi = average_friction_angle(envelopes);
     analysis.fits[kMohrCoulombFixedPhi].push_back(
         {density, std::nullopt, "phi_deg", phi.value, stored(phi.standard_error), std::nullopt, phi.n,
-         fmt::format("{{\"averaged_over\": \"bond strengths\", \"count\": {}}}", phi.n)});
+         json::Writer().begin_object().field("averaged_over", "bond strengths").field("count", phi.n).end_object().text()});
     std::vector<double> gammas, cohesions;
     for (const auto& [gamma, peaks] : peaks_by_gamma) {
       try {
         const Average cohesion = mean_cohesion_with_fixed_friction(peaks, phi.value);
         analysis.fits[kMohrCoulombFixedPhi].push_back(
             {density, gamma, "c_prime_pa", cohesion.value, stored(cohesion.standard_error), std::nullopt, cohesion.n,
-             fmt::format("{{\"phi_deg\": {}}}", json(phi.value))});
+             json::Writer().begin_object().field("phi_deg", phi.value).end_object().text()});
         gammas.push_back(gamma);
         cohesions.push_back(cohesion.value);
       } catch (const FitError& e) {
@@ -151,12 +157,16 @@ StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
   for (const double gamma : all_gammas) {
     std::vector<CriticalState> pooled_states;
     std::vector<CriticalStateLine> separate;
+    // `more_details` adds members to the line's details object.
     const auto record = [&](const std::string& density, const std::vector<CriticalState>& states,
-                            const std::string& extra_details) -> std::optional<CriticalStateLine> {
+                            const std::function<void(json::Writer&)>& more_details) -> std::optional<CriticalStateLine> {
       try {
         const CriticalStateLine line = fit_critical_state_line(states);
         const bool exact = line.n == 2;
-        const std::string details = fmt::format("{{\"exact\": {}{}}}", exact ? "true" : "false", extra_details);
+        json::Writer details_json;
+        details_json.begin_object().field("exact", exact);
+        if (more_details) more_details(details_json);
+        const std::string details = details_json.end_object().text();
         const auto r_squared = exact ? std::nullopt : stored(line.r_squared);
         analysis.fits[kCriticalStateLine].push_back(
             {density, gamma, "e1", line.e1, stored(line.e1_standard_error), r_squared, line.n, details});
@@ -197,22 +207,24 @@ StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
       if (states.empty()) continue;
       ++densities_with_states;
       pooled_states.insert(pooled_states.end(), states.begin(), states.end());
-      const auto line = record(density, states, "");
+      const auto line = record(density, states, {});
       if (line) separate.push_back(*line);
       else every_density_fitted = false;
     }
     if (densities_with_states < 2) continue;  // a pooled line needs two densities with critical states
-    std::string test_details;
+    std::function<void(json::Writer&)> test_details;
     if (!every_density_fitted) {
-      test_details = ", \"one_line_test\": \"not computed: a density has no line of its own\"";
+      test_details = [](json::Writer& w) { w.field("one_line_test", "not computed: a density has no line of its own"); };
     } else {
       try {
         const CriticalStateLine pooled = fit_critical_state_line(pooled_states);
         const PooledLineTest test = test_pooled_line(pooled, separate);
-        test_details = fmt::format(", \"one_line_test\": {{\"f\": {}, \"dof1\": {}, \"dof2\": {}, \"p_value\": {}}}",
-                                   json(test.f_statistic), test.numerator_dof, test.denominator_dof, json(test.p_value));
+        test_details = [test](json::Writer& w) {
+          w.key("one_line_test").begin_object().field("f", test.f_statistic).field("dof1", test.numerator_dof)
+              .field("dof2", test.denominator_dof).field("p_value", test.p_value).end_object();
+        };
       } catch (const FitError& e) {
-        test_details = fmt::format(", \"one_line_test\": \"not computed: {}\"", e.what());
+        test_details = [why = fmt::format("not computed: {}", e.what())](json::Writer& w) { w.field("one_line_test", why); };
         analysis.notes.push_back(fmt::format("critical_state_line {}: one-line F-test not computed: {}", gamma_text(gamma), e.what()));
       }
     }

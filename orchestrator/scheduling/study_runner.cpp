@@ -16,6 +16,8 @@
 #include <tbb/task_group.h>
 
 #include "engine/protocol/triaxial_run.h"
+#include "orchestrator/format/duration_text.h"
+#include "orchestrator/format/json_writer.h"
 #include "orchestrator/scheduling/case_recording.h"
 #include "orchestrator/scheduling/task_progress.h"
 #include "orchestrator/store/case_records.h"
@@ -200,9 +202,7 @@ void status_line(Shared& shared) {
   std::string eta = "?";
   if (shared.completed > 0 && remaining > 0) {
     const double per_node = elapsed / static_cast<double>(shared.completed);
-    const double seconds = per_node * static_cast<double>(remaining);
-    const auto s = static_cast<long long>(seconds);
-    eta = s >= 3600 ? fmt::format("{}h{:02}m", s / 3600, s / 60 % 60) : fmt::format("{}m{:02}s", s / 60, s % 60);
+    eta = duration_text(per_node * static_cast<double>(remaining));
   }
   const std::string running = running_text(shared);
   shared.say(fmt::format("{}/{} nodes done, {} failed, elapsed {:.0f}s, ETA {}{}", done, shared.total,
@@ -353,11 +353,7 @@ std::vector<NodeSpec> node_specs(const StudyDefinition& study, const StageGraph&
     spec.kind = n.kind;
     spec.study = study.name;
     spec.label = n.label;
-    spec.parameters_json = fmt::format("{{\"canonical\": \"{}\"}}", [&] {
-      std::string escaped;
-      for (char c : n.canonical_text) escaped += c == '\n' ? std::string("\\n") : c == '"' ? std::string("\\\"") : std::string(1, c);
-      return escaped;
-    }());
+    spec.parameters_json = json::Writer().begin_object().field("canonical", n.canonical_text).end_object().text();
     spec.depends_on = n.depends_on.empty() ? std::string() : n.depends_on.front();
     spec.output_path =
         n.kind == NodeKind::preparation ? paths.prepared_sample(n.key).string() : paths.output(n.label, n.key).string();

@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include "orchestrator/format/json_writer.h"
 #include "orchestrator/store/schema.h"
 
 namespace triax {
@@ -75,14 +76,7 @@ std::optional<NodeRecord> read_node_by_key(const Connection& connection, std::st
 }
 
 /// A JSON array of numbers; a NaN or an infinity (not JSON) becomes null.
-std::string json_number_array(const std::vector<double>& values) {
-  std::string text = "[";
-  for (std::size_t k = 0; k < values.size(); ++k) {
-    if (k > 0) text += ", ";
-    text += std::isfinite(values[k]) ? fmt::format("{}", values[k]) : "null";
-  }
-  return text + "]";
-}
+std::string json_number_array(const std::vector<double>& values) { return json::Writer().value(values).text(); }
 
 std::string or_empty_object(std::string_view json) { return json.empty() ? "{}" : std::string(json); }
 

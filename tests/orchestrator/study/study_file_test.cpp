@@ -91,10 +91,10 @@ TEST(StudyFile, QuickStudyIsValidAndSmall) {
     EXPECT_EQ(knobs.preset, "draft");
     EXPECT_LE(knobs.particle_count, 300);
     EXPECT_LE(knobs.final_axial_strain, 0.15);
-    EXPECT_GE(knobs.shear_strain_rate, 1e-3);
-    // The shear, the longest stage of a case, in time steps: εa / (ε̇ Δt).
+    // The shear, the longest stage of a case, in time steps: εa / (ε̇ Δt). Slow enough to be
+    // quasi-static (QuickStudy.EveryShearStartsQuasiStatic), short enough for a first run.
     const double shear_steps = knobs.final_axial_strain / (knobs.shear_strain_rate * study_case.description.time_step());
-    EXPECT_LT(shear_steps, 20000.0);
+    EXPECT_LT(shear_steps, 200000.0);
   }
   EXPECT_EQ(densities.size(), 2u);  // the structure of the reference study
 }
