@@ -18,6 +18,7 @@ add_library(orchestrator
   cluster/shard_merge.cpp
   cluster/slurm.cpp
   cluster/submission.cpp
+  fitting/case_validity.cpp
   fitting/fidelity_trade.cpp
   fitting/fits.cpp
   fitting/study_analysis.cpp

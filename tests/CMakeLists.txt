@@ -31,8 +31,10 @@ add_executable(triax_tests
   orchestrator/cluster/shard_merge_test.cpp
   orchestrator/cluster/submission_test.cpp
   orchestrator/fitting/analysis_queries_test.cpp
+  orchestrator/fitting/case_validity_test.cpp
   orchestrator/fitting/fidelity_trade_test.cpp
   orchestrator/fitting/fits_test.cpp
+  orchestrator/fitting/study_groups_test.cpp
   orchestrator/scheduling/cost_estimate_test.cpp
   orchestrator/scheduling/study_runner_test.cpp
   orchestrator/scheduling/study_share_test.cpp

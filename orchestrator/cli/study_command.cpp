@@ -138,6 +138,18 @@ int study_status(const Arguments& args) {
       "ORDER BY s.study, s.position");
   if (!options.flag("csv")) print_cluster_status(db);
   print_table(result, options.flag("csv"));
+  const bool has_warnings =
+      !store.query("SELECT 1 FROM sqlite_schema WHERE type = 'table' AND name = 'case_warnings'").rows.empty();
+  if (options.flag("csv") || !has_warnings) return 0;
+  // The run's warnings (on the case or the preparation it started from) and the analysis' verdicts.
+  const QueryResult warnings = store.query(
+      "SELECT s.study, n.label, w.source, w.affects, w.rule, CASE WHEN w.invalidates = 1 THEN 'refused' ELSE 'noted' "
+      "END AS verdict, w.message FROM study_nodes s JOIN nodes n ON n.key = s.key "
+      "JOIN case_warnings w ON w.key = n.key AND (w.study IS NULL OR w.study = s.study) "
+      "ORDER BY s.study, s.position, w.source DESC, w.affects");
+  if (warnings.rows.empty()) return 0;
+  fmt::print("\nwarnings ({} rows; refused: not used by the fits; docs/analysis.md, Validity):\n", warnings.rows.size());
+  print_table(warnings, false);
   return 0;
 }
 

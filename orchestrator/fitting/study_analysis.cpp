@@ -6,6 +6,7 @@
 #include <set>
 
 #include <fmt/format.h>
+#include <toml++/toml.h>
 
 namespace triax::fitting {
 namespace {
@@ -71,137 +72,293 @@ std::vector<std::string> studies_in(const ResultsStore& store) {
   return names;
 }
 
+namespace {
+
+/// The key=value lines of a node's canonical text ({"canonical": "..."}, docs/database.md); the
+/// repeated psd lines are joined into one value.
+std::map<std::string, std::string> canonical_parameters(const std::string& parameters_json) {
+  std::map<std::string, std::string> out;
+  const std::string marker = "\"canonical\": \"";
+  const std::size_t at = parameters_json.find(marker);
+  if (at == std::string::npos) return out;
+  std::string text;
+  for (std::size_t k = at + marker.size(); k < parameters_json.size() && parameters_json[k] != '"'; ++k) {
+    if (parameters_json[k] == '\\' && k + 1 < parameters_json.size()) {
+      ++k;
+      text += parameters_json[k] == 'n' ? '\n' : parameters_json[k];
+    } else {
+      text += parameters_json[k];
+    }
+  }
+  std::size_t from = 0;
+  while (from < text.size()) {
+    std::size_t to = text.find('\n', from);
+    if (to == std::string::npos) to = text.size();
+    const std::string line = text.substr(from, to - from);
+    from = to + 1;
+    const std::size_t eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    std::string& value = out[line.substr(0, eq)];
+    value += (value.empty() ? "" : ",") + line.substr(eq + 1);
+  }
+  return out;
+}
+
+/// Whether the study asks for critical states: its [analysis] outputs (default: yes).
+bool study_asks_critical_state(const ResultsStore& store, const std::string& study) {
+  const QueryResult found = store.query("SELECT definition_text FROM studies WHERE name = " + quoted_sql(study));
+  if (found.rows.empty()) return true;
+  toml::table document;
+  try {
+    document = toml::parse(found.rows[0][0]);
+  } catch (const toml::parse_error&) {
+    return true;  // not a study file (a database made by hand): no outputs to go by
+  }
+  const toml::array* outputs = document["analysis"]["outputs"].as_array();
+  if (!outputs) return true;
+  for (const toml::node& output : *outputs)
+    if (output.value<std::string>() == std::string("critical_state")) return true;
+  return false;
+}
+
+std::map<std::string, std::vector<CurvePoint>> shear_curves(const ResultsStore& store, const std::string& study) {
+  std::map<std::string, std::vector<CurvePoint>> curves;
+  const QueryResult rows = store.query(
+      "SELECT k.key, k.axial_strain, k.q_pa FROM study_nodes m JOIN case_curves k ON k.key = m.key WHERE m.study = " +
+      quoted_sql(study) + " ORDER BY k.key, k.row");
+  for (const auto& row : rows.rows) curves[row[0]].push_back({number_or_nan(row[1]), number_or_nan(row[2])});
+  return curves;
+}
+
+/// Keys of the canonical text that vary between cases of one density, besides Γ and σc: the
+/// axes the fits must not pool over.
+std::vector<std::string> pooling_axes(const std::vector<std::map<std::string, std::string>>& parameters,
+                                      const std::vector<CaseResult>& cases) {
+  std::map<std::string, std::map<std::string, std::set<std::string>>> values;  // key → density → values
+  for (std::size_t k = 0; k < cases.size(); ++k)
+    for (const auto& [name, value] : parameters[k]) values[name][cases[k].density].insert(value);
+  std::vector<std::string> axes;
+  for (const auto& [name, by_density] : values) {
+    if (name == "bond_strength" || name == "confining_pressure" || name == "density") continue;
+    for (const auto& [density, distinct] : by_density)
+      if (distinct.size() > 1) {
+        axes.push_back(name);
+        break;
+      }
+  }
+  return axes;
+}
+
+}  // namespace
+
 std::vector<CaseResult> read_case_results(const ResultsStore& store, const std::string& study) {
   const QueryResult result = store.query(
       "SELECT n.label, c.density, c.bond_strength_j_m2, c.confining_pressure_pa, s.peak_sigma1_pa, "
-      "s.peak_sigma3_pa, s.critical_p_pa, s.critical_void_ratio "
+      "s.peak_sigma3_pa, s.critical_p_pa, s.critical_void_ratio, m.key, n.parameters_json, s.peak_q_pa, "
+      "s.peak_axial_strain, s.critical_q_pa, s.critical_q_slope_pa, s.critical_e_slope "
       "FROM study_nodes m JOIN nodes n ON n.key = m.key JOIN cases c ON c.key = m.key "
       "JOIN case_summaries s ON s.key = m.key WHERE m.study = " +
       quoted_sql(study) + " ORDER BY c.density, c.bond_strength_j_m2, c.confining_pressure_pa");
+  const bool critical_asked = study_asks_critical_state(store, study);
+  const std::map<std::string, std::vector<CurvePoint>> curves = shear_curves(store, study);
   std::vector<CaseResult> cases;
-  for (const auto& row : result.rows)
-    cases.push_back({row[0], row[1], number_or_nan(row[2]), number_or_nan(row[3]), number_or_nan(row[4]),
-                     number_or_nan(row[5]), number_or_nan(row[6]), number_or_nan(row[7])});
+  std::vector<std::map<std::string, std::string>> parameters;
+  for (const auto& row : result.rows) {
+    CaseResult c{row[0], row[1], number_or_nan(row[2]), number_or_nan(row[3]), number_or_nan(row[4]),
+                 number_or_nan(row[5]), number_or_nan(row[6]), number_or_nan(row[7])};
+    c.key = row[8];
+    parameters.push_back(canonical_parameters(row[9]));
+    const auto& p = parameters.back();
+    CaseEvidence evidence;
+    evidence.critical_state_asked = critical_asked;
+    evidence.final_axial_strain = p.count("final_axial_strain") ? number_or_nan(p.at("final_axial_strain")) : nan;
+    evidence.record_strain = p.count("shear_record_strain") ? number_or_nan(p.at("shear_record_strain")) : 0.0;
+    evidence.peak_q_pa = number_or_nan(row[10]);
+    evidence.peak_axial_strain = number_or_nan(row[11]);
+    evidence.critical_q_pa = number_or_nan(row[12]);
+    evidence.critical_q_slope_pa = number_or_nan(row[13]);
+    evidence.critical_e_slope = number_or_nan(row[14]);
+    if (const auto curve = curves.find(c.key); curve != curves.end()) evidence.curve = curve->second;
+    c.warnings = judge_case(evidence);
+    if (invalidated(c.warnings, "peak")) c.peak_sigma1_pa = c.peak_sigma3_pa = nan;
+    if (invalidated(c.warnings, "critical_state")) c.critical_p_pa = c.critical_void_ratio = nan;
+    cases.push_back(c);
+  }
+  const std::vector<std::string> axes = pooling_axes(parameters, cases);
+  for (std::size_t k = 0; k < cases.size(); ++k)
+    for (const std::string& axis : axes)
+      cases[k].group += (cases[k].group.empty() ? "" : ", ") + axis + "=" +
+                        (parameters[k].count(axis) ? parameters[k].at(axis) : std::string("?"));
   return cases;
 }
 
-StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
-  StudyAnalysis analysis;
-  for (const char* kind : {kMohrCoulomb, kMohrCoulombFixedPhi, kCriticalStateLine}) analysis.fits[kind];
-  for (const char* kind : {kCohesionOfGamma, kLambdaOfGamma, kE1OfGamma}) analysis.correlations[kind];
+namespace {
 
-  std::map<std::string, std::map<double, std::vector<CaseResult>>> by_density;
-  std::set<double> all_gammas;
-  for (const CaseResult& c : cases) by_density[c.density][c.bond_strength_j_m2].push_back(c), all_gammas.insert(c.bond_strength_j_m2);
+/// `details` (a JSON object) with the group's name first, when there is one.
+std::string with_group(const std::string& details, const std::string& group) {
+  if (group.empty()) return details;
+  const std::string tag = fmt::format("\"group\": \"{}\"", group);
+  return details.size() <= 2 ? "{" + tag + "}" : "{" + tag + ", " + details.substr(1);
+}
 
-  // Mohr–Coulomb per density and Γ, then c' with the density's φ, then c'(Γ).
-  for (const auto& [density, by_gamma] : by_density) {
+std::string group_text(const std::string& group) { return group.empty() ? "" : " [" + group + "]"; }
+
+std::string confining_pressures_json(const std::vector<CaseResult>& group) {
+  std::string list;
+  for (const CaseResult& c : group) list += (list.empty() ? "" : ", ") + json(c.confining_pressure_pa);
+  return list;
+}
+
+using ByGamma = std::map<double, std::vector<CaseResult>>;
+
+/// One group's fits (cases that differ only in density, Γ and σc), appended to `analysis`.
+class GroupAnalysis {
+ public:
+  GroupAnalysis(StudyAnalysis& analysis, std::string group) : analysis_(analysis), group_(std::move(group)) {}
+
+  void run(const std::vector<CaseResult>& cases) {
+    std::map<std::string, ByGamma> by_density;
+    std::set<double> gammas;
+    for (const CaseResult& c : cases) by_density[c.density][c.bond_strength_j_m2].push_back(c), gammas.insert(c.bond_strength_j_m2);
+    for (const auto& [density, by_gamma] : by_density) {
+      const std::vector<MohrCoulombFit> envelopes = mohr_coulomb_envelopes(density, by_gamma);
+      if (!envelopes.empty()) cohesion_with_density_phi(density, by_gamma, envelopes);
+    }
+    for (const double gamma : gammas) critical_state_lines(gamma, by_density);
+    for (const auto& [density, points] : lambda_of_)
+      correlations(kLambdaOfGamma, density, points.first, points.second, critical_state_forms(), "1");
+    for (const auto& [density, points] : e1_of_)
+      correlations(kE1OfGamma, density, points.first, points.second, critical_state_forms(), "1");
+  }
+
+ private:
+  void note(const std::string& text) { analysis_.notes.push_back(text + group_text(group_)); }
+
+  void store_fit(const char* kind, FitRecord record) {
+    record.details_json = with_group(record.details_json, group_);
+    analysis_.fits[kind].push_back(std::move(record));
+  }
+
+  void correlations(const std::string& kind, const std::string& density, const std::vector<double>& gamma,
+                    const std::vector<double>& value, const std::vector<CorrelationForm>& forms,
+                    const std::string& value_unit) {
+    const std::size_t before = analysis_.correlations[kind].size();
+    const std::size_t notes_before = analysis_.notes.size();
+    add_correlations(analysis_, kind, density, gamma, value, forms, value_unit);
+    for (std::size_t k = before; k < analysis_.correlations[kind].size(); ++k)
+      analysis_.correlations[kind][k].quality_json = with_group(analysis_.correlations[kind][k].quality_json, group_);
+    for (std::size_t k = notes_before; k < analysis_.notes.size(); ++k) analysis_.notes[k] += group_text(group_);
+  }
+
+  /// Mohr–Coulomb per Γ over the valid peaks of the pressures.
+  std::vector<MohrCoulombFit> mohr_coulomb_envelopes(const std::string& density, const ByGamma& by_gamma) {
     std::vector<MohrCoulombFit> envelopes;
-    std::map<double, std::vector<PeakState>> peaks_by_gamma;
     for (const auto& [gamma, group] : by_gamma) {
-      std::vector<PeakState>& peaks = peaks_by_gamma[gamma];
-      for (const CaseResult& c : group) peaks.push_back({c.peak_sigma1_pa, c.peak_sigma3_pa});
+      std::vector<PeakState> peaks;
+      std::size_t refused = 0;
+      for (const CaseResult& c : group)
+        if (std::isfinite(c.peak_sigma1_pa) && std::isfinite(c.peak_sigma3_pa))
+          peaks.push_back({c.peak_sigma1_pa, c.peak_sigma3_pa});
+        else
+          ++refused;
+      if (refused > 0)
+        note(fmt::format("mohr_coulomb {} {}: {} of {} peaks refused by the validity rules (case_warnings)", density,
+                         gamma_text(gamma), refused, group.size()));
       try {
         const MohrCoulombFit fit = fit_mohr_coulomb(peaks);
         envelopes.push_back(fit);
         const bool exact = fit.n == 2;
-        const std::string details =
-            fmt::format("{{\"exact\": {}, \"confining_pressures_pa\": [{}]}}", exact ? "true" : "false",
-                        [&] {
-                          std::string list;
-                          for (const CaseResult& c : group) list += (list.empty() ? "" : ", ") + json(c.confining_pressure_pa);
-                          return list;
-                        }());
+        const std::string details = fmt::format("{{\"exact\": {}, \"confining_pressures_pa\": [{}]}}",
+                                                exact ? "true" : "false", confining_pressures_json(group));
         const auto r_squared = exact ? std::nullopt : stored(fit.r_squared);
-        analysis.fits[kMohrCoulomb].push_back(
-            {density, gamma, "phi_deg", fit.phi_deg, stored(fit.phi_standard_error_deg), r_squared, fit.n, details});
-        analysis.fits[kMohrCoulomb].push_back(
-            {density, gamma, "c_pa", fit.c_pa, stored(fit.c_standard_error_pa), r_squared, fit.n, details});
+        store_fit(kMohrCoulomb, {density, gamma, "phi_deg", fit.phi_deg, stored(fit.phi_standard_error_deg), r_squared, fit.n, details});
+        store_fit(kMohrCoulomb, {density, gamma, "c_pa", fit.c_pa, stored(fit.c_standard_error_pa), r_squared, fit.n, details});
         if (exact)
-          analysis.notes.push_back(fmt::format("mohr_coulomb {} {}: only 2 pressures: the line is exact (R² = 1 by "
-                                               "construction), stored without standard errors or R²",
-                                               density, gamma_text(gamma)));
+          note(fmt::format("mohr_coulomb {} {}: only 2 pressures: the line is exact (R² = 1 by construction), stored "
+                           "without standard errors or R²",
+                           density, gamma_text(gamma)));
       } catch (const FitError& e) {
-        analysis.notes.push_back(fmt::format("mohr_coulomb {} {}: not fitted: {}", density, gamma_text(gamma), e.what()));
+        note(fmt::format("mohr_coulomb {} {}: not fitted: {}", density, gamma_text(gamma), e.what()));
       }
     }
-    if (envelopes.empty()) continue;
+    return envelopes;
+  }
+
+  /// The density's φ (mean over Γ), c' per Γ with it, and c'(Γ).
+  void cohesion_with_density_phi(const std::string& density, const ByGamma& by_gamma,
+                                 const std::vector<MohrCoulombFit>& envelopes) {
     const Average phi = average_friction_angle(envelopes);
-    analysis.fits[kMohrCoulombFixedPhi].push_back(
-        {density, std::nullopt, "phi_deg", phi.value, stored(phi.standard_error), std::nullopt, phi.n,
-         fmt::format("{{\"averaged_over\": \"bond strengths\", \"count\": {}}}", phi.n)});
+    store_fit(kMohrCoulombFixedPhi, {density, std::nullopt, "phi_deg", phi.value, stored(phi.standard_error), std::nullopt,
+                               phi.n, fmt::format("{{\"averaged_over\": \"bond strengths\", \"count\": {}}}", phi.n)});
     std::vector<double> gammas, cohesions;
-    for (const auto& [gamma, peaks] : peaks_by_gamma) {
+    for (const auto& [gamma, group] : by_gamma) {
+      std::vector<PeakState> peaks;
+      for (const CaseResult& c : group)
+        if (std::isfinite(c.peak_sigma1_pa) && std::isfinite(c.peak_sigma3_pa))
+          peaks.push_back({c.peak_sigma1_pa, c.peak_sigma3_pa});
       try {
         const Average cohesion = mean_cohesion_with_fixed_friction(peaks, phi.value);
-        analysis.fits[kMohrCoulombFixedPhi].push_back(
-            {density, gamma, "c_prime_pa", cohesion.value, stored(cohesion.standard_error), std::nullopt, cohesion.n,
-             fmt::format("{{\"phi_deg\": {}}}", json(phi.value))});
+        store_fit(kMohrCoulombFixedPhi, {density, gamma, "c_prime_pa", cohesion.value, stored(cohesion.standard_error),
+                                   std::nullopt, cohesion.n, fmt::format("{{\"phi_deg\": {}}}", json(phi.value))});
         gammas.push_back(gamma);
         cohesions.push_back(cohesion.value);
       } catch (const FitError& e) {
-        analysis.notes.push_back(fmt::format("mohr_coulomb_fixed_phi {} {}: not computed: {}", density, gamma_text(gamma), e.what()));
+        note(fmt::format("mohr_coulomb_fixed_phi {} {}: not computed: {}", density, gamma_text(gamma), e.what()));
       }
     }
-    add_correlations(analysis, kCohesionOfGamma, density, gammas, cohesions, cohesion_forms(), "Pa");
+    correlations(kCohesionOfGamma, density, gammas, cohesions, cohesion_forms(), "Pa");
   }
 
-  // Critical state lines per Γ: both densities pooled and each alone, with the F-test of one line.
-  std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> lambda_of, e1_of;  // density → (Γ, value)
-  for (const double gamma : all_gammas) {
+  /// One critical state line's rows; nothing (and a note) when it cannot be fitted.
+  std::optional<CriticalStateLine> critical_state_line(double gamma, const std::string& density,
+                                                       const std::vector<CriticalState>& states,
+                                                       const std::string& extra_details) {
+    try {
+      const CriticalStateLine line = fit_critical_state_line(states);
+      const bool exact = line.n == 2;
+      const std::string details = fmt::format("{{\"exact\": {}{}}}", exact ? "true" : "false", extra_details);
+      const auto r_squared = exact ? std::nullopt : stored(line.r_squared);
+      store_fit(kCriticalStateLine, {density, gamma, "e1", line.e1, stored(line.e1_standard_error), r_squared, line.n, details});
+      store_fit(kCriticalStateLine,
+          {density, gamma, "lambda", line.lambda, stored(line.lambda_standard_error), r_squared, line.n, details});
+      lambda_of_[density].first.push_back(gamma), lambda_of_[density].second.push_back(line.lambda);
+      e1_of_[density].first.push_back(gamma), e1_of_[density].second.push_back(line.e1);
+      if (exact) note(fmt::format("critical_state_line {} {}: 2 points only: exact, no standard errors", density, gamma_text(gamma)));
+      return line;
+    } catch (const FitError& e) {
+      note(fmt::format("critical_state_line {} {}: not fitted: {}", density, gamma_text(gamma), e.what()));
+      return std::nullopt;
+    }
+  }
+
+  /// Critical state lines at one Γ: each density alone, and both pooled with the F-test of one line.
+  void critical_state_lines(double gamma, const std::map<std::string, ByGamma>& by_density) {
     std::vector<CriticalState> pooled_states;
     std::vector<CriticalStateLine> separate;
-    const auto record = [&](const std::string& density, const std::vector<CriticalState>& states,
-                            const std::string& extra_details) -> std::optional<CriticalStateLine> {
-      try {
-        const CriticalStateLine line = fit_critical_state_line(states);
-        const bool exact = line.n == 2;
-        const std::string details = fmt::format("{{\"exact\": {}{}}}", exact ? "true" : "false", extra_details);
-        const auto r_squared = exact ? std::nullopt : stored(line.r_squared);
-        analysis.fits[kCriticalStateLine].push_back(
-            {density, gamma, "e1", line.e1, stored(line.e1_standard_error), r_squared, line.n, details});
-        analysis.fits[kCriticalStateLine].push_back(
-            {density, gamma, "lambda", line.lambda, stored(line.lambda_standard_error), r_squared, line.n, details});
-        lambda_of[density].first.push_back(gamma), lambda_of[density].second.push_back(line.lambda);
-        e1_of[density].first.push_back(gamma), e1_of[density].second.push_back(line.e1);
-        if (exact)
-          analysis.notes.push_back(fmt::format("critical_state_line {} {}: 2 points only: exact, no standard errors",
-                                               density, gamma_text(gamma)));
-        return line;
-      } catch (const FitError& e) {
-        analysis.notes.push_back(fmt::format("critical_state_line {} {}: not fitted: {}", density, gamma_text(gamma), e.what()));
-        return std::nullopt;
-      }
-    };
     bool every_density_fitted = true;
     std::size_t densities_with_states = 0;
     for (const auto& [density, by_gamma] : by_density) {
       const auto found = by_gamma.find(gamma);
       if (found == by_gamma.end()) continue;
-      // A case whose shear stopped after its peak has no critical state (NULL in the database,
-      // docs/early-stop.md): it is left out of the lines, and the notes say so.
+      // A case without a valid critical state (none asked, stopped early, a spike, not
+      // stationary: case_warnings) is left out of the lines, and the notes say so.
       std::vector<CriticalState> states;
-      std::size_t without = 0;
-      for (const CaseResult& c : found->second) {
+      for (const CaseResult& c : found->second)
         if (std::isfinite(c.critical_p_pa) && std::isfinite(c.critical_void_ratio))
           states.push_back({c.critical_p_pa, c.critical_void_ratio});
-        else
-          ++without;
-      }
+      const std::size_t without = found->second.size() - states.size();
       if (without > 0)
-        analysis.notes.push_back(fmt::format(
-            "critical_state_line {} {}: {} of {} cases have no critical state (shear stopped after the peak, "
-            "or not recorded): {}",
-            density, gamma_text(gamma), without, found->second.size(),
-            states.empty() ? "no line" : fmt::format("fitted on the other {}", states.size())));
+        note(fmt::format("critical_state_line {} {}: {} of {} cases have no valid critical state (case_warnings): {}",
+                         density, gamma_text(gamma), without, found->second.size(),
+                         states.empty() ? "no line" : fmt::format("fitted on the other {}", states.size())));
       if (states.empty()) continue;
       ++densities_with_states;
       pooled_states.insert(pooled_states.end(), states.begin(), states.end());
-      const auto line = record(density, states, "");
+      const auto line = critical_state_line(gamma, density, states, "");
       if (line) separate.push_back(*line);
       else every_density_fitted = false;
     }
-    if (densities_with_states < 2) continue;  // a pooled line needs two densities with critical states
+    if (densities_with_states < 2) return;  // a pooled line needs two densities with critical states
     std::string test_details;
     if (!every_density_fitted) {
       test_details = ", \"one_line_test\": \"not computed: a density has no line of its own\"";
@@ -213,19 +370,42 @@ StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
                                    json(test.f_statistic), test.numerator_dof, test.denominator_dof, json(test.p_value));
       } catch (const FitError& e) {
         test_details = fmt::format(", \"one_line_test\": \"not computed: {}\"", e.what());
-        analysis.notes.push_back(fmt::format("critical_state_line {}: one-line F-test not computed: {}", gamma_text(gamma), e.what()));
+        note(fmt::format("critical_state_line {}: one-line F-test not computed: {}", gamma_text(gamma), e.what()));
       }
     }
-    record("pooled", pooled_states, test_details);
+    critical_state_line(gamma, "pooled", pooled_states, test_details);
   }
-  for (const auto& [density, points] : lambda_of)
-    add_correlations(analysis, kLambdaOfGamma, density, points.first, points.second, critical_state_forms(), "1");
-  for (const auto& [density, points] : e1_of)
-    add_correlations(analysis, kE1OfGamma, density, points.first, points.second, critical_state_forms(), "1");
+
+  StudyAnalysis& analysis_;
+  std::string group_;
+  std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> lambda_of_, e1_of_;  // density → (Γ, value)
+};
+
+}  // namespace
+
+StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
+  StudyAnalysis analysis;
+  for (const char* kind : {kMohrCoulomb, kMohrCoulombFixedPhi, kCriticalStateLine}) analysis.fits[kind];
+  for (const char* kind : {kCohesionOfGamma, kLambdaOfGamma, kE1OfGamma}) analysis.correlations[kind];
+  std::map<std::string, std::vector<CaseResult>> groups;
+  for (const CaseResult& c : cases) {
+    groups[c.group].push_back(c);
+    for (const CaseWarning& w : c.warnings)
+      if (!c.key.empty()) analysis.case_warnings.push_back({c.key, "", w.affects, w.rule, w.invalidates, w.message});
+  }
+  if (groups.size() > 1) {
+    std::string names;
+    for (const auto& [group, members] : groups) names += (names.empty() ? "" : "; ") + group;
+    analysis.notes.push_back(fmt::format("the study varies more than density, Γ and σc: each of {} groups is fitted on "
+                                         "its own, never pooled ({})",
+                                         groups.size(), names));
+  }
+  for (const auto& [group, members] : groups) GroupAnalysis(analysis, group).run(members);
   return analysis;
 }
 
 void store_analysis(ResultsStore& store, const std::string& study, const StudyAnalysis& analysis) {
+  store.replace_analysis_warnings(study, analysis.case_warnings);
   for (const auto& [kind, rows] : analysis.fits) store.replace_fits(study, kind, rows);
   for (const auto& [kind, rows] : analysis.correlations) store.replace_correlations(study, kind, rows);
 }

@@ -7,12 +7,15 @@
 #include <string>
 #include <vector>
 
+#include "orchestrator/fitting/case_validity.h"
 #include "orchestrator/fitting/fits.h"
 #include "orchestrator/store/results_store.h"
 
 namespace triax::fitting {
 
-/// What the analysis needs of one finished case (cases ⨝ case_summaries).
+/// What the analysis needs of one finished case (cases ⨝ case_summaries), with the validity
+/// rules applied (case_validity.h): a peak or critical state they refuse is NaN here, and
+/// `warnings` says why.
 struct CaseResult {
   std::string label;                   ///< nodes.label, for messages
   std::string density;                 ///< "loose" or "medium_dense"
@@ -22,6 +25,11 @@ struct CaseResult {
   double peak_sigma3_pa = 0.0;         ///< Pa (NaN when NULL)
   double critical_p_pa = 0.0;          ///< Pa (NaN when NULL)
   double critical_void_ratio = 0.0;    ///< NaN when NULL
+  std::string key{};                   ///< the case's key ('' for cases made in memory)
+  /// The values of the study's other varying parameters ("shear_friction=0.1"); '' when nothing
+  /// but density, Γ and σc varies. Fits never pool cases of different groups.
+  std::string group{};
+  std::vector<CaseWarning> warnings{};  ///< the validity rules' verdicts
 };
 
 /// The studies of the database, by name.
@@ -41,14 +49,17 @@ struct StudyAnalysis {
   std::map<std::string, std::vector<FitRecord>> fits;                  ///< by fit kind (every kind present)
   std::map<std::string, std::vector<CorrelationRecord>> correlations;  ///< by kind (every kind present)
   std::vector<std::string> notes;  ///< for people: what was skipped or is exact, and why
+  std::vector<CaseWarningRecord> case_warnings;  ///< the verdicts on the cases (case_warnings rows)
 };
 
-/// Every fit of docs/model.md#analysis over `cases`. Never throws for degenerate groups: it leaves them out
-/// and says why in `notes`.
+/// Every fit of docs/model.md#analysis over `cases`, per group of cases that differ only in σc (and
+/// density, Γ across the fits over them): every record's details_json names its group when the
+/// study has more than one. Never throws for degenerate groups: it leaves them out and says why
+/// in `notes`.
 StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases);
 
-/// Replaces the study's rows of every kind of `analysis` (kinds with no row are emptied), so that
-/// running the analysis twice gives the same rows.
+/// Replaces the study's rows of every kind of `analysis` (kinds with no row are emptied) and its
+/// analysis verdicts in case_warnings, so that running the analysis twice gives the same rows.
 void store_analysis(ResultsStore& store, const std::string& study, const StudyAnalysis& analysis);
 
 /// A c'(Γ) (or any correlation) rebuilt from its stored row.

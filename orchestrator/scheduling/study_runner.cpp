@@ -146,7 +146,11 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
     shared.running[node.key].stage = stage;
   };
   if (shared.options.stop_requested) run.hooks.stop_requested = shared.options.stop_requested;
-  run.hooks.warning = [&](const std::string& message) { shared.say(fmt::format("{}: warning: {}", node.label, message), false); };
+  std::vector<CaseWarningRecord> warnings;  // stored with the node once it is done
+  run.hooks.warning = [&](const std::string& message) {
+    warnings.push_back(run_warning_record(node.key, message));
+    shared.say(fmt::format("{}: warning: {}", node.label, message), false);
+  };
 
   if (stage_node->kind == NodeKind::preparation) {
     run.prepared_sample_path = shared.paths.prepared_sample(node.key);
@@ -156,6 +160,7 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
     std::filesystem::remove(run.checkpoint_path);
     const double wall = std::chrono::duration<double>(Clock::now() - started).count();
     store.complete_node(node.key, shared.owner, {wall, run.prepared_sample_path.string()});
+    store.replace_run_warnings(node.key, warnings);
     return;
   }
 
@@ -178,6 +183,7 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
   const double wall = std::chrono::duration<double>(Clock::now() - started).count();
   store.complete_case(node.key, shared.owner, make_case_record(d), make_summary_record(summary, rows),
                       downsample_shear_curve(rows), {wall, h5_path.string()});
+  store.replace_run_warnings(node.key, warnings);
   std::filesystem::remove(run.checkpoint_path);
 }
 

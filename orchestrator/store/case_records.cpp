@@ -83,6 +83,19 @@ SummaryRecord make_summary_record(const CaseSummary& summary, std::span<const Se
   return record;
 }
 
+CaseWarningRecord run_warning_record(const std::string& key, const std::string& message) {
+  CaseWarningRecord record;
+  record.key = key;
+  record.message = message;
+  const std::size_t colon = message.find(':');
+  record.stage = colon == std::string::npos ? std::string() : message.substr(0, colon);
+  record.affects = record.stage == stage_name(StageId::shear) ? "shear" : "preparation";
+  record.rule = message.find("inertial number") != std::string::npos ? "quasi_static"
+                : message.find("budget") != std::string::npos        ? "stage_budget"
+                                                                     : "run_warning";
+  return record;
+}
+
 std::vector<SeriesRow> downsample_shear_curve(std::span<const SeriesRow> rows, std::size_t max_rows) {
   if (max_rows < 3)
     throw std::invalid_argument(fmt::format(

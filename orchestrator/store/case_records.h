@@ -14,6 +14,16 @@
 
 namespace triax {
 
+/// A row of `case_warnings`: what a case raised in its run, or the analysis' verdict on it.
+struct CaseWarningRecord {
+  std::string key;           ///< the node's key (a case, or the preparation it started from)
+  std::string stage;         ///< the stage it came from ("shear", ...); '' for the analysis
+  std::string affects;       ///< "peak", "critical_state", "shear" or "preparation"
+  std::string rule;          ///< short name of the check, e.g. "quasi_static", "not_stationary"
+  bool invalidates = false;  ///< the quantities of `affects` are not used
+  std::string message;
+};
+
 /// A row of `cases`: the parameters a query selects cases by, and where the numbers came from.
 struct CaseRecord {
   std::string density;                 ///< "loose" or "medium_dense"
@@ -57,6 +67,11 @@ CaseRecord make_case_record(const CaseDescription& description);
 /// The summary row of a test. `rows` is its time series (the shear rows are used): the bonds broken
 /// after the peak and σ3 at the peak are read there; the rest comes from `summary`.
 SummaryRecord make_summary_record(const CaseSummary& summary, std::span<const SeriesRow> rows);
+
+/// A warning the run of node `key` raised (StageHooks::warning, "stage: text"), as a case_warnings
+/// row: its stage, what it affects (the shear, or the preparation) and its rule ("quasi_static",
+/// "stage_budget", else "run_warning"). A run's warnings never invalidate its numbers by themselves.
+CaseWarningRecord run_warning_record(const std::string& key, const std::string& message);
 
 /// At most `max_rows` (≥ 3) rows of the shear stage of `rows` (rows of other stages are ignored),
 /// spread uniformly in axial strain, always keeping the first row, the peak row (max q, the first

@@ -620,6 +620,44 @@ void ResultsStore::replace_fits(std::string_view study, std::string_view fit_kin
   transaction.commit();
 }
 
+namespace {
+
+void insert_case_warnings(const Connection& connection, std::string_view study, std::string_view source,
+                          const std::vector<CaseWarningRecord>& warnings) {
+  Statement insert = connection.prepare(R"sql(
+    INSERT INTO case_warnings (key, study, source, stage, affects, rule, invalidates, message)
+    VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8))sql");
+  for (const CaseWarningRecord& w : warnings) {
+    insert.reset();
+    insert.bind(1, w.key).bind_text_or_null(2, study).bind(3, source).bind(4, w.stage).bind(5, w.affects);
+    insert.bind(6, w.rule).bind(7, w.invalidates ? 1 : 0).bind(8, w.message);
+    insert.run();
+  }
+}
+
+}  // namespace
+
+void ResultsStore::replace_run_warnings(std::string_view key, const std::vector<CaseWarningRecord>& warnings) {
+  require_writable(fmt::format("store the warnings of case {}", key));
+  Transaction transaction(connection_);
+  Statement forget = connection_.prepare("DELETE FROM case_warnings WHERE key = ?1 AND source = 'run'");
+  forget.bind(1, key);
+  forget.run();
+  insert_case_warnings(connection_, "", "run", warnings);
+  transaction.commit();
+}
+
+void ResultsStore::replace_analysis_warnings(std::string_view study, const std::vector<CaseWarningRecord>& warnings) {
+  require_writable(fmt::format("store the analysis warnings of study '{}'", study));
+  Transaction transaction(connection_);
+  require_study(connection_, study);
+  Statement forget = connection_.prepare("DELETE FROM case_warnings WHERE study = ?1 AND source = 'analysis'");
+  forget.bind(1, study);
+  forget.run();
+  insert_case_warnings(connection_, study, "analysis", warnings);
+  transaction.commit();
+}
+
 void ResultsStore::replace_correlations(std::string_view study, std::string_view kind,
                                         const std::vector<CorrelationRecord>& correlations) {
   require_writable(fmt::format("store the {} correlations of study '{}'", kind, study));

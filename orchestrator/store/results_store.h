@@ -213,6 +213,11 @@ class ResultsStore {
   void replace_correlations(std::string_view study, std::string_view kind,
                             const std::vector<CorrelationRecord>& correlations);
 
+  /// Replaces the warnings the run of case `key` raised (source 'run'), in one transaction.
+  void replace_run_warnings(std::string_view key, const std::vector<CaseWarningRecord>& warnings);
+  /// Replaces the analysis' verdicts on the cases of `study` (source 'analysis'), in one transaction.
+  void replace_analysis_warnings(std::string_view study, const std::vector<CaseWarningRecord>& warnings);
+
   // ---- reading -----------------------------------------------------------------------------------
 
   /// Runs one SQL statement and returns its columns and rows. On a read-only store a statement that

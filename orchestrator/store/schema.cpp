@@ -132,6 +132,24 @@ CREATE TABLE IF NOT EXISTS correlations (
 CREATE INDEX IF NOT EXISTS correlations_by_kind ON correlations (study, kind);
 )sql";
 
+// Tables added within version 1: created on every writable open, so that a database made before
+// them gains them (additive only: no existing table or column changes).
+constexpr const char* kAdditiveTables = R"sql(
+-- What a case raised: the run's warnings (study NULL) and the analysis' validity verdicts (study
+-- set, written by `triax fit`). `invalidates` = 1: the quantities of `affects` are not used.
+CREATE TABLE IF NOT EXISTS case_warnings (
+  key         TEXT    NOT NULL REFERENCES nodes (key),  -- a case, or the preparation it started from
+  study       TEXT,
+  source      TEXT    NOT NULL CHECK (source IN ('run', 'analysis')),
+  stage       TEXT    NOT NULL DEFAULT '',
+  affects     TEXT    NOT NULL CHECK (affects IN ('peak', 'critical_state', 'shear', 'preparation')),
+  rule        TEXT    NOT NULL,
+  invalidates INTEGER NOT NULL DEFAULT 0 CHECK (invalidates IN (0, 1)),
+  message     TEXT    NOT NULL
+);
+CREATE INDEX IF NOT EXISTS case_warnings_by_key ON case_warnings (key);
+)sql";
+
 }  // namespace
 
 int stored_schema_version(const sqlite::Connection& connection) {
@@ -163,8 +181,17 @@ void create_or_upgrade_schema(sqlite::Connection& connection) {
   // Read again under the write lock: another process may have created or upgraded it meanwhile.
   const int version = stored_schema_version(connection);
   require_known_schema_version(connection, version);
-  if (version == kSchemaVersion) return;  // the destructor ends the (empty) transaction
+  if (version == kSchemaVersion) {
+    const bool has_additive_tables =
+        connection.scalar_text("SELECT 1 FROM sqlite_schema WHERE type = 'table' AND name = 'case_warnings'")
+            .has_value();
+    if (has_additive_tables) return;  // the destructor ends the (empty) transaction
+    connection.execute(kAdditiveTables);
+    transaction.commit();
+    return;
+  }
   connection.execute(kSchemaVersion1);
+  connection.execute(kAdditiveTables);
   connection.execute(
       fmt::format("INSERT INTO schema_version (version, applied_at) VALUES ({}, strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
                   kSchemaVersion));

@@ -314,7 +314,8 @@ std::optional<DensityClass> density_from(const std::optional<std::string>& text)
 std::int64_t smallest_viable_particle_count(CaseDescription description) {
   const auto viable = [&](std::int64_t count) {
     description.fidelity.particle_count = count;
-    return smallest_cell_edge(description) >= minimum_cell_edge(description);
+    const double smallest = smallest_cell_edge(description);
+    return smallest >= minimum_cell_edge(description) && smallest >= minimum_cell_height(description);
   };
   std::int64_t high = std::max<std::int64_t>(kMinimumParticleCount, 1);
   while (!viable(high)) {
@@ -364,7 +365,23 @@ void validate_cell_thickness(const CaseDescription& description, Diagnostics& di
     return;
   }
   const double smallest_edge = smallest_cell_edge(description);
-  if (smallest_edge >= minimum_edge) return;
+  if (smallest_edge >= minimum_edge) {
+    const double minimum_height = minimum_cell_height(description);
+    if (smallest_edge >= minimum_height) return;
+    const double longest = std::log(compressed_edge / minimum_height);
+    diagnostics.error(
+        where,
+        fmt::format("{} = {}{}: too few spheres for this shear: compressed to solid fraction {:g} they make a cubic "
+                    "cell of {:.4g} mm, and the shear to final_axial_strain {:g} shortens it to {:.4g} mm = {:.2f} "
+                    "largest diameters ({:.4g} mm), below {:g}: a column of spheres locks across the cell and q "
+                    "spikes (docs/case-file.md); use particle_count ≥ {}{}",
+                    key, value, origin, kDensestSolidFraction, compressed_edge / kMetrePerMillimetre,
+                    description.fidelity.final_axial_strain, smallest_edge / kMetrePerMillimetre,
+                    smallest_edge / description.psd.max_diameter(), description.psd.max_diameter() / kMetrePerMillimetre,
+                    kLockedColumnHeight, smallest_viable_particle_count(description),
+                    longest > 0.0 ? fmt::format(", or {} ≤ {:.3f}", final_strain_key, longest) : std::string()));
+    return;
+  }
   const double longest_shear = std::log(compressed_edge / minimum_edge);
   const std::string shorter_shear =
       longest_shear > 0.0 ? fmt::format(", or {} ≤ {:.3f}", final_strain_key, longest_shear) : "";
@@ -597,6 +614,10 @@ double minimum_cell_edge(const CaseDescription& description) {
     bond_reach = -bond.break_overlap();
   }
   return 2.0 * (largest_diameter + bond_reach + description.neighbour_skin());
+}
+
+double minimum_cell_height(const CaseDescription& description) {
+  return kLockedColumnHeight * description.psd.max_diameter();
 }
 
 double smallest_cell_edge(const CaseDescription& description) {

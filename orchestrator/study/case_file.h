@@ -57,6 +57,15 @@ inline constexpr double kDensestSolidFraction = 0.64;
 /// range, 2 (largest diameter + bond reach at Γ + neighbour skin) (PeriodicCell::require_thickness).
 double minimum_cell_edge(const CaseDescription& description);
 
+/// Cell height, in largest diameters, below which the shear is refused: a column of spheres locks
+/// across the cell and q spikes. Measured on 300 spheres of the reference PSD sheared to
+/// εa = 0.46 (docs/case-file.md, "Too few spheres"): q rose 2.3–5.6 × its preceding level once the
+/// cell was 2.7–2.9 largest diameters tall, and at most 1.6 × while it was taller than 3.2.
+inline constexpr double kLockedColumnHeight = 3.0;
+
+/// Smallest height the cell may reach during the shear, m: kLockedColumnHeight largest diameters.
+double minimum_cell_height(const CaseDescription& description);
+
 /// Smallest edge the cell reaches during this case's test, m: the cube at kDensestSolidFraction,
 /// shortened axially by the whole shear, exp(−final_axial_strain).
 double smallest_cell_edge(const CaseDescription& description);

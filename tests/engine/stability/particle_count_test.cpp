@@ -5,6 +5,7 @@
 // before anything runs, with the minimum stated.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <regex>
@@ -23,12 +24,13 @@ namespace {
 
 /// The fewest spheres of the reference PSD whose densest cube (solid fraction 0.64, the case
 /// file's assumption), shortened by a shear to `strain`, is still 2 (largest diameter + skin)
-/// thick; from docs/model.md#particles-and-material and the runner's skin of 5% of the smallest diameter.
+/// thick and 3 largest diameters tall (below that a column locks, docs/case-file.md); from
+/// docs/model.md#particles-and-material and the runner's skin of 5% of the smallest diameter.
 long long fewest_spheres(double strain) {
   double solid_per_sphere = 0.0;  // m³, the PSD's mean sphere volume
   for (const auto& [diameter, count] : test::kReferencePsd)
     solid_per_sphere += std::numbers::pi / 6.0 * diameter * diameter * diameter * count / 5206.0;
-  const double minimum_edge = 2.0 * (0.355e-3 + 0.05 * 0.15e-3);  // m
+  const double minimum_edge = std::max(2.0 * (0.355e-3 + 0.05 * 0.15e-3), 3.0 * 0.355e-3);  // m
   const double solid = 0.64 * std::pow(minimum_edge * std::exp(strain), 3);
   return static_cast<long long>(std::ceil(solid / solid_per_sphere));
 }

@@ -83,11 +83,13 @@ class AnalysisDatabase : public ::testing::Test {
       summary.peak_q_pa = summary.peak_sigma1_pa - sigma3;
       summary.critical_p_pa = 2.0 * sigma3;
       summary.critical_void_ratio = true_critical_void_ratio(gamma, summary.critical_p_pa) + wobble(index, 0.002);
-      std::vector<SeriesRow> curve(3);
-      for (int row = 0; row < 3; ++row) {
+      // A shear recorded every 0.01 of strain: q rises to its peak at εa = 0.05, then holds 0.8 of it.
+      summary.peak_axial_strain = 0.05;
+      std::vector<SeriesRow> curve(21);
+      for (int row = 0; row < 21; ++row) {
         curve[row].stage = static_cast<int>(StageId::shear);
-        curve[row].axial_strain = 0.1 * row;
-        curve[row].deviator_stress = summary.peak_q_pa * row / 2.0;
+        curve[row].axial_strain = 0.01 * row;
+        curve[row].deviator_stress = summary.peak_q_pa * (row <= 5 ? row / 5.0 : 0.8);
       }
       NodeOutcome outcome;
       outcome.wall_seconds = 1.0;
@@ -233,11 +235,12 @@ TEST(EarlyStoppedCases, FitsSkipTheirCriticalStatesWithANote) {
       summary.critical_q_pa = stopped_after_peak ? nan : 2.0 * sigma3;
       summary.critical_void_ratio = stopped_after_peak ? nan : true_critical_void_ratio(20.0, 2.0 * sigma3);
       summary.critical_q_slope_pa = summary.critical_e_slope = stopped_after_peak ? nan : 0.0;
-      std::vector<SeriesRow> curve(3);
-      for (int row = 0; row < 3; ++row) {
+      summary.peak_axial_strain = 0.05;  // rows every 0.01; q peaks at 0.05, then holds 0.8 of it
+      std::vector<SeriesRow> curve(21);
+      for (int row = 0; row < 21; ++row) {
         curve[row].stage = static_cast<int>(StageId::shear);
-        curve[row].axial_strain = 0.05 * row;
-        curve[row].deviator_stress = summary.peak_q_pa * (row == 1 ? 1.0 : 0.5 * row);
+        curve[row].axial_strain = 0.01 * row;
+        curve[row].deviator_stress = summary.peak_q_pa * (row <= 5 ? row / 5.0 : 0.8);
       }
       NodeOutcome outcome;
       outcome.wall_seconds = 1.0;
@@ -262,7 +265,7 @@ TEST(EarlyStoppedCases, FitsSkipTheirCriticalStatesWithANote) {
   bool noted = false;
   for (const std::string& note : analysis.notes)
     if (note.find("critical_state_line loose") != std::string::npos &&
-        note.find("3 of 3 cases have no critical state") != std::string::npos)
+        note.find("3 of 3 cases have no valid critical state") != std::string::npos)
       noted = true;
   EXPECT_TRUE(noted) << "no note on the skipped critical states";
   fs::remove_all(folder);

@@ -33,6 +33,16 @@ const std::string kMinimalCase =
     "bond_strength = 20.0\n"           // line 3
     "confining_pressure_kpa = 300\n";  // line 4
 
+TEST(CaseFile, ThreeHundredSpheresShearTo15PercentButNotTo46) {
+  // The cell of 300 reference spheres at solid fraction 0.64 is cbrt(V_solid / 0.64) tall; the
+  // shear shortens it by exp(−εa); kLockedColumnHeight largest diameters (0.355 mm) is the floor.
+  const CaseDescription accepted =
+      parse_case_toml(kMinimalCase + "[fidelity]\nparticle_count = 300\nfinal_axial_strain = 0.15\n", "case.toml");
+  EXPECT_GE(smallest_cell_edge(accepted), kLockedColumnHeight * 0.355e-3);
+  const std::string refused = error_of(kMinimalCase + "[fidelity]\nparticle_count = 300\nfinal_axial_strain = 0.46\n");
+  EXPECT_NE(refused.find("a column of spheres locks"), std::string::npos) << refused;
+}
+
 TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
   const CaseDescription read = read_case_file(std::filesystem::path(TRIAX_SOURCE_DIR) / "studies/example-case.toml");
   // Expected values from docs/model.md#particles-and-material, #damping, #protocol and #reference-study, written out independently of the defaults.
@@ -255,6 +265,10 @@ INSTANTIATE_TEST_SUITE_P(
         Malformed{"too few particles for the whole shear",
                   with("[fidelity]\nparticle_count = 100\n"),
                   {"case.toml:6:", "fidelity.particle_count", "100", "use particle_count ≥", "final_axial_strain ≤"}},
+        Malformed{"too few particles for a shear that would lock a column",
+                  with("[fidelity]\nparticle_count = 300\n"),
+                  {"case.toml:6:", "fidelity.particle_count", "300", "locks across the cell", "below 3",
+                   "final_axial_strain ≤ 0.3"}},
         Malformed{"time step factor above the stability bound",
                   with("[fidelity]\ntime_step_factor = 0.6\n"),
                   {"case.toml:6:", "fidelity.time_step_factor", "0.6", "(0, 0.5]", "stability"}},
