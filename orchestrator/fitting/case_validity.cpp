@@ -43,11 +43,11 @@ void judge_peak(const CaseEvidence& e, double spike_at, std::vector<CaseWarning>
     return;
   }
   if (!e.curve.empty() && e.curve.back().axial_strain >= e.final_axial_strain - 1e-12 &&
-      e.peak_axial_strain >= e.curve.back().axial_strain - 0.5 * step) {
+      e.peak_axial_strain > e.curve.back().axial_strain - (kPeakMinimumRows - 0.5) * step) {
     out.push_back({"peak", "peak_at_end", true,
-                   fmt::format("q is largest at the shear's last row (εa = {:.3f}): q was still rising when the shear "
-                               "ended, so the peak is not located",
-                               e.peak_axial_strain)});
+                   fmt::format("q is largest at εa = {:.4f}, within the last {:g} recorded rows of a shear that ran to "
+                               "its final strain {:g}: q was still rising when it ended, so no peak is located",
+                               e.peak_axial_strain, kPeakMinimumRows - 1.0, e.final_axial_strain)});
   }
 }
 

@@ -75,12 +75,17 @@ def fits_section(db, study):
                            max(CASE WHEN parameter = 'phi_deg' THEN standard_error END),
                            max(CASE WHEN parameter = 'c_pa' THEN value END) / 1e3,
                            max(CASE WHEN parameter = 'c_pa' THEN standard_error END) / 1e3,
-                           max(r_squared), max(n)
+                           max(r_squared), max(n), coalesce(json_extract(details_json, '$.group'), ''),
+                           max(json_extract(details_json, '$.exact'))
                          FROM fits WHERE study = ? AND fit_kind = 'mohr_coulomb'
-                         GROUP BY density, bond_strength ORDER BY density, bond_strength""", (study,)).fetchall()
+                         GROUP BY density, bond_strength, 9 ORDER BY 9, density, bond_strength""",
+                      (study,)).fetchall()
     parts.append("<h3>Mohr–Coulomb envelopes per density and Γ (peak states)</h3>")
-    parts.append(table(["density", "Γ (J/m²)", "φ (°)", "± (°)", "c (kPa)", "± (kPa)", "R²", "n"],
-                       [(DENSITY_NAMES.get(r[0], r[0]),) + tuple(r[1:]) for r in rows]) if rows
+    parts.append("<p>c is the envelope's own intercept at this Γ (with its own φ); c′ below uses the density's "
+                 "average φ. A line through 2 pressures is exact: no R², no standard errors.</p>")
+    parts.append(table(["group", "density", "Γ (J/m²)", "φ (°)", "± (°)", "c (kPa)", "± (kPa)", "R²", "n"],
+                       [(r[8] or "all", DENSITY_NAMES.get(r[0], r[0])) + tuple(r[1:6]) +
+                        (r[6] if r[6] is not None else ("exact" if r[9] else None), r[7]) for r in rows]) if rows
                  else "<p>No Mohr–Coulomb fit stored (run <code>triax fit</code>).</p>")
     rows = db.execute("""SELECT f.density, p.value, p.standard_error, f.bond_strength, f.value / 1e3,
                                 f.standard_error / 1e3, f.n
@@ -159,6 +164,41 @@ def lab_section(path):
                   body))
 
 
+def case_warnings(db, study):
+    """key → [(source, affects, rule, invalidates, message)]: the run's warnings on the case or on the
+    preparation it started from, and this study's analysis verdicts (docs/database.md, case_warnings)."""
+    if not db.execute("SELECT 1 FROM sqlite_schema WHERE type = 'table' AND name = 'case_warnings'").fetchone():
+        return {}
+    found = {}
+    rows = db.execute("""SELECT n.key, w.source, w.affects, w.rule, w.invalidates, w.message
+                         FROM study_nodes m JOIN nodes n ON n.key = m.key
+                         JOIN case_warnings w ON (w.key = n.key OR w.key = n.depends_on)
+                              AND (w.study IS NULL OR w.study = m.study)
+                         WHERE m.study = ? AND n.kind = 'case'
+                         ORDER BY m.position, w.source DESC, w.affects""", (study,)).fetchall()
+    for key, *warning in rows:
+        found.setdefault(key, []).append(tuple(warning))
+    return found
+
+
+def refused(warnings, affects):
+    """The rules that refuse `affects`, or None when it is usable."""
+    rules = [w[2] for w in warnings if w[3] and w[1] == affects]
+    return "refused: " + ", ".join(rules) if rules else None
+
+
+def warnings_section(db, study, labels):
+    found = case_warnings(db, study)
+    if not found:
+        return "<h2>Warnings</h2><p>No case raised a warning, and the analysis refused nothing.</p>"
+    body = [(labels.get(key, key), source, affects, rule, "refused" if invalidates else "noted", message)
+            for key, warnings in found.items() for source, affects, rule, invalidates, message in warnings]
+    return ("<h2>Warnings</h2><p>What each case's run raised and what the analysis refused "
+            "(docs/analysis.md, Validity). A refused quantity is in no fit and no figure's fitted line; "
+            "the results table above marks it.</p>" +
+            table(["case", "source", "affects", "rule", "verdict", "message"], body))
+
+
 def cases_section(db, study):
     rows = db.execute("""SELECT n.label, n.status, c.density, c.confining_pressure_pa / 1e3, c.bond_strength_j_m2,
                                 c.seed, c.particle_count, c.fidelity, c.shear_strain_rate,
@@ -169,11 +209,20 @@ def cases_section(db, study):
                          FROM study_nodes m JOIN nodes n USING (key) LEFT JOIN cases c USING (key)
                          LEFT JOIN case_summaries s USING (key)
                          WHERE m.study = ? AND n.kind = 'case' ORDER BY m.position""", (study,)).fetchall()
+    warnings = case_warnings(db, study)
+
+    def judged(row):
+        w = warnings.get(row[24], [])
+        peak, critical = refused(w, "peak"), refused(w, "critical_state")
+        noted = "; ".join(f"{rule} ({affects})" for source, affects, rule, invalidates, message in w
+                          if not invalidates)
+        return (row[0], row[1], DENSITY_NAMES.get(row[2], row[2]), row[3], row[4], row[9], row[10], row[11], row[12],
+                row[13], row[14], peak or "yes", row[15], row[16], row[17], critical or "yes", noted or None)
+
     results = table(["case", "status", "density", "σc (kPa)", "Γ (J/m²)", "e start of shear", "bonds made",
-                     "broken before peak", "after peak", "peak q (kPa)", "εa at peak", "critical p′ (kPa)",
-                     "critical q (kPa)", "critical e"],
-                    [(r[0], r[1], DENSITY_NAMES.get(r[2], r[2]), r[3], r[4], r[9], r[10], r[11], r[12], r[13], r[14],
-                      r[15], r[16], r[17]) for r in rows])
+                     "broken before peak", "after peak", "peak q (kPa)", "εa at peak", "peak used?",
+                     "critical p′ (kPa)", "critical q (kPa)", "critical e", "critical state used?", "warnings"],
+                    [judged(r) for r in rows])
     provenance = table(["case", "seed", "particles", "fidelity", "ε̇ (1/s)", "wall (s)", "code version", "build",
                         "host", "started (UTC)", "finished (UTC)", "cache key", "failure"],
                        [(r[0], r[5], r[6], r[7], r[8], r[18], r[19], r[20], r[21], r[22], r[23], r[24][:16] + "…",
@@ -181,7 +230,10 @@ def cases_section(db, study):
     preparations = db.execute("""SELECT n.label, n.status, n.wall_seconds, n.finished_at FROM study_nodes m
                                  JOIN nodes n USING (key) WHERE m.study = ? AND n.kind = 'preparation'
                                  ORDER BY m.position""", (study,)).fetchall()
-    return ("<h2>Cases: results</h2>" + results + "<h2>Cases: provenance</h2>" + provenance +
+    labels = {r[24]: r[0] for r in rows}
+    return ("<h2>Cases: results</h2><p>As measured; a peak or critical state the analysis refused is marked "
+            "<em>refused</em> with its rule.</p>" + results + warnings_section(db, study, labels) +
+            "<h2>Cases: provenance</h2>" + provenance +
             "<h3>Shared preparations</h3>" + table(["preparation", "status", "wall (s)", "finished (UTC)"], preparations))
 
 

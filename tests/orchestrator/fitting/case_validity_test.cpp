@@ -119,6 +119,10 @@ TEST(CaseValidity, StillRisingAtTheEndIsNoPeak) {
   e.peak_axial_strain = e.curve.back().axial_strain;
   e.peak_q_pa = e.curve.back().q_pa;
   EXPECT_EQ(rule_for(judge_case(e), "peak"), "peak_at_end");
+  e.peak_axial_strain = e.curve[e.curve.size() - 2].axial_strain;  // one row before the end: still rising
+  EXPECT_EQ(rule_for(judge_case(e), "peak"), "peak_at_end");
+  e.peak_axial_strain = e.curve[e.curve.size() - 4].axial_strain;  // 3 rows before: located
+  EXPECT_EQ(rule_for(judge_case(e), "peak"), "");
 }
 
 }  // namespace
