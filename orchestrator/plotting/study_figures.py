@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 DENSITY_NAMES = {"loose": "loose", "medium_dense": "medium dense", "pooled": "both densities"}
 DENSITY_MARKERS = {"loose": "o", "medium_dense": "s", "pooled": "D"}
-DENSITY_COLOURS = {"loose": "C0", "medium_dense": "C1", "pooled": "C2"}
+DENSITY_COLOURS = {"loose": "#1f5fa8", "medium_dense": "#c0392b", "pooled": "#2d7d46"}
 
 plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 150,
                      "svg.fonttype": "none"})
@@ -69,29 +69,73 @@ def finished_cases(db, study):
            WHERE m.study = ? AND n.kind = 'case' AND n.status = 'done' ORDER BY m.position""",
         (study,)).fetchall()
     db.row_factory = None
-    return [dict(r) for r in rows]
+    cases = [dict(r) for r in rows]
+    groups = case_groups(db, study, cases)
+    refused = refused_quantities(db, study)
+    for c in cases:
+        c["group"] = groups.get(c["key"], "")
+        c["peak_refused"] = refused.get((c["key"], "peak"))
+        c["critical_refused"] = refused.get((c["key"], "critical_state"))
+    return cases
+
+
+def canonical_parameters(parameters_json):
+    """The key=value lines of a node's canonical text (psd lines joined), as the analysis reads them."""
+    text = json.loads(parameters_json or "{}").get("canonical", "")
+    values = {}
+    for line in text.splitlines():
+        key, sep, value = line.partition("=")
+        if sep:
+            values[key] = values[key] + "," + value if key in values else value
+    return values
+
+
+def case_groups(db, study, cases):
+    """key → the values of the parameters that vary within a density besides Γ and σc ("" when none):
+    the groups the analysis fits separately (docs/analysis.md, Groups)."""
+    parameters = {}
+    for key, text in db.execute("""SELECT n.key, n.parameters_json FROM study_nodes m JOIN nodes n USING (key)
+                                   WHERE m.study = ? AND n.kind = 'case'""", (study,)):
+        parameters[key] = canonical_parameters(text)
+    seen = {}
+    for c in cases:
+        for name, value in parameters.get(c["key"], {}).items():
+            seen.setdefault(name, {}).setdefault(c["density"], set()).add(value)
+    axes = sorted(name for name, by_density in seen.items()
+                  if name not in ("bond_strength", "confining_pressure", "density")
+                  and any(len(values) > 1 for values in by_density.values()))
+    return {key: ", ".join(f"{a}={values.get(a, '?')}" for a in axes) for key, values in parameters.items()}
+
+
+def refused_quantities(db, study):
+    """(key, affects) → the rules of docs/analysis.md (Validity) that refused it."""
+    if not db.execute("SELECT 1 FROM sqlite_schema WHERE type = 'table' AND name = 'case_warnings'").fetchone():
+        return {}
+    out = {}
+    for key, affects, rule in db.execute("""SELECT key, affects, rule FROM case_warnings
+                                            WHERE study = ? AND invalidates = 1""", (study,)):
+        out[(key, affects)] = (out[(key, affects)] + ", " if (key, affects) in out else "") + rule
+    return out
 
 
 def curve(db, key):
-    rows = db.execute("""SELECT axial_strain, volumetric_strain, q_pa, bonds_intact, contacts
+    rows = db.execute("""SELECT axial_strain, volumetric_strain, q_pa, bonds_intact, contacts, p_pa, void_ratio
                          FROM case_curves WHERE key = ? ORDER BY row""", (key,)).fetchall()
     if not rows:
         return None
     a = np.array(rows, dtype=float)
     return {"axial_strain": a[:, 0], "volumetric_strain": a[:, 1], "q": a[:, 2], "bonds": a[:, 3],
-            "contacts": a[:, 4]}
+            "contacts": a[:, 4], "p": a[:, 5], "void_ratio": a[:, 6]}
 
 
-def fit_value(db, study, kind, density, gamma, parameter):
-    """(value, standard_error) of one stored fit, or None."""
-    if gamma is None:
-        row = db.execute("""SELECT value, standard_error FROM fits WHERE study = ? AND fit_kind = ? AND density = ?
-                            AND bond_strength IS NULL AND parameter = ?""", (study, kind, density, parameter)).fetchone()
-    else:
-        row = db.execute("""SELECT value, standard_error FROM fits WHERE study = ? AND fit_kind = ? AND density = ?
-                            AND abs(bond_strength - ?) < 1e-9 AND parameter = ?""",
-                         (study, kind, density, gamma, parameter)).fetchone()
-    return None if row is None or row[0] is None else (row[0], row[1])
+def fit_value(db, study, kind, density, gamma, parameter, group=""):
+    """(value, standard_error, exact) of one stored fit of the group, or None."""
+    where = "bond_strength IS NULL" if gamma is None else "abs(bond_strength - ?) < 1e-9"
+    arguments = (study, kind, density) + (() if gamma is None else (gamma,)) + (parameter, group)
+    row = db.execute(f"""SELECT value, standard_error, coalesce(json_extract(details_json, '$.exact'), 0) FROM fits
+                         WHERE study = ? AND fit_kind = ? AND density = ? AND {where} AND parameter = ?
+                         AND coalesce(json_extract(details_json, '$.group'), '') = ?""", arguments).fetchone()
+    return None if row is None or row[0] is None else (row[0], row[1], bool(row[2]))
 
 
 def correlations(db, study, kind, density):
@@ -118,13 +162,26 @@ def evaluate_correlation(form, k, gamma):
 def correlation_label(c):
     aicc = c["quality"].get("aicc")
     r2 = c["quality"].get("r_squared")
+    n = c["quality"].get("n")
+    coefficients = [k for k in c["coefficients"] if k != "value_unit" and not k.endswith("_standard_error")]
     text = c["form"].replace("_", " ")
     details = []
     if aicc is not None:
         details.append(f"AICc {aicc:.1f}")
-    if r2 is not None:
+    if n is not None and n <= len(coefficients):
+        details.append(f"exact through {n} points")  # R² = 1 by construction, not a measure of fit
+    elif r2 is not None:
         details.append(f"R² {r2:.3f}")
     return text + (f" ({', '.join(details)})" if details else "") + (" — chosen" if c["chosen"] else "")
+
+
+def log_axis_with_ticks(axis):
+    """A log axis labelled with plain numbers at 1, 2, 5 × 10ⁿ (a short range has no decade inside)."""
+    axis.axes.set_xscale("log") if axis is axis.axes.xaxis else axis.axes.set_yscale("log")
+    axis.set_major_locator(matplotlib.ticker.LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_locator(matplotlib.ticker.LogLocator(base=10.0, subs=np.arange(1.0, 10.0)))
+    axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
 
 
 def nearest(values, target):
@@ -152,11 +209,13 @@ def ordered_colours(values, cmap_name, top):
 
 
 def gamma_colours(gammas):
-    return ordered_colours(gammas, "viridis", 0.9)
+    # viridis up to its green: the yellow end is unreadable on white
+    return ordered_colours(gammas, "viridis", 0.72)
 
 
 def pressure_colours(pressures):
-    return ordered_colours(pressures, "plasma", 0.85)
+    # plasma up to its orange, for the same reason
+    return ordered_colours(pressures, "plasma", 0.72)
 
 
 # ---- figures --------------------------------------------------------------------------------------
@@ -181,47 +240,74 @@ def shear_curves(db, cases, density, vary, fixed_value, out_dir):
     drawn = [(c, k) for c, k in drawn if k is not None]
     if len(drawn) < 2:
         raise NotDrawable(f"fewer than 2 finished cases with curves for {title}")
-    fig, axes = plt.subplots(2, 2, figsize=(7.2, 5.6), sharex=True, constrained_layout=True)
-    for c, k in drawn:
-        style = {"color": colour_of(c), "label": label_of(c), "lw": 1.2}
-        axes[0, 0].plot(k["axial_strain"], k["q"] / 1e3, **style)
-        axes[0, 1].plot(k["axial_strain"], k["volumetric_strain"], **style)
-        axes[1, 0].plot(k["axial_strain"], k["bonds"], **style)
-        axes[1, 1].plot(k["axial_strain"], k["contacts"], **style)
-    axes[0, 0].set_ylabel("deviator stress q (kPa)")
-    axes[0, 1].set_ylabel("volumetric strain εv (contraction +)")
-    axes[1, 0].set_ylabel("intact bonds")
-    axes[1, 1].set_ylabel("contacts")
-    for ax in axes[1]:
-        ax.set_xlabel("axial strain εa")
-    axes[0, 0].legend(fontsize=7)
+    bonded = any(np.nanmax(k["bonds"]) > 0 for _, k in drawn)
+    panels = [("q", "deviator stress q (kPa)", lambda k: k["q"] / 1e3),
+              ("ratio", "stress ratio q/p′", lambda k: k["q"] / k["p"]),
+              ("ev", "volumetric strain εv (%, contraction +)", lambda k: 100.0 * k["volumetric_strain"]),
+              ("e", "void ratio e", lambda k: k["void_ratio"]),
+              ("contacts", "contacts", lambda k: k["contacts"])]
+    if bonded:  # an uncemented sample has no bonds: no empty panel for them
+        panels.insert(4, ("bonds", "intact bonds", lambda k: k["bonds"]))
+    fig, axes = plt.subplots(2, 3, figsize=(10.0, 5.8), sharex=True, constrained_layout=True)
+    flat = axes.flatten()
+    for ax, (panel, ylabel, value) in zip(flat, panels):
+        for c, k in drawn:
+            if panel == "bonds" and not np.nanmax(k["bonds"]) > 0:
+                continue  # an uncemented case has no bonds to draw
+            ax.plot(100.0 * k["axial_strain"], value(k), color=colour_of(c), label=label_of(c), lw=1.2)
+        ax.set_ylabel(ylabel)
+    for ax in flat[len(panels):]:
+        ax.remove()
+    for index, ax in enumerate(flat[:len(panels)]):
+        if index + 3 >= len(panels):  # no panel below it
+            ax.set_xlabel("axial strain εa (%)")
+            ax.tick_params(labelbottom=True)
+    flat[0].legend(fontsize=7)
     fig.suptitle(title)
     name = f"shear-{density}-" + (f"p{fixed_value / 1e3:g}-by-gamma" if vary == "gamma" else f"G{fixed_value:g}-by-pressure")
-    return save(fig, out_dir, name), title + ": q, εv, intact bonds and contacts against εa."
+    return save(fig, out_dir, name), title + (": q, q/p′, εv, e, " + ("intact bonds, " if bonded else "") +
+                                              "contacts against εa (uncemented samples have no bonds panel).")
 
 
 def mohr_coulomb(db, study, cases, density, out_dir):
-    """Peak states in the s–t plane with the fitted envelope t = c cos φ + s sin φ per Γ."""
+    """Peak states in the s–t plane with the fitted envelope t = c cos φ + s sin φ per Γ (and group);
+    refused peaks (docs/analysis.md, Validity) drawn as crosses, in no envelope."""
     mine = [c for c in cases if c["density"] == density and c["peak_sigma1_pa"] is not None]
     if not mine:
         raise NotDrawable(f"no peak states for the {DENSITY_NAMES[density]} samples")
-    colours = gamma_colours([c["bond_strength_j_m2"] for c in mine])
-    fig, ax = plt.subplots(figsize=(5.6, 4.4), constrained_layout=True)
+    series = sorted({(c["group"], c["bond_strength_j_m2"]) for c in mine})
+    colours = dict(zip(series, ordered_colours(range(len(series)), "viridis", 0.72).values()))
+    fig, ax = plt.subplots(figsize=(6.4, 4.6), constrained_layout=True)
     s_max = 0.0
-    for gamma in sorted(colours):
-        points = [c for c in mine if c["bond_strength_j_m2"] == gamma]
-        s = np.array([(c["peak_sigma1_pa"] + c["peak_sigma3_pa"]) / 2e3 for c in points])
-        t = np.array([(c["peak_sigma1_pa"] - c["peak_sigma3_pa"]) / 2e3 for c in points])
-        s_max = max(s_max, s.max())
-        phi = fit_value(db, study, "mohr_coulomb", density, gamma, "phi_deg")
-        cohesion = fit_value(db, study, "mohr_coulomb", density, gamma, "c_pa")
-        label = f"Γ = {gamma:g} J/m²"
+    any_refused = False
+    for group, gamma in series:
+        points = [c for c in mine if c["bond_strength_j_m2"] == gamma and c["group"] == group]
+        colour = colours[(group, gamma)]
+        used = [c for c in points if not c["peak_refused"]]
+        refused = [c for c in points if c["peak_refused"]]
+        s_of = lambda sel: np.array([(c["peak_sigma1_pa"] + c["peak_sigma3_pa"]) / 2e3 for c in sel])  # noqa: E731
+        t_of = lambda sel: np.array([(c["peak_sigma1_pa"] - c["peak_sigma3_pa"]) / 2e3 for c in sel])  # noqa: E731
+        s_max = max(s_max, s_of(points).max())
+        phi = fit_value(db, study, "mohr_coulomb", density, gamma, "phi_deg", group)
+        cohesion = fit_value(db, study, "mohr_coulomb", density, gamma, "c_pa", group)
+        label = f"Γ = {gamma:g} J/m²" + (f" [{group}]" if group else "")
         if phi and cohesion:
-            label += f": φ = {phi[0]:.1f}°, c = {cohesion[0] / 1e3:.1f} kPa"
-            line_s = np.linspace(0.0, 1.1 * s.max(), 50)
+            # c as in the table's Mohr–Coulomb row: this envelope's own intercept (not c′ at the density's φ)
+            label += f": φ = {phi[0]:.1f}°, c = {cohesion[0] / 1e3:.1f} kPa" + (" (exact, 2 points)" if phi[2] else "")
+            line_s = np.linspace(0.0, 1.1 * s_of(points).max(), 50)
             rad = math.radians(phi[0])
-            ax.plot(line_s, cohesion[0] / 1e3 * math.cos(rad) + line_s * math.sin(rad), color=colours[gamma], lw=1)
-        ax.plot(s, t, DENSITY_MARKERS[density], color=colours[gamma], label=label, ms=5)
+            ax.plot(line_s, cohesion[0] / 1e3 * math.cos(rad) + line_s * math.sin(rad), color=colour, lw=1)
+        elif used:
+            label += ": no envelope (fewer than 2 valid peaks)"
+        if used:
+            ax.plot(s_of(used), t_of(used), DENSITY_MARKERS[density], color=colour, label=label, ms=5)
+        else:
+            ax.plot([], [], DENSITY_MARKERS[density], color=colour, label=label + ": every peak refused")
+        if refused:
+            any_refused = True
+            ax.plot(s_of(refused), t_of(refused), "x", color=colour, ms=7)
+    if any_refused:
+        ax.plot([], [], "x", color="0.3", label="peak refused by the validity rules (not fitted)")
     ax.set_xlim(0.0, 1.1 * s_max)
     ax.set_ylim(bottom=0.0)
     ax.set_xlabel("s = (σ1 + σ3)/2 at the peak (kPa)")
@@ -230,7 +316,8 @@ def mohr_coulomb(db, study, cases, density, out_dir):
     title = f"Mohr–Coulomb envelopes, {DENSITY_NAMES[density]} samples"
     ax.set_title(title)
     return save(fig, out_dir, f"mohr-coulomb-{density}"), (
-        title + ": peak states (points) and the least-squares envelope per Γ (lines).")
+        title + ": peak states (points; crosses: refused, docs/analysis.md) and the least-squares envelope per Γ "
+        "(lines); c is each envelope's own intercept, as in the report's Mohr–Coulomb table.")
 
 
 def cohesion_vs_gamma(db, study, densities, lab_rows, out_dir):
@@ -282,9 +369,11 @@ def cohesion_vs_gamma(db, study, densities, lab_rows, out_dir):
 
 
 def critical_state_lines(db, study, cases, out_dir):
-    mine = [c for c in cases if c["critical_p_pa"] is not None and c["critical_void_ratio"] is not None]
+    mine = [c for c in cases if c["critical_p_pa"] is not None and c["critical_void_ratio"] is not None
+            and not c["critical_refused"]]
     if len(mine) < 2:
-        raise NotDrawable("fewer than 2 critical states: the study must ask for them and shear far enough")
+        raise NotDrawable("fewer than 2 valid critical states (docs/analysis.md, Validity): the study must ask for "
+                          "them, shear to its final strain, and end stationary without a spike")
     colours = gamma_colours([c["bond_strength_j_m2"] for c in mine])
     fig, ax = plt.subplots(figsize=(5.6, 4.4), constrained_layout=True)
     for gamma in sorted(colours):
@@ -299,8 +388,10 @@ def critical_state_lines(db, study, cases, out_dir):
         if e1 and lam:
             p = np.geomspace(min(c["critical_p_pa"] for c in points) / 1.3e3, max(c["critical_p_pa"] for c in points) * 1.3 / 1e3, 50)
             ax.plot(p, e1[0] - lam[0] * np.log(p), color=colours[gamma], lw=1,
-                    label=f"Γ = {gamma:g} J/m²: e1 = {e1[0]:.3f}, λ = {lam[0]:.4f}")
-    ax.set_xscale("log")
+                    label=f"Γ = {gamma:g} J/m²: e1 = {e1[0]:.3f}, λ = {lam[0]:.4f}" + (" (exact, 2 points)" if e1[2] else ""))
+        else:
+            ax.plot([], [], "-", color=colours[gamma], label=f"Γ = {gamma:g} J/m²: no line fitted to both densities")
+    log_axis_with_ticks(ax.xaxis)
     ax.set_xlabel("mean effective stress p′ at the critical state (kPa, log scale)")
     ax.set_ylabel("void ratio e")
     ax.plot([], [], "o", color="0.3", mfc="none", label="loose")
@@ -482,6 +573,12 @@ def make_figures(db_path, out_dir, study=None, sigma_c=None, gamma=None, lab_csv
     densities = [d for d in ("loose", "medium_dense") if any(c["density"] == d for c in cases)]
     pressures = [c["confining_pressure_pa"] for c in cases]
     gammas = [c["bond_strength_j_m2"] for c in cases]
+    if sigma_c is not None and not any(abs(p - sigma_c) <= 1e-9 * sigma_c for p in pressures):
+        raise SystemExit(f"--sigma-c {sigma_c / 1e3:g} kPa: the study has no finished case at that confining pressure "
+                         f"(it has {', '.join(f'{p / 1e3:g}' for p in sorted(set(pressures)))} kPa)")
+    if gamma is not None and not any(abs(g - gamma) <= 1e-9 * max(gamma, 1.0) for g in gammas):
+        raise SystemExit(f"--gamma {gamma:g} J/m²: the study has no finished case at that bond strength "
+                         f"(it has {', '.join(f'{g:g}' for g in sorted(set(gammas)))} J/m²)")
     sigma_c = nearest(pressures, sigma_c if sigma_c is not None else 300e3)
     bonded = [g for g in gammas if g > 0] or gammas
     gamma = nearest(bonded, gamma if gamma is not None else 20.0)

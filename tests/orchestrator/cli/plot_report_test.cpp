@@ -115,6 +115,12 @@ TEST_F(PlotAndReport, BadInputsGetAClearMessage) {
   const Outcome pressure = run(triax + " plot '" + database().string() + "' --sigma-c -5", folder_ / "bad3.log");
   EXPECT_NE(pressure.status, 0);
   EXPECT_NE(pressure.output.find("--sigma-c"), std::string::npos) << pressure.output;
+  // A σc the study does not have (it has 100 and 300 kPa) is refused, not replaced by the nearest.
+  const Outcome unknown = run(triax + " plot '" + database().string() + "' --sigma-c 200", folder_ / "bad4.log");
+  EXPECT_NE(unknown.status, 0);
+  EXPECT_NE(unknown.output.find("no finished case at that confining pressure (it has 100, 300 kPa)"),
+            std::string::npos)
+      << unknown.output;
 }
 
 }  // namespace
