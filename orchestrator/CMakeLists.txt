@@ -23,6 +23,7 @@ add_library(orchestrator
   cluster/submission.cpp
   format/duration_text.cpp
   format/json_writer.cpp
+  fitting/case_validity.cpp
   fitting/fidelity_trade.cpp
   fitting/fits.cpp
   fitting/study_analysis.cpp
