@@ -141,6 +141,13 @@ struct BreakState {
 struct CaseFile {
   CaseFile(std::filesystem::path path_, std::size_t rows_per_write_)
       : path(std::move(path_)), ctx(path.string()), rows_per_write(std::max<std::size_t>(rows_per_write_, 1)) {}
+  CaseFile(const CaseFile&) = delete;
+  CaseFile& operator=(const CaseFile&) = delete;
+  /// A file that no longer flushes (a full disk) is closed into memory, so that its handles close
+  /// and HDF5 lets go of it; the file on disk keeps its last flush, and a resumed run checks it.
+  ~CaseFile() {
+    if (file) hdf5::divert_if_unwritable(file.get());
+  }
 
   std::filesystem::path path;
   hdf5::Context ctx;

@@ -1,5 +1,8 @@
 #include "engine/io/hdf5_support.h"
 
+#include <sys/mman.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <filesystem>
 #include <numeric>
@@ -14,8 +17,20 @@ herr_t keep_innermost_error(unsigned depth, const H5E_error2_t* error, void* rea
   auto& reason = *static_cast<std::string*>(reason_out);
   char minor[160] = "";
   H5Eget_msg(error->min_num, nullptr, minor, sizeof minor);
-  reason = fmt::format("{}: {}{}{}", error->func_name, error->desc != nullptr ? error->desc : "",
-                       minor[0] != '\0' ? "; " : "", minor);
+  std::string description = error->desc != nullptr ? error->desc : "";
+  // The file drivers describe a failed system call at length (time, descriptor, buffer, offsets);
+  // its error message is what a person needs.
+  constexpr std::string_view system_message = "error message = '";
+  if (const std::size_t at = description.find(system_message); at != std::string::npos) {
+    const std::size_t begin = at + system_message.size();
+    const std::size_t end = description.find('\'', begin);
+    const std::size_t errno_at = description.find("errno = ");
+    const std::string number =
+        errno_at == std::string::npos ? "" : description.substr(errno_at + 8, description.find(',', errno_at) - errno_at - 8);
+    description = fmt::format("{}{}", description.substr(begin, end == std::string::npos ? end : end - begin),
+                              number.empty() ? "" : fmt::format(" (errno {})", number));
+  }
+  reason = fmt::format("{}: {}{}{}", error->func_name, description, minor[0] != '\0' ? "; " : "", minor);
   return 0;
 }
 
@@ -102,6 +117,10 @@ std::mutex& library_mutex() {
 }
 
 Lock::Lock() : lock_(library_mutex()) {
+  // HDF5's exit handler would close files left open after a failure, where a second failure
+  // crashes it; every file is closed explicitly instead (divert_if_unwritable).
+  static const bool no_exit_handler = [] { return H5dont_atexit() >= 0; }();
+  (void)no_exit_handler;
   H5Eget_auto2(H5E_DEFAULT, &saved_printer_, &saved_printer_data_);
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   H5Eclear2(H5E_DEFAULT);
@@ -140,6 +159,19 @@ Handle open_file_for_writing(const Context& ctx) {
 
 void flush_file(const Context& ctx, hid_t file) {
   ctx.check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot flush the file");
+}
+
+bool divert_if_unwritable(hid_t file) {
+  if (H5Fflush(file, H5F_SCOPE_GLOBAL) >= 0) return false;
+  H5Eclear2(H5E_DEFAULT);
+  void* handle = nullptr;
+  if (H5Fget_vfd_handle(file, H5P_DEFAULT, &handle) < 0 || handle == nullptr) return false;
+  const int descriptor = *static_cast<int*>(handle);
+  const int discard = ::memfd_create("triax-unwritable-hdf5", MFD_CLOEXEC);
+  if (discard < 0) return false;
+  const bool diverted = ::dup2(discard, descriptor) >= 0;
+  ::close(discard);
+  return diverted;
 }
 
 bool link_exists(const Context& ctx, hid_t parent, const std::string& name) {

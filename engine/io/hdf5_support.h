@@ -99,6 +99,12 @@ Handle create_file(const Context& ctx, bool overwrite);
 Handle open_file_for_writing(const Context& ctx);
 /// Pushes everything HDF5 buffers to the operating system, so a killed process leaves it readable.
 void flush_file(const Context& ctx, hid_t file);
+/// For an open file whose buffers cannot reach the disk any more (ENOSPC, EIO, a removed device):
+/// true after pointing its descriptor at an anonymous in-memory file, so that closing it (which
+/// writes what HDF5 still buffers) succeeds and releases it. Without this, the failed close leaves
+/// the file in HDF5's tables and the library's exit handler crashes on it. The file on disk keeps
+/// what its last successful flush wrote. False, changing nothing, when the file still flushes.
+bool divert_if_unwritable(hid_t file);
 
 bool link_exists(const Context& ctx, hid_t parent, const std::string& name);
 Handle create_group(const Context& ctx, hid_t parent, const std::string& name);

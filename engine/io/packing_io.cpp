@@ -1,6 +1,7 @@
 #include "engine/io/packing_io.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cctype>
 #include <fstream>
@@ -65,16 +66,46 @@ std::vector<double> leading_numbers(const std::string& row, std::size_t count, c
   return numbers;
 }
 
+/// Two spheres at one centre (modulo the periodic cell) have no contact normal: every quantity
+/// computed from their contact would be NaN. Refused, naming both.
+void check_distinct_centres(const Packing& p, const std::filesystem::path& path) {
+  std::vector<std::pair<std::array<double, 3>, std::size_t>> centres(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      const double wrapped = std::fmod(p.positions[i][k], p.cell_edges[k]);
+      centres[i].first[k] = wrapped < 0.0 ? wrapped + p.cell_edges[k] : wrapped;
+    }
+    centres[i].second = i;
+  }
+  std::sort(centres.begin(), centres.end());
+  for (std::size_t k = 1; k < centres.size(); ++k)
+    if (centres[k].first == centres[k - 1].first) {
+      const std::size_t i = std::min(centres[k].second, centres[k - 1].second);
+      const std::size_t j = std::max(centres[k].second, centres[k - 1].second);
+      throw PackingFileError(fmt::format(
+          "{}: particles {} and {} have the same centre ({:.17g}, {:.17g}, {:.17g}) m{}; the spheres of a packing "
+          "must have distinct centres (their contact would have no direction)",
+          path.string(), i + 1, j + 1, p.positions[j].x, p.positions[j].y, p.positions[j].z,
+          p.positions[i] == p.positions[j] ? "" : " modulo the periodic cell"));
+    }
+}
+
 void check_packing(const Packing& p, const std::filesystem::path& path) {
   for (int k = 0; k < 3; ++k)
-    if (!(p.cell_edges[k] > 0.0))
-      throw PackingFileError(fmt::format("{}: cell edge {} is {} m; it must be positive", path.string(),
+    if (!(p.cell_edges[k] > 0.0) || !std::isfinite(p.cell_edges[k]))
+      throw PackingFileError(fmt::format("{}: cell edge {} is {} m; it must be positive and finite", path.string(),
                                          "xyz"[k], p.cell_edges[k]));
   if (p.size() == 0) throw PackingFileError(fmt::format("{}: no particles", path.string()));
-  for (std::size_t i = 0; i < p.size(); ++i)
-    if (!(p.radii[i] > 0.0))
-      throw PackingFileError(fmt::format("{}: particle {} has radius {} m; it must be positive",
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (!(p.radii[i] > 0.0) || !std::isfinite(p.radii[i]))
+      throw PackingFileError(fmt::format("{}: particle {} has radius {} m; it must be positive and finite",
                                          path.string(), i + 1, p.radii[i]));
+    for (int k = 0; k < 3; ++k)
+      if (!std::isfinite(p.positions[i][k]))
+        throw PackingFileError(fmt::format("{}: particle {} has {} = {} m; coordinates must be finite", path.string(),
+                                           i + 1, "xyz"[k], p.positions[i][k]));
+  }
+  check_distinct_centres(p, path);
 }
 
 }  // namespace

@@ -262,6 +262,12 @@ int contact_curve_command(const Arguments& args) {
       drive(law, effective_radius(radius1, radius2),
             effective_mass(material.sphere_mass(radius1), material.sphere_mass(radius2)), start_bonded, path);
 
+  // Radii or overlaps beyond double precision (1e300 m): an error, never a row of inf or nan.
+  for (const CurveRow& row : rows)
+    if (!std::isfinite(row.normal_force) || !std::isfinite(row.tangential_force))
+      throw UsageError(fmt::format("the contact force at overlap {} m is not finite (normal {}, tangential {}): the "
+                                   "radii, moduli or overlaps are beyond what double precision represents",
+                                   row.point.overlap, row.normal_force, row.tangential_force));
   const std::optional<std::string> out = options.value("out");
   const std::optional<std::string> png = options.value("plot");
   const std::string csv = csv_text(rows);

@@ -1,5 +1,8 @@
 // `triax inspect PACKING [--json]`: the static state of a packing, with Hertz forces from the
 // overlaps (no tangential history).
+#include <cmath>
+#include <stdexcept>
+
 #include <fmt/format.h>
 
 #include "engine/contact/hertz_mindlin.h"
@@ -30,6 +33,14 @@ int inspect_command(const Arguments& args) {
                                        config);
   const Observables o = observe(scene, material);
   const auto& s = o.stress;
+  // A result that is not a number is an error, never printed as one (nor as invalid JSON).
+  for (const double value : {s(0, 0), s(0, 1), s(0, 2), s(1, 0), s(1, 1), s(1, 2), s(2, 0), s(2, 1), s(2, 2),
+                             o.mean_stress, o.deviator_stress, o.void_ratio, o.coordination, o.mechanical_coordination,
+                             o.unbalanced_force_ratio})
+    if (!std::isfinite(value))
+      throw std::runtime_error(fmt::format("{}: the static state is not finite (a stress of {}): overlaps or radii "
+                                           "beyond the range of double precision",
+                                           options.positionals()[0], value));
   if (options.flag("json")) {
     fmt::print(
         "{{\"particles\": {}, \"cell_edges_m\": [{:.17g}, {:.17g}, {:.17g}], \"stress_pa\": [[{:.17g}, {:.17g}, "

@@ -233,6 +233,23 @@ TEST(PackingIo, CsvErrorsNameFileAndLine) {
   EXPECT_NE(bad_radius.find(scratch_path("bad_radius.csv")), std::string::npos) << bad_radius;
 }
 
+TEST(PackingIo, CoincidentCentresAndNonFiniteNumbersAreRefused) {
+  // Two spheres at one centre have no contact direction: every stress of theirs would be NaN.
+  const std::string same = read_error(
+      "same_centre.csv", "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4,3e-4,1e-4\n5e-4,5e-4,5e-4,1e-4\n"
+                         "1e-4,2e-4,3e-4,2e-4\n");
+  EXPECT_NE(same.find("particles 1 and 3 have the same centre"), std::string::npos) << same;
+  // The same centre through the periodic cell: x = 1e-4 + Lx.
+  const std::string image = read_error(
+      "image_centre.csv", "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n0.25e-3,2.5e-4,5e-4,1e-4\n1.25e-3,2.5e-4,5e-4,1e-4\n");
+  EXPECT_NE(image.find("particles 1 and 2 have the same centre"), std::string::npos) << image;
+  EXPECT_NE(image.find("modulo the periodic cell"), std::string::npos) << image;
+  const std::string infinite = read_error("inf.csv", "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\ninf,2e-4,3e-4,1e-4\n");
+  EXPECT_NE(infinite.find("coordinates must be finite"), std::string::npos) << infinite;
+  const std::string huge_cell = read_error("inf_cell.csv", "# cell inf 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4,3e-4,1e-4\n");
+  EXPECT_NE(huge_cell.find("positive and finite"), std::string::npos) << huge_cell;
+}
+
 std::string lammps_file(const std::string& atoms_line, const std::string& box_z, const std::string& second_atom) {
   return "LAMMPS data file\n\n" + atoms_line + "\n1 atom types\n\n0 1e-3 xlo xhi\n0 1e-3 ylo yhi\n" + box_z +
          "\n\nAtoms # sphere\n\n1 1 2e-4 2605 1e-4 2e-4 3e-4 0 0 0\n" + second_atom + "\n";
