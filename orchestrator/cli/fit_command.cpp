@@ -25,7 +25,9 @@ int fit_command(const Arguments& args) {
   }
   const std::filesystem::path db = options.positionals()[0];
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {}", db.string()));
-  ResultsStore store = ResultsStore::open(db);
+  StoreOptions store_options;
+  store_options.create_schema = false;  // a file that is not a results database stays as it is
+  ResultsStore store = ResultsStore::open(db, store_options);
   std::vector<std::string> studies = fitting::studies_in(store);
   if (options.value("study")) {
     if (std::find(studies.begin(), studies.end(), *options.value("study")) == studies.end())

@@ -9,6 +9,7 @@
 
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
+#include "orchestrator/store/results_store.h"
 #include "orchestrator/cli/plotting_scripts.h"
 
 namespace triax::cli {
@@ -62,6 +63,7 @@ std::filesystem::path beside(const std::filesystem::path& db, const std::string&
 std::filesystem::path existing_database(const OptionReader& options) {
   const std::filesystem::path db = options.positionals()[0];
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {}", db.string()));
+  ResultsStore::open_read_only(db).verify();  // a damaged file is refused before any folder is made
   return db;
 }
 

@@ -189,6 +189,8 @@ ResultsStore ResultsStore::open(const std::filesystem::path& path, StoreOptions 
   // Refuse a newer database before changing anything in it, its journal mode included.
   const int version = stored_schema_version(connection);
   require_known_schema_version(connection, version);
+  if (version == 0 && !options.create_schema)
+    throw StoreError(path, "not a triax results database: it has no tables (run a study into it first)");
   // WAL for a new file: readers never block the writer, and a commit is one append to the log. A
   // rollback journal needs no memory shared between processes, so a file used from several
   // machines one after another keeps one (docs/cluster.md).
@@ -224,6 +226,16 @@ ResultsStore ResultsStore::open_read_only(const std::filesystem::path& path, Sto
   if (version == 0) throw StoreError(path, "not a triax results database: it has no tables");
   require_known_schema_version(connection, version);
   return ResultsStore(std::move(connection), std::move(options));
+}
+
+void ResultsStore::verify() const {
+  const QueryResult check = query("PRAGMA quick_check");
+  if (check.rows.empty() || check.rows[0].empty())
+    throw StoreError(path(), "damaged: the integrity check gave no answer");
+  if (check.rows[0][0] != "ok")
+    throw StoreError(path(), fmt::format("damaged: {}{}", check.rows[0][0],
+                                         check.rows.size() > 1 ? fmt::format(" (and {} more problems)", check.rows.size() - 1)
+                                                               : ""));
 }
 
 double ResultsStore::now() const {
@@ -384,6 +396,18 @@ void ResultsStore::release_failed(std::string_view key, std::string_view owner, 
   transaction.commit();
 }
 
+void ResultsStore::release_node(std::string_view key, std::string_view owner, std::string_view reason) {
+  require_writable(fmt::format("release node {}", key));
+  Transaction transaction(connection_);
+  Statement release = connection_.prepare(R"sql(
+    UPDATE nodes SET status = 'pending', lease_owner = NULL, lease_expires = NULL, failure = coalesce(?3, failure)
+    WHERE key = ?1 AND status = 'running' AND lease_owner = ?2)sql");
+  release.bind(1, key).bind(2, owner).bind_text_or_null(3, reason);
+  release.run();
+  if (connection_.changes() != 1) throw_lease_lost(key, owner, "release");
+  transaction.commit();
+}
+
 void ResultsStore::complete_case(std::string_view key, std::string_view owner, const CaseRecord& record,
                                  const SummaryRecord& summary, std::span<const SeriesRow> curve,
                                  const NodeOutcome& outcome) {
@@ -513,6 +537,30 @@ std::int64_t ResultsStore::reset_interrupted() {
   const std::int64_t count = connection_.changes();
   transaction.commit();
   return count;
+}
+
+std::vector<NodeRecord> ResultsStore::reset_abandoned(const std::function<bool(const std::string& owner)>& gone) {
+  require_writable("reset nodes of processes that are gone");
+  Transaction transaction(connection_);
+  std::vector<NodeRecord> abandoned;
+  {
+    Statement running = connection_.prepare("SELECT key FROM nodes WHERE status = 'running' ORDER BY key");
+    std::vector<std::string> keys;
+    while (running.step()) keys.push_back(running.column_text(0));
+    for (const std::string& key : keys) {
+      std::optional<NodeRecord> node = read_node_by_key(connection_, key);
+      if (node && !node->lease_owner.empty() && gone(node->lease_owner)) abandoned.push_back(std::move(*node));
+    }
+  }
+  for (const NodeRecord& node : abandoned) {
+    Statement reset = connection_.prepare(R"sql(
+      UPDATE nodes SET status = 'pending', lease_owner = NULL, lease_expires = NULL
+      WHERE key = ?1 AND status = 'running' AND lease_owner = ?2)sql");
+    reset.bind(1, node.key).bind(2, node.lease_owner);
+    reset.run();
+  }
+  transaction.commit();
+  return abandoned;
 }
 
 void ResultsStore::mark_done_elsewhere(std::string_view key, std::string_view output_path) {

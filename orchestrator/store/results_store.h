@@ -115,6 +115,9 @@ struct StoreOptions {
   double busy_timeout_seconds = 30.0;  ///< how long a writer waits for another one's lock, s
   /// Unix time, s. Empty: the system clock. Tests inject one to expire leases.
   std::function<double()> clock;
+  /// False: an existing file that is not yet a results database (no tables, as a 0-byte file) is
+  /// refused instead of getting the schema; for commands that read results (`triax fit`).
+  bool create_schema = true;
   /// Test hook: runs inside a completion's transaction after every row is written, before COMMIT.
   std::function<void()> before_completion_commit;
 };
@@ -135,6 +138,10 @@ class ResultsStore {
   ResultsStore(const ResultsStore&) = delete;
   ResultsStore& operator=(const ResultsStore&) = delete;
   ~ResultsStore() = default;
+
+  /// Reads every page of the file (PRAGMA quick_check); throws StoreError naming the first damage
+  /// found, before a report or a script reads a damaged file halfway.
+  void verify() const;
 
   [[nodiscard]] const std::filesystem::path& path() const { return connection_.path(); }
   [[nodiscard]] bool read_only() const { return connection_.mode() == sqlite::Connection::Mode::read_only; }
@@ -168,6 +175,11 @@ class ResultsStore {
   /// Extends `owner`'s lease to now + lease_seconds. False when the owner no longer holds the node
   /// (its lease expired and another worker claimed it, or it was reset): stop working on it.
   [[nodiscard]] bool renew_lease(std::string_view key, std::string_view owner, double lease_seconds);
+  /// Gives a node `owner` holds back: it becomes pending again, to be continued (from its
+  /// checkpoint) by the next claim, without waiting for its lease to expire. `reason`, when not
+  /// empty, is kept in `failure` for people (why it stopped). Throws LeaseLost when `owner` does not
+  /// hold it.
+  void release_node(std::string_view key, std::string_view owner, std::string_view reason = {});
   /// Marks a node `owner` holds as failed with `reason`. Throws LeaseLost when it does not hold it.
   void release_failed(std::string_view key, std::string_view owner, std::string_view reason,
                       std::optional<double> wall_seconds = std::nullopt);
@@ -204,6 +216,10 @@ class ResultsStore {
   /// Running nodes whose lease has expired, whoever held them, become pending again (their worker
   /// died). Returns how many.
   std::int64_t reset_interrupted();
+  /// Running nodes held by an owner of whom `gone(owner)` says that it no longer exists (a process
+  /// on this machine that was killed) become pending again at once, whatever their lease. Returns
+  /// the nodes as they were (their owner and lease expiry), for a message.
+  std::vector<NodeRecord> reset_abandoned(const std::function<bool(const std::string& owner)>& gone);
 
   // ---- the analysis stage ------------------------------------------------------------------------
 

@@ -1,9 +1,12 @@
 #include "orchestrator/store/sqlite_connection.h"
 
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <thread>
 #include <utility>
 
@@ -26,12 +29,29 @@ std::string excerpt(std::string_view sql) {
   return line;
 }
 
+/// For a database that cannot be written or opened: which of the file and its folder is not
+/// writable. SQLite keeps its journal (-wal and -shm, or -journal) beside the database, so the
+/// folder must be writable as well as the file.
+std::string writability(const std::filesystem::path& path) {
+  std::filesystem::path folder = path.parent_path();
+  if (folder.empty()) folder = ".";
+  if (::access(path.c_str(), F_OK) == 0 && ::access(path.c_str(), W_OK) != 0)
+    return fmt::format("; the file is not writable ({})", std::strerror(errno));
+  if (::access(folder.c_str(), W_OK) != 0)
+    return fmt::format("; its folder {} is not writable ({}): SQLite writes its journal files (-wal, -shm) beside the "
+                       "database, so the folder must be writable too",
+                       folder.string(), std::strerror(errno));
+  return {};
+}
+
 [[noreturn]] void throw_error(sqlite3* database, const std::filesystem::path& path, std::string_view doing,
                               int result_code) {
   const char* message = database ? sqlite3_errmsg(database) : sqlite3_errstr(result_code);
   const char* code_name = sqlite3_errstr(result_code);
-  if (std::string_view(message) == code_name) throw StoreError(path, fmt::format("{}: {}", doing, message));
-  throw StoreError(path, fmt::format("{}: {} ({})", doing, message, code_name));
+  const int primary = result_code & 0xff;
+  const std::string where = primary == SQLITE_READONLY || primary == SQLITE_CANTOPEN ? writability(path) : "";
+  if (std::string_view(message) == code_name) throw StoreError(path, fmt::format("{}: {}{}", doing, message, where));
+  throw StoreError(path, fmt::format("{}: {} ({}){}", doing, message, code_name, where));
 }
 
 }  // namespace
@@ -200,7 +220,10 @@ Connection::Connection(const std::filesystem::path& path, Mode mode, double busy
     const std::string message = database_ ? sqlite3_errmsg(database_) : sqlite3_errstr(result);
     sqlite3_close_v2(database_);
     database_ = nullptr;
-    throw StoreError(path, fmt::format("cannot open the results database: {}", message));
+    const int primary = result & 0xff;
+    throw StoreError(path, fmt::format("cannot open the results database: {}{}", message,
+                                       primary == SQLITE_READONLY || primary == SQLITE_CANTOPEN ? writability(path)
+                                                                                                  : ""));
   }
   sqlite3_extended_result_codes(database_, 1);
   sqlite3_busy_handler(database_, &BusyWait::retry, busy_wait_.get());

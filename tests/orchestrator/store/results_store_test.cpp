@@ -317,6 +317,50 @@ TEST(ResultsStoreClaim, ResetInterruptedFreesOnlyExpiredLeases) {
   EXPECT_EQ(store.node("idle")->status, NodeStatus::pending);
 }
 
+TEST(ResultsStoreClaim, AReleasedNodeIsPendingAtOnceAndKeepsItsReason) {
+  const ScratchFolder folder;
+  ResultsStore store = ResultsStore::open(folder.file("released.sqlite"));
+  store.register_study("s", "s.toml", "", {case_node("stopped"), case_node("full")});
+  ASSERT_TRUE(store.claim_node("stopped", "worker", 600.0));
+  ASSERT_TRUE(store.claim_node("full", "worker", 600.0));
+  store.release_node("stopped", "worker");
+  store.release_node("full", "worker", "no space left");
+  EXPECT_THROW(store.release_node("full", "worker"), LeaseLost);  // it no longer holds it
+  const std::string rows = raw_scalar(folder.file("released.sqlite"),
+                                      "SELECT group_concat(key || ' ' || status || ' ' || attempts || ' ' || "
+                                      "coalesce(failure, '-') || ' ' || coalesce(lease_owner, '-'), ', ') FROM "
+                                      "(SELECT * FROM nodes ORDER BY key)");
+  EXPECT_EQ(rows, "full pending 1 no space left -, stopped pending 1 - -");
+  EXPECT_TRUE(store.claim_node("stopped", "next", 600.0));  // no lease to wait for
+}
+
+TEST(ResultsStoreClaim, ResetAbandonedFreesTheNodesOfOwnersThatAreGone) {
+  const ScratchFolder folder;
+  ResultsStore store = ResultsStore::open(folder.file("abandoned.sqlite"));
+  store.register_study("s", "s.toml", "", {case_node("a"), case_node("b"), case_node("c")});
+  ASSERT_TRUE(store.claim_node("a", "gone", 600.0));
+  ASSERT_TRUE(store.claim_node("b", "alive", 600.0));
+  ASSERT_TRUE(store.claim_node("c", "gone", 600.0));
+  const std::vector<NodeRecord> freed = store.reset_abandoned([](const std::string& owner) { return owner == "gone"; });
+  ASSERT_EQ(freed.size(), 2u);
+  EXPECT_EQ(freed[0].key, "a");
+  EXPECT_EQ(freed[0].lease_owner, "gone");
+  EXPECT_EQ(raw_scalar(folder.file("abandoned.sqlite"),
+                       "SELECT group_concat(key || ' ' || status, ', ') FROM (SELECT * FROM nodes ORDER BY key)"),
+            "a pending, b running, c pending");
+}
+
+TEST(ResultsStore, FitsAndReportsRefuseFilesThatAreNotResultsDatabases) {
+  const ScratchFolder folder;
+  std::ofstream(folder.file("empty.sqlite")).flush();  // 0 bytes
+  StoreOptions existing_only;
+  existing_only.create_schema = false;
+  EXPECT_THROW(ResultsStore::open(folder.file("empty.sqlite"), existing_only), StoreError);
+  EXPECT_EQ(fs::file_size(folder.file("empty.sqlite")), 0u);  // no schema given to it
+  ResultsStore::open(folder.file("good.sqlite")).register_study("s", "s.toml", "", {case_node("a")});
+  EXPECT_NO_THROW(ResultsStore::open_read_only(folder.file("good.sqlite")).verify());
+}
+
 TEST(ResultsStoreClaim, ClaimNextWaitsForTheDependency) {
   const ScratchFolder folder;
   ResultsStore store = ResultsStore::open(folder.file("next.sqlite"));
