@@ -1,6 +1,8 @@
 #include "orchestrator/study/case_file.h"
 #include "orchestrator/study/toml_text.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
@@ -24,16 +26,19 @@ namespace {
 using toml_text::closest;
 using toml_text::edit_distance;
 using toml_text::type_name;
-using toml_text::value_text;
+using toml_text::shown_text;
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
+/// The first kShownErrorLines lines, and how many more there are.
 std::string join_lines(const std::vector<std::string>& lines) {
   std::string text;
-  for (const std::string& line : lines) {
+  for (std::size_t k = 0; k < lines.size() && k < kShownErrorLines; ++k) {
     if (!text.empty()) text += '\n';
-    text += line;
+    text += lines[k];
   }
+  if (lines.size() > kShownErrorLines)
+    text += fmt::format("\n… and {} more problems of the same file", lines.size() - kShownErrorLines);
   return text;
 }
 
@@ -80,6 +85,8 @@ Range non_negative(std::string_view reason = {}) { return {0.0, kInfinity, false
 Range at_least(double low, std::string_view reason = {}) { return {low, kInfinity, false, false, reason}; }
 Range open_closed(double low, double high, std::string_view reason = {}) { return {low, high, true, false, reason}; }
 Range open_open(double low, double high, std::string_view reason = {}) { return {low, high, true, true, reason}; }
+Range closed(double low, double high, std::string_view reason = {}) { return {low, high, false, false, reason}; }
+constexpr double kStepBound = static_cast<double>(kMaximumStageSteps);
 
 // ---- collecting errors --------------------------------------------------------------------------
 
@@ -93,7 +100,7 @@ class Diagnostics {
   }
   /// "key = value: message" at the value's position.
   void bad_value(const toml::node& node, std::string_view key, std::string_view message) {
-    error(node.source(), fmt::format("{} = {}: {}", key, value_text(node), message));
+    error(node.source(), fmt::format("{} = {}: {}", key, shown_text(node), message));
   }
   void add_known_key(std::string key) { known_keys_.push_back(std::move(key)); }
   [[nodiscard]] const std::vector<std::string>& known_keys() const { return known_keys_; }
@@ -233,7 +240,7 @@ class TableReader {
       } else {
         hint = fmt::format("; the keys here are {}", fmt::join(known_, ", "));
       }
-      diagnostics_.error(name.source(), fmt::format("unknown key {} = {}{}", full, value_text(node), hint));
+      diagnostics_.error(name.source(), fmt::format("unknown key {} = {}{}", full, shown_text(node), hint));
     }
   }
 
@@ -351,7 +358,7 @@ void validate_cell_thickness(const CaseDescription& description, Diagnostics& di
       reach > 1e-3 * minimum_edge ? fmt::format(" + bond reach {:.3g} mm", reach / kMetrePerMillimetre) : "",
       minimum_edge / kMetrePerMillimetre);
   const double compressed_edge = smallest_cell_edge(description) * std::exp(description.fidelity.final_axial_strain);
-  const std::string value = count_node ? value_text(*count_node) : fmt::format("{}", count);
+  const std::string value = count_node ? shown_text(*count_node) : fmt::format("{}", count);
   const std::string origin = count_node ? "" : fmt::format(" (from preset \"{}\")", description.fidelity.preset);
   if (count < kMinimumParticleCount) {
     diagnostics.error(
@@ -377,6 +384,37 @@ void validate_cell_thickness(const CaseDescription& description, Diagnostics& di
           key, value, origin, kDensestSolidFraction, compressed_edge / kMetrePerMillimetre,
           description.fidelity.final_axial_strain, smallest_edge / kMetrePerMillimetre, range_text,
           smallest_viable_particle_count(description), shorter_shear));
+}
+
+/// The spheres must fit the machine's memory (kBytesPerSphere each): refused at once rather than
+/// failing after gigabytes. Returns whether they do.
+bool validate_memory(const CaseDescription& description, Diagnostics& diagnostics, const std::string& key,
+                     const toml::node* count_node, const toml::source_region& where) {
+  const double memory = machine_memory_bytes();
+  const double needed = static_cast<double>(description.fidelity.particle_count) * kBytesPerSphere;
+  if (memory <= 0.0 || needed <= memory) return true;
+  diagnostics.error(
+      where, fmt::format("{} = {}{}: {} spheres need about {:.3g} GB of memory ({:g} bytes each), more than this "
+                         "machine's {:.3g} GB; use particle_count ≤ {}",
+                         key, count_node ? shown_text(*count_node) : fmt::format("{}", description.fidelity.particle_count),
+                         count_node ? "" : fmt::format(" (from preset \"{}\")", description.fidelity.preset),
+                         description.fidelity.particle_count, needed / 1e9, kBytesPerSphere, memory / 1e9,
+                         static_cast<std::int64_t>(memory / kBytesPerSphere)));
+  return false;
+}
+
+/// The shear's steps, final_axial_strain / (shear_strain_rate Δt), must stay within kMaximumStageSteps.
+void validate_shear_steps(const CaseDescription& description, Diagnostics& diagnostics, const std::string& rate_key,
+                          const std::string& strain_key, const toml::source_region& where) {
+  if (description.psd.classes.empty() || description.fidelity.shear_strain_rate <= 0.0) return;
+  const double time_step = description.time_step();
+  const double steps = description.fidelity.final_axial_strain / (description.fidelity.shear_strain_rate * time_step);
+  if (!(time_step > 0.0) || steps <= kStepBound) return;
+  diagnostics.error(where, fmt::format("{} = {:g} with {} = {:g} makes a shear of {:.3g} time steps (Δt = {:.3g} s), "
+                                       "more than {:g}; use {} ≥ {:.3g} 1/s",
+                                       rate_key, description.fidelity.shear_strain_rate, strain_key,
+                                       description.fidelity.final_axial_strain, steps, time_step, kStepBound, rate_key,
+                                       description.fidelity.final_axial_strain / (kStepBound * time_step)));
 }
 
 void apply_material(TableReader& table, Material& material) {
@@ -439,7 +477,7 @@ ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
     description.snapshot_strains = *v;
   nodes.snapshot_strains = table.present() ? table.table()->get("snapshot_strains") : nullptr;
   if (auto v = table.integer("record_interval",
-                             non_negative("steps between rows of the isotropic stages; 0 = one row every 1000 steps")))
+                             closed(0, kStepBound, "steps between rows of the isotropic stages; 0 = one row every 1000 steps")))
     description.record_interval = *v;
   if (auto v = table.number("shear_record_strain", open_closed(0.0, 0.01, "axial true strain between rows of the shear")))
     description.shear_record_strain = *v;
@@ -453,13 +491,14 @@ struct FidelityNodes {
   const toml::node* final_axial_strain = nullptr;
   const toml::node* min_steps = nullptr;
   const toml::node* max_steps = nullptr;
+  const toml::node* shear_strain_rate = nullptr;
 };
 
 FidelityNodes apply_fidelity(TableReader& table, Fidelity& fidelity) {
   FidelityNodes nodes;
   const std::vector<std::string> presets(kFidelityPresetNames.begin(), kFidelityPresetNames.end());
   if (auto name = table.choice("preset", presets)) fidelity = fidelity_preset(*name);
-  if (auto v = table.integer("particle_count", at_least(1, "spheres in the cell"))) fidelity.particle_count = *v;
+  if (auto v = table.integer("particle_count", closed(1, 1e9, "spheres in the cell"))) fidelity.particle_count = *v;
   if (auto v = table.number("time_step_factor",
                             open_closed(0.0, 0.5,
                                         "c in Δt = c·Δt_R; the stiffest scene of the model's range (σc = 10 MPa, "
@@ -477,11 +516,12 @@ FidelityNodes apply_fidelity(TableReader& table, Fidelity& fidelity) {
   if (auto v = table.number("preparation_inertial_number",
                             open_closed(0.0, 1.0, "dimensionless; quasi-static needs ≲ 1e-3")))
     fidelity.preparation_inertial_number = *v;
-  if (auto v = table.integer("first_compression_min_steps", non_negative("time steps")))
+  if (auto v = table.integer("first_compression_min_steps", closed(0, kStepBound, "time steps")))
     fidelity.first_compression_min_steps = *v;
-  if (auto v = table.integer("first_compression_max_steps", at_least(1, "time steps")))
+  if (auto v = table.integer("first_compression_max_steps", closed(1, kStepBound, "time steps")))
     fidelity.first_compression_max_steps = *v;
-  if (auto v = table.integer("equilibration_steps", at_least(1, "time steps"))) fidelity.equilibration_steps = *v;
+  if (auto v = table.integer("equilibration_steps", closed(1, kStepBound, "time steps")))
+    fidelity.equilibration_steps = *v;
   if (auto stop = table.choice("shear_stop", {to_string(ShearStop::final_strain), to_string(ShearStop::after_peak)},
                                "where the shear ends: at final_axial_strain, or once the peak of q is passed and "
                                "confirmed, docs/early-stop.md"))
@@ -492,6 +532,7 @@ FidelityNodes apply_fidelity(TableReader& table, Fidelity& fidelity) {
     nodes.final_axial_strain = t->get("final_axial_strain");
     nodes.min_steps = t->get("first_compression_min_steps");
     nodes.max_steps = t->get("first_compression_max_steps");
+    nodes.shear_strain_rate = t->get("shear_strain_rate");
   }
   return nodes;
 }
@@ -504,7 +545,12 @@ std::string normalised_prefix(std::string_view key_prefix) {
 void apply_case_table(const toml::table& table, CaseDescription& description, Diagnostics& diagnostics,
                       std::string_view key_prefix) {
   TableReader root(&table, normalised_prefix(key_prefix), diagnostics);
-  if (auto v = root.string("name")) description.name = *v;
+  if (auto v = root.string("name")) {
+    if (const std::string problem = case_name_problem(*v); problem.empty())
+      description.name = *v;
+    else
+      diagnostics.bad_value(*table.get("name"), root.key("name"), problem);
+  }
   const auto density = density_from(root.choice("density", {"loose", "medium_dense"}));
   if (density) description.density = *density;
   if (auto v = root.number("bond_strength", non_negative("work of adhesion Γ, J/m²; 0 = uncemented")))
@@ -517,7 +563,7 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
   if (pascals_node && kilopascals_node) {
     diagnostics.bad_value(*kilopascals_node, root.key("confining_pressure_kpa"),
                           fmt::format("give the confining pressure once: {} = {} is set too (at {}); keep one of them",
-                                      root.key("confining_pressure"), value_text(*pascals_node),
+                                      root.key("confining_pressure"), shown_text(*pascals_node),
                                       position_text(diagnostics.source_name(), pascals_node->source())));
   } else if (pascals) {
     description.confining_pressure = *pascals;
@@ -573,7 +619,15 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
   const bool particle_count_accepted =
       !particle_count_node ||
       (particle_count_node->is_integer() && particle_count_node->value<std::int64_t>() == knobs.particle_count);
-  if (!description.psd.classes.empty() && particle_count_accepted) {
+  const bool fits_memory =
+      !particle_count_accepted ||
+      validate_memory(description, diagnostics, fidelity.key("particle_count"), particle_count_node,
+                      where_of({particle_count_node, fidelity_nodes.preset}, table));
+  validate_shear_steps(description, diagnostics, fidelity.key("shear_strain_rate"), fidelity.key("final_axial_strain"),
+                       where_of({fidelity_nodes.shear_strain_rate, fidelity_nodes.final_axial_strain,
+                                 fidelity_nodes.preset},
+                                table));
+  if (!description.psd.classes.empty() && particle_count_accepted && fits_memory) {
     const toml::node* psd_node = table.get("psd");
     validate_cell_thickness(
         description, diagnostics, fidelity.key("particle_count"), fidelity.key("final_axial_strain"),
@@ -586,6 +640,26 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
 
 CaseFileError::CaseFileError(std::vector<std::string> errors)
     : std::runtime_error(join_lines(errors)), errors_(std::move(errors)) {}
+
+std::string case_name_problem(std::string_view name) {
+  if (name.empty()) return "must not be empty (it names the case's files)";
+  if (name == "." || name == "..")
+    return "must be a plain file name, not \".\" or \"..\" (it names the case's files)";
+  if (name.find('/') != std::string_view::npos || name.find('\\') != std::string_view::npos)
+    return "must be a plain file name without '/' or '\\' (it names the case's files, which stay in the results "
+           "folder)";
+  if (std::any_of(name.begin(), name.end(), [](char c) { return static_cast<unsigned char>(c) < 0x20 || c == 0x7f; }))
+    return "must not contain control characters (it names the case's files)";
+  if (name.size() > kMaximumCaseNameBytes)
+    return fmt::format("is {} bytes long; at most {} (it names the case's files)", name.size(), kMaximumCaseNameBytes);
+  return {};
+}
+
+double machine_memory_bytes() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES);
+  const long page_size = ::sysconf(_SC_PAGE_SIZE);
+  return pages > 0 && page_size > 0 ? static_cast<double>(pages) * static_cast<double>(page_size) : 0.0;
+}
 
 double default_generation_friction(DensityClass density) { return density == DensityClass::loose ? 0.3 : 0.1; }
 
@@ -637,6 +711,9 @@ CaseDescription parse_case_toml(std::string_view text, std::string_view source_n
 }
 
 CaseDescription read_case_file(const std::filesystem::path& path) {
+  std::error_code ignored;
+  if (std::filesystem::is_directory(path, ignored))
+    throw CaseFileError({fmt::format("{}: is a folder, not a case file", path.string())});
   std::ifstream in(path, std::ios::binary);
   if (!in) throw CaseFileError({fmt::format("{}: cannot open the case file: {}", path.string(), std::strerror(errno))});
   std::ostringstream text;

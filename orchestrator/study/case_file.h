@@ -15,8 +15,12 @@
 
 namespace triax {
 
-/// A case or study file that cannot be used. what() lists every problem found, one per line, each
-/// as "file:line:column: key = value: what is wrong and what is allowed".
+/// Problems what() lists, one per line; errors() has them all.
+inline constexpr std::size_t kShownErrorLines = 30;
+
+/// A case or study file that cannot be used. what() lists the problems found (the first
+/// kShownErrorLines), one per line, each as "file:line:column: key = value: what is wrong and what
+/// is allowed".
 class CaseFileError : public std::runtime_error {
  public:
   explicit CaseFileError(std::vector<std::string> errors);
@@ -48,6 +52,26 @@ double default_generation_friction(DensityClass density);
 
 /// Fewest spheres a case may have, whatever its PSD (see validate_cell_thickness in case_file.cpp).
 inline constexpr std::int64_t kMinimumParticleCount = 50;
+
+/// Memory a run takes per sphere, bytes, for the check against the machine's memory: measured
+/// ~1.3 kB (docs/performance.md, 140 562 spheres), doubled for bonded histories and output buffers.
+inline constexpr double kBytesPerSphere = 2600.0;
+
+/// Most time steps a stage of a case may take (first_compression_max_steps, equilibration_steps,
+/// the shear's final_axial_strain / (shear_strain_rate Δt)): a thousand times the paper's ~1e6,
+/// so that a typo is refused at once instead of running for months.
+inline constexpr std::int64_t kMaximumStageSteps = 1'000'000'000;
+
+/// Longest case name, bytes: it names files (<name>-<key>.checkpoint.tmp must fit a file system's
+/// 255-byte names).
+inline constexpr std::size_t kMaximumCaseNameBytes = 200;
+
+/// Why `name` cannot name a case's files: it must be a plain file name (no folder separator, not
+/// "." or "..", no control characters) of at most kMaximumCaseNameBytes bytes. Empty when it can.
+std::string case_name_problem(std::string_view name);
+
+/// Physical memory of this machine, bytes (0 when unknown).
+double machine_memory_bytes();
 
 /// Densest solid fraction assumed for a sample (random close packing of spheres): the validation
 /// sizes the smallest cell of a test from it.

@@ -25,6 +25,7 @@ namespace {
 using toml_text::closest;
 using toml_text::edit_distance;
 using toml_text::type_name;
+using toml_text::shown_text;
 using toml_text::value_text;
 
 // ---- how errors name things (as case_file.cpp does) ---------------------------------------------
@@ -68,7 +69,7 @@ class StudyErrors {
   void error(const toml::source_region& where, std::string_view message) { error(position_of(where), message); }
   /// "key = value: message" at the value's position.
   void bad_value(const toml::node& node, std::string_view key, std::string_view message) {
-    error(node.source(), fmt::format("{} = {}: {}", key, value_text(node), message));
+    error(node.source(), fmt::format("{} = {}: {}", key, shown_text(node), message));
   }
 
   /// One already formatted line ("file:line:column: ..."), found while validating `case_name`.
@@ -79,7 +80,15 @@ class StudyErrors {
     if (located.case_count++ == 0) located.first_case = case_name;
   }
 
-  [[nodiscard]] bool empty() const { return errors_.empty(); }
+  [[nodiscard]] bool empty() const { return errors_.empty() && unlocated_cases_ == 0; }
+
+  /// Whether one more failing case may be parsed again for the positions of its errors (a parse
+  /// each: a few of them keep a refusal linear in the file's size).
+  bool locate_another_case() { return located_cases_++ < kLocatedCases; }
+  /// A failing case beyond those: counted, and named in the last line.
+  void count_unlocated_case(const std::string& case_name) {
+    if (unlocated_cases_++ == 0) first_unlocated_case_ = case_name;
+  }
 
   /// Throws every error collected, in the order of the file. An error found in some of the
   /// `case_count` cases only (a check across keys) names the cases it was found in.
@@ -95,6 +104,9 @@ class StudyErrors {
                                                     case_count, error.first_case);
       lines.push_back(std::move(line));
     }
+    if (unlocated_cases_ > 0)
+      lines.push_back(fmt::format("{}: {} more cases have problems (the first: {}); correct the ones above first",
+                                  source_name_, unlocated_cases_, first_unlocated_case_));
     throw CaseFileError(std::move(lines));
   }
 
@@ -113,9 +125,12 @@ class StudyErrors {
     return found->second;
   }
 
+  static constexpr std::size_t kLocatedCases = 20;
   std::string_view source_name_;
   std::vector<Located> errors_;
   std::map<std::string, std::size_t> index_of_text_;
+  std::size_t located_cases_ = 0, unlocated_cases_ = 0;
+  std::string first_unlocated_case_;
 };
 
 /// The position at the start of a line of CaseFileError ("file:line:column: ..."); line 0 when the
@@ -190,9 +205,11 @@ std::vector<std::string> parameters_under(std::string_view path) {
   return inside;
 }
 
-bool same_value(const toml::node& a, const toml::node& b) {
-  if (a.is_number() && b.is_number()) return a.value<double>() == b.value<double>();
-  return a.type() == b.type() && value_text(a) == value_text(b);
+/// Equal for two values an axis must not list both: numbers by value (1 and 1.0 alike), others
+/// by type and text.
+std::string comparable_text(const toml::node& value) {
+  if (value.is_number()) return fmt::format("number {}", value.value<double>().value_or(0.0));
+  return fmt::format("{} {}", type_name(value), value_text(value));
 }
 
 void check_axis(AxisEntry& axis, const toml::table* base, std::string_view source_name, StudyErrors& errors) {
@@ -202,7 +219,7 @@ void check_axis(AxisEntry& axis, const toml::table* base, std::string_view sourc
     errors.error(axis.key_position,
                  fmt::format("{} = {}: {} changes no physics parameter, so an axis over it would run the same test "
                              "several times; set it in [base]",
-                             key, value_text(*axis.node), axis.path));
+                             key, shown_text(*axis.node), axis.path));
     return;
   }
   if (!is_case_parameter(axis.path)) {
@@ -211,13 +228,13 @@ void check_axis(AxisEntry& axis, const toml::table* base, std::string_view sourc
       errors.error(axis.key_position,
                    fmt::format("{} = {}: {} is a table of case parameters, not one; make an axis of one of its keys: "
                                "\"{}\"",
-                               key, value_text(*axis.node), axis.path, fmt::join(inside, "\", \"")));
+                               key, shown_text(*axis.node), axis.path, fmt::join(inside, "\", \"")));
       return;
     }
     std::string hint = did_you_mean(axis.path, case_parameter_keys());
     if (hint.empty()) hint = "; the case parameters are the keys of a case file (docs/case-file.md)";
     errors.error(axis.key_position,
-                 fmt::format("{} = {}: {} is not a case parameter{}", key, value_text(*axis.node), axis.path, hint));
+                 fmt::format("{} = {}: {} is not a case parameter{}", key, shown_text(*axis.node), axis.path, hint));
     return;
   }
   const auto* values = axis.node->as_array();
@@ -225,7 +242,7 @@ void check_axis(AxisEntry& axis, const toml::table* base, std::string_view sourc
     errors.bad_value(*axis.node, key,
                      fmt::format("an axis is a list of the values the parameter takes, found {}; write {} = [{}], "
                                  "or set the parameter in [base]",
-                                 type_name(*axis.node), axis.spelled, value_text(*axis.node)));
+                                 type_name(*axis.node), axis.spelled, shown_text(*axis.node)));
     return;
   }
   if (values->empty()) {
@@ -236,22 +253,28 @@ void check_axis(AxisEntry& axis, const toml::table* base, std::string_view sourc
     if (const toml::node_view<const toml::node> in_base = toml::at_path(*base, axis.path); in_base && in_base.node()) {
       errors.bad_value(*axis.node, key,
                        fmt::format("{} is also set in [base] (base.{} = {} at {}); keep one of them", axis.path,
-                                   axis.path, value_text(*in_base.node()),
+                                   axis.path, shown_text(*in_base.node()),
                                    position_text(source_name, position_of(in_base.node()->source()))));
       return;
     }
   }
+  if (values->size() > kMaximumStudyCases) {
+    errors.bad_value(*axis.node, key,
+                     fmt::format("an axis of {} values makes more than {} cases; split the study", values->size(),
+                                 kMaximumStudyCases));
+    return;
+  }
   bool distinct = true;
-  for (std::size_t k = 0; k < values->size(); ++k)
-    for (std::size_t j = 0; j < k; ++j)
-      if (same_value(*values->get(k), *values->get(j))) {
-        errors.bad_value(*values->get(k), fmt::format("{}[{}]", key, k),
-                         fmt::format("repeats {}[{}]; every value of an axis must be distinct (a repeated value "
-                                     "runs the same test twice)",
-                                     key, j));
-        distinct = false;
-        break;
-      }
+  std::map<std::string, std::size_t> first_of_value;  // by comparable_text: linear in the axis, not quadratic
+  for (std::size_t k = 0; k < values->size(); ++k) {
+    const auto [first, inserted] = first_of_value.emplace(comparable_text(*values->get(k)), k);
+    if (inserted) continue;
+    errors.bad_value(*values->get(k), fmt::format("{}[{}]", key, k),
+                     fmt::format("repeats {}[{}]; every value of an axis must be distinct (a repeated value "
+                                 "runs the same test twice)",
+                                 key, first->second));
+    distinct = false;
+  }
   for (const toml::node& value : *values) {
     axis.value_regions.push_back(value.source());
     axis.value_texts.push_back(value_text(value));
@@ -299,19 +322,27 @@ struct MergedCase {
   std::map<std::string, std::size_t> created_tables;
 };
 
-/// The [base] table of a fresh parse with the case's axis values moved into it (moving keeps
-/// their source positions, so errors point at the matrix).
-MergedCase merged_case_table(std::string_view text, std::string_view source_name,
-                             const std::vector<const AxisEntry*>& axes, const std::vector<std::size_t>& indices) {
-  toml::table document = toml::parse(text, source_name);
+/// [base] with the case's axis values in it. From `fresh_document`, a parse of its own, the values
+/// are moved, which keeps their source positions so that errors point at the matrix; without one,
+/// [base] and the values are copied from the study's parse, quickly but without positions (toml++
+/// copies no source regions).
+MergedCase merged_case_table(const toml::table* base, const std::vector<const AxisEntry*>& axes,
+                             const std::vector<std::size_t>& indices, toml::table* fresh_document) {
   MergedCase merged;
-  if (toml::table* base = document["base"].as_table()) merged.table = std::move(*base);
-  toml::table* matrix = document["matrix"].as_table();
+  toml::table* matrix = nullptr;
+  if (fresh_document) {
+    if (toml::table* fresh_base = (*fresh_document)["base"].as_table()) merged.table = std::move(*fresh_base);
+    matrix = (*fresh_document)["matrix"].as_table();
+  } else if (base) {
+    merged.table = *base;
+  }
   for (std::size_t a = 0; a < axes.size(); ++a) {
-    toml::node* axis_value = matrix;
-    for (const std::string& key : axes[a]->toml_keys) axis_value = axis_value->as_table()->get(key);
-    toml::node* chosen = axis_value->as_array()->get(indices[a]);
-
+    toml::node* fresh_value = nullptr;
+    if (matrix) {
+      toml::node* axis_value = matrix;
+      for (const std::string& key : axes[a]->toml_keys) axis_value = axis_value->as_table()->get(key);
+      fresh_value = axis_value->as_array()->get(indices[a]);
+    }
     toml::table* target = &merged.table;
     std::string_view rest = axes[a]->path;
     std::string table_path;
@@ -326,7 +357,12 @@ MergedCase merged_case_table(std::string_view text, std::string_view source_name
       rest = rest.substr(dot + 1);
       if (!target) break;  // [base] has a non-table there; the case validation reports it
     }
-    if (target) target->insert_or_assign(rest, std::move(*chosen));
+    if (!target) continue;
+    if (fresh_value)
+      target->insert_or_assign(rest, std::move(*fresh_value));
+    else
+      axes[a]->node->as_array()->get(indices[a])->visit(
+          [&](const auto& value) { target->insert_or_assign(rest, value); });
   }
   return merged;
 }
@@ -356,12 +392,26 @@ bool contains_position(const toml::source_region& region, Position where) {
 
 /// Validates one case of the product; its errors go to `errors`, with keys of axis values renamed
 /// from base.<key> to matrix.<key>[index].
-std::optional<CaseDescription> validate_case(std::string_view text, std::string_view source_name,
-                                             const std::vector<const AxisEntry*>& axes,
+std::optional<CaseDescription> validate_case(std::string_view text, const toml::table* base,
+                                             std::string_view source_name, const std::vector<const AxisEntry*>& axes,
                                              const std::vector<std::size_t>& indices, const std::string& case_name,
                                              StudyErrors& errors) {
-  const MergedCase merged = merged_case_table(text, source_name, axes, indices);
   CaseDescription description;
+  try {  // the usual case, linear in the study's size: a copy of the parse
+    apply_case_table(merged_case_table(base, axes, indices, nullptr).table, description, source_name, "base");
+    description.name = case_name;
+    return description;
+  } catch (const CaseFileError&) {
+  }
+  // A case with problems is read again from a parse of its own, for the positions of its errors;
+  // beyond a few such cases (the message shows only the first lines) they are only counted.
+  if (!errors.locate_another_case()) {
+    errors.count_unlocated_case(case_name);
+    return std::nullopt;
+  }
+  toml::table fresh_document = toml::parse(text, source_name);
+  const MergedCase merged = merged_case_table(base, axes, indices, &fresh_document);
+  description = CaseDescription{};
   try {
     apply_case_table(merged.table, description, source_name, "base");
   } catch (const CaseFileError& failure) {
@@ -416,7 +466,7 @@ StudyAnalysis read_analysis(const toml::node* node, std::string_view source_name
   }
   for (const auto& [key, value] : *table)
     if (std::find(kAnalysisKeys.begin(), kAnalysisKeys.end(), key.str()) == kAnalysisKeys.end())
-      errors.error(key.source(), fmt::format("unknown key analysis.{} = {}{}", key.str(), value_text(value),
+      errors.error(key.source(), fmt::format("unknown key analysis.{} = {}{}", key.str(), shown_text(value),
                                              did_you_mean(key.str(), kAnalysisKeys).empty()
                                                  ? fmt::format("; the keys here are {}", fmt::join(kAnalysisKeys, ", "))
                                                  : did_you_mean(key.str(), kAnalysisKeys)));
@@ -488,7 +538,7 @@ StudyAnalysis read_analysis(const toml::node* node, std::string_view source_name
 }
 
 bool is_valid_study_name(std::string_view name) {
-  return !name.empty() && std::all_of(name.begin(), name.end(), [](char c) {
+  return !name.empty() && name != "." && name != ".." && name.size() <= kMaximumCaseNameBytes && std::all_of(name.begin(), name.end(), [](char c) {
     return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' ||
            c == '.';
   });
@@ -573,21 +623,27 @@ const std::vector<std::string>& case_output_only_keys() {
   return keys;
 }
 
-StudyDefinition parse_study_toml(std::string_view text, std::string_view source_name) {
-  toml::table document;
+namespace {
+
+// ---- the steps of parse_study_toml --------------------------------------------------------------
+
+toml::table parse_document(std::string_view text, std::string_view source_name) {
   try {
-    document = toml::parse(text, source_name);
+    return toml::parse(text, source_name);
   } catch (const toml::parse_error& error) {
     throw CaseFileError({fmt::format("{}: TOML syntax error: {}", position_text(source_name, position_of(error.source())),
                                      error.description())});
   }
-  StudyErrors errors(source_name);
-  StudyDefinition study;
-  study.source_name = std::string(source_name);
-  study.source_text = std::string(text);
-  study.name = std::filesystem::path(source_name).stem().string();
+}
 
-  // Top level.
+/// The tables of the document a study is made of (null when absent or not a table).
+struct StudyTables {
+  const toml::table* base = nullptr;
+  const toml::table* matrix = nullptr;
+};
+
+/// The top level: unknown keys, name, description, [base], [matrix] and [analysis].
+StudyTables read_top_level(const toml::table& document, StudyDefinition& study, StudyErrors& errors) {
   for (const auto& [key, value] : document) {
     if (std::find(kTopLevelKeys.begin(), kTopLevelKeys.end(), key.str()) != kTopLevelKeys.end()) continue;
     std::string hint = did_you_mean(key.str(), kTopLevelKeys);
@@ -595,7 +651,7 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
     if (hint.empty())
       hint = case_key ? fmt::format("; a case parameter belongs in [base] (one value) or [matrix] (a list of values)")
                       : fmt::format("; the keys of a study file are {}", fmt::join(kTopLevelKeys, ", "));
-    errors.error(key.source(), fmt::format("unknown key {} = {}{}", key.str(), value_text(value), hint));
+    errors.error(key.source(), fmt::format("unknown key {} = {}{}", key.str(), shown_text(value), hint));
   }
   if (const toml::node* name = document.get("name")) {
     const auto* name_text = name->as_string();
@@ -603,7 +659,9 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
       errors.bad_value(*name, "name", fmt::format("expected a string, found {}", type_name(*name)));
     else if (!is_valid_study_name(name_text->get()))
       errors.bad_value(*name, "name",
-                       "must be non-empty and made of letters, digits, '-', '_' and '.' (it names files)");
+                       fmt::format("must be non-empty, at most {} bytes, and made of letters, digits, '-', '_' and "
+                                   "'.' (it names files)",
+                                   kMaximumCaseNameBytes));
     else
       study.name = name_text->get();
   }
@@ -613,56 +671,74 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
     else
       errors.bad_value(*description, "description", fmt::format("expected a string, found {}", type_name(*description)));
   }
+  StudyTables tables;
   const toml::node* base_node = document.get("base");
-  const toml::table* base = base_node ? base_node->as_table() : nullptr;
-  if (base_node && !base)
+  tables.base = base_node ? base_node->as_table() : nullptr;
+  if (base_node && !tables.base)
     errors.bad_value(*base_node, "base",
                      fmt::format("expected a table [base] (the layout of a case file), found {}", type_name(*base_node)));
   const toml::node* matrix_node = document.get("matrix");
-  const toml::table* matrix = matrix_node ? matrix_node->as_table() : nullptr;
-  if (matrix_node && !matrix)
+  tables.matrix = matrix_node ? matrix_node->as_table() : nullptr;
+  if (matrix_node && !tables.matrix)
     errors.bad_value(*matrix_node, "matrix",
                      fmt::format("expected a table [matrix] of axes (key = [values]), found {}", type_name(*matrix_node)));
-  study.analysis = read_analysis(document.get("analysis"), source_name, errors);
+  study.analysis = read_analysis(document.get("analysis"), study.source_name, errors);
+  return tables;
+}
 
-  // The axes.
+/// The axes of [matrix] in file order, each checked (a second axis for one key is refused).
+std::vector<AxisEntry> read_axes(const StudyTables& tables, std::string_view source_name, StudyErrors& errors) {
   std::vector<AxisEntry> axes;
-  if (matrix) collect_axes(*matrix, "", "", {}, axes);
+  if (tables.matrix) collect_axes(*tables.matrix, "", "", {}, axes);
   std::stable_sort(axes.begin(), axes.end(),
                    [](const AxisEntry& a, const AxisEntry& b) { return a.key_position < b.key_position; });
+  std::map<std::string, std::size_t> first_axis_of;
   for (std::size_t a = 0; a < axes.size(); ++a) {
-    const auto first = std::find_if(axes.begin(), axes.begin() + static_cast<std::ptrdiff_t>(a),
-                                    [&](const AxisEntry& other) { return other.path == axes[a].path; });
-    if (first != axes.begin() + static_cast<std::ptrdiff_t>(a)) {
+    const auto [first, inserted] = first_axis_of.emplace(axes[a].path, a);
+    if (!inserted) {
+      const AxisEntry& earlier = axes[first->second];
       errors.error(axes[a].key_position,
                    fmt::format("matrix.{} = {}: a second axis for {} (the first, matrix.{}, is at {}); give each "
                                "parameter one axis",
-                               axes[a].spelled, value_text(*axes[a].node), axes[a].path, first->spelled,
-                               position_text(source_name, first->key_position)));
+                               axes[a].spelled, shown_text(*axes[a].node), axes[a].path, earlier.spelled,
+                               position_text(source_name, earlier.key_position)));
       continue;
     }
-    check_axis(axes[a], base, source_name, errors);
+    check_axis(axes[a], tables.base, source_name, errors);
   }
+  return axes;
+}
 
-  // Keys a case file requires must come from [base] or an axis.
-  const auto provided = [&](std::string_view key) {
-    return (base && toml::at_path(*base, key).node() != nullptr) ||
-           std::any_of(axes.begin(), axes.end(), [&](const AxisEntry& axis) { return axis.path == key; });
-  };
-  const Position study_start = base ? position_of(base->source()) : Position{1, 1};
+/// True when [base] or an axis sets `key`.
+bool provided(const StudyTables& tables, const std::vector<AxisEntry>& axes, std::string_view key) {
+  return (tables.base && toml::at_path(*tables.base, key).node() != nullptr) ||
+         std::any_of(axes.begin(), axes.end(), [&](const AxisEntry& axis) { return axis.path == key; });
+}
+
+/// Keys a case file requires must come from [base] or an axis.
+void require_case_keys(const StudyTables& tables, const std::vector<AxisEntry>& axes, StudyErrors& errors) {
+  const Position study_start = tables.base ? position_of(tables.base->source()) : Position{1, 1};
   for (const std::string_view required : {"density", "bond_strength"})
-    if (!provided(required))
+    if (!provided(tables, axes, required))
       errors.error(study_start, fmt::format("missing key {}: every case needs it; set base.{} or give an axis "
                                             "matrix.{} = [...]",
                                             required, required, required));
-  if (!provided("confining_pressure") && !provided("confining_pressure_kpa"))
+  if (!provided(tables, axes, "confining_pressure") && !provided(tables, axes, "confining_pressure_kpa"))
     errors.error(study_start,
                  "missing key confining_pressure_kpa (kPa) or confining_pressure (Pa): every case needs one; set it "
                  "in [base] or give an axis such as matrix.confining_pressure_kpa = [100, 300]");
+}
 
-  // The product, first axis slowest.
+Position matrix_position(const StudyTables& tables) {
+  return tables.matrix ? position_of(tables.matrix->source()) : Position{1, 1};
+}
+
+/// The valid axes, whose product makes the cases; refuses (at once) a product beyond
+/// kMaximumStudyCases. Sets `case_count`.
+std::vector<const AxisEntry*> product_axes(const std::vector<AxisEntry>& axes, const StudyTables& tables,
+                                           StudyErrors& errors, std::size_t& case_count) {
   std::vector<const AxisEntry*> valid_axes;
-  std::size_t case_count = 1;
+  case_count = 1;
   for (const AxisEntry& axis : axes) {
     if (!axis.valid) continue;
     valid_axes.push_back(&axis);
@@ -670,15 +746,20 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
     if (case_count > kMaximumStudyCases) break;
   }
   if (case_count > kMaximumStudyCases) {
-    errors.error(matrix ? position_of(matrix->source()) : Position{1, 1},
+    errors.error(matrix_position(tables),
                  fmt::format("the matrix makes more than {} cases; split the study", kMaximumStudyCases));
     errors.raise(0);
   }
-  for (const AxisEntry* axis : valid_axes) study.axes.push_back({axis->path, axis->value_texts});
+  return valid_axes;
+}
 
+/// The Cartesian product, first axis slowest: each case named from its axis values and validated.
+void expand_cases(StudyDefinition& study, const StudyTables& tables, const std::vector<const AxisEntry*>& valid_axes,
+                  std::size_t case_count, StudyErrors& errors) {
+  for (const AxisEntry* axis : valid_axes) study.axes.push_back({axis->path, axis->value_texts});
   std::string base_name;
-  if (base)
-    if (const auto* name = base->get_as<std::string>("name")) base_name = name->get();
+  if (tables.base)
+    if (const auto* name = tables.base->get_as<std::string>("name")) base_name = name->get();
   std::map<std::string, std::size_t> case_by_name;
   std::vector<std::size_t> indices(valid_axes.size(), 0);
   for (std::size_t c = 0; c < case_count; ++c) {
@@ -692,9 +773,18 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
     }
     const std::string name = parts.empty() ? study.name : fmt::format("{}", fmt::join(parts, "-"));
     if (std::optional<CaseDescription> description =
-            validate_case(text, source_name, valid_axes, indices, name, errors)) {
-      if (!case_by_name.emplace(name, study.cases.size()).second)
-        errors.error(matrix ? position_of(matrix->source()) : Position{1, 1},
+            validate_case(study.source_text, tables.base, study.source_name, valid_axes, indices, name, errors)) {
+      if (const std::string problem = case_name_problem(name); !problem.empty())
+        errors.add_case_error(
+            matrix_position(tables),
+            fmt::format("{}: the case name {} (base.name and the axis values, joined by '-') {}",
+                        position_text(study.source_name, matrix_position(tables)),
+                        name.size() > toml_text::kShownValueBytes ? name.substr(0, toml_text::kShownValueBytes) + "…"
+                                                                  : name,
+                        problem),
+            name, false);
+      else if (!case_by_name.emplace(name, study.cases.size()).second)
+        errors.error(matrix_position(tables),
                      fmt::format("two cases are named {}; change a value so that the names differ", name));
       study.cases.push_back({name, std::move(*description), std::move(coordinates)});
     }
@@ -703,16 +793,21 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
       indices[a] = 0;
     }
   }
+}
 
-  // Where the shears end: a study that needs no critical state stops each shear once its peak is
-  // confirmed, unless it says otherwise (docs/study-file.md, docs/early-stop.md).
+/// Where the shears end: a study that needs no critical state stops each shear once its peak is
+/// confirmed, unless it says otherwise (docs/study-file.md, docs/early-stop.md).
+void choose_shear_stop(StudyDefinition& study, const StudyTables& tables, const std::vector<AxisEntry>& axes,
+                       const toml::table& document, StudyErrors& errors) {
   if (wants(study.analysis, AnalysisOutput::critical_state)) {
-    refuse_early_stop_with_critical_states(base, axes, document, errors);
-  } else if (!provided(kShearStopKey)) {
+    refuse_early_stop_with_critical_states(tables.base, axes, document, errors);
+  } else if (!provided(tables, axes, kShearStopKey)) {
     for (StudyCase& study_case : study.cases) study_case.description.fidelity.shear_stop = ShearStop::after_peak;
   }
+}
 
-  // Two cases that are the same test would be run, and cached, twice.
+/// Two cases that are the same test would be run, and cached, twice.
+void refuse_repeated_tests(const StudyDefinition& study, const StudyTables& tables, StudyErrors& errors) {
   std::map<std::string, std::size_t> case_by_physics;
   for (std::size_t c = 0; c < study.cases.size(); ++c) {
     const auto [found, inserted] = case_by_physics.emplace(study.cases[c].description.case_canonical_text(), c);
@@ -720,23 +815,44 @@ StudyDefinition parse_study_toml(std::string_view text, std::string_view source_
     const StudyCase& first = study.cases[found->second];
     const StudyCase& again = study.cases[c];
     std::vector<std::string> differences;
-    Position where = matrix ? position_of(matrix->source()) : Position{1, 1};
     for (std::size_t a = 0; a < again.axis_values.size(); ++a) {
       if (again.axis_values[a].value == first.axis_values[a].value) continue;
       differences.push_back(fmt::format("{} = {} against {}", again.axis_values[a].key, again.axis_values[a].value,
                                         first.axis_values[a].value));
     }
-    errors.error(where, fmt::format("cases {} and {} are the same test: they differ only in {}, which changes no "
-                                    "physics parameter here (e.g. knobs set in [base] override a fidelity preset); "
-                                    "the test would run twice",
-                                    first.name, again.name, fmt::join(differences, ", ")));
+    errors.error(matrix_position(tables),
+                 fmt::format("cases {} and {} are the same test: they differ only in {}, which changes no "
+                             "physics parameter here (e.g. knobs set in [base] override a fidelity preset); "
+                             "the test would run twice",
+                             first.name, again.name, fmt::join(differences, ", ")));
   }
+}
 
+}  // namespace
+
+StudyDefinition parse_study_toml(std::string_view text, std::string_view source_name) {
+  const toml::table document = parse_document(text, source_name);
+  StudyErrors errors(source_name);
+  StudyDefinition study;
+  study.source_name = std::string(source_name);
+  study.source_text = std::string(text);
+  study.name = std::filesystem::path(source_name).stem().string();
+  const StudyTables tables = read_top_level(document, study, errors);
+  const std::vector<AxisEntry> axes = read_axes(tables, source_name, errors);
+  require_case_keys(tables, axes, errors);
+  std::size_t case_count = 0;
+  const std::vector<const AxisEntry*> valid_axes = product_axes(axes, tables, errors, case_count);
+  expand_cases(study, tables, valid_axes, case_count, errors);
+  choose_shear_stop(study, tables, axes, document, errors);
+  refuse_repeated_tests(study, tables, errors);
   if (!errors.empty()) errors.raise(case_count);
   return study;
 }
 
 StudyDefinition read_study_file(const std::filesystem::path& path) {
+  std::error_code ignored;
+  if (std::filesystem::is_directory(path, ignored))
+    throw CaseFileError({fmt::format("{}: is a folder, not a study file", path.string())});
   std::ifstream in(path, std::ios::binary);
   if (!in)
     throw CaseFileError({fmt::format("{}: cannot open the study file: {}", path.string(), std::strerror(errno))});

@@ -50,6 +50,26 @@ std::string value_text(const toml::node& node) {
   return out.str();
 }
 
+std::string shown_text(const toml::node& node) {
+  if (const auto* text = node.as_string(); text && text->get().size() > kShownValueBytes) {
+    std::size_t cut = kShownValueBytes;
+    while (cut > 0 && (static_cast<unsigned char>(text->get()[cut]) & 0xC0) == 0x80) --cut;  // whole UTF-8 characters
+    return fmt::format("\"{}…\" ({} bytes)", text->get().substr(0, cut), text->get().size());
+  }
+  if (const auto* items = node.as_array()) {
+    std::string shown;
+    std::size_t count = 0;
+    for (const toml::node& item : *items) {
+      const std::string element = shown_text(item);
+      if (count > 0 && shown.size() + element.size() > kShownValueBytes)
+        return fmt::format("[{}, … ({} values)]", shown, items->size());
+      shown += (count++ > 0 ? ", " : "") + element;
+    }
+    return fmt::format("[{}]", shown);
+  }
+  return value_text(node);
+}
+
 /// Optimal-string-alignment edit distance (a swap of neighbours counts as one edit).
 std::size_t edit_distance(std::string_view a, std::string_view b) {
   std::vector<std::vector<std::size_t>> d(a.size() + 1, std::vector<std::size_t>(b.size() + 1));

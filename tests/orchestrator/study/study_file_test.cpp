@@ -337,6 +337,49 @@ TEST(StudyFile, AllErrorsAreReportedOnceInFileOrder) {
   EXPECT_TRUE(lines[2].starts_with("study.toml:7:1: matrix.oops = [1]")) << lines[2];
 }
 
+/// `text` with the 2nd line of kBaseLines' study replaced, and an axis `seed` of `count` values.
+std::string study_with_seeds(std::size_t count, long long first) {
+  std::string values;
+  for (std::size_t k = 0; k < count; ++k) values += fmt::format("{}{}", k ? ", " : "", first + static_cast<long long>(k));
+  return kBaseLines + "[matrix]\nseed = [" + values + "]\n";
+}
+
+TEST(StudyFile, BoundsOnSizesNamesAndMessages) {
+  const std::string huge = error_of(kBaseLines + "fidelity.particle_count = 1000000000000\n");
+  EXPECT_NE(huge.find("particle_count = 1000000000000: must be in [1, 1e+09]"), std::string::npos) << huge;
+  if (machine_memory_bytes() > 0.0 && machine_memory_bytes() < 1e9 * kBytesPerSphere) {
+    const std::string memory = error_of(kBaseLines + "fidelity.particle_count = 1000000000\n");
+    EXPECT_NE(memory.find("GB of memory"), std::string::npos) << memory;
+  }
+  const std::string endless = error_of(kBaseLines + "fidelity.shear_strain_rate = 1e-15\n");
+  EXPECT_NE(endless.find("time steps"), std::string::npos) << endless;
+  for (const std::string& name : std::vector<std::string>{"../up", "/abs/path", "..", std::string(201, 'n')}) {
+    const std::string refused = error_of(fmt::format("[base]\nname = \"{}\"\n", name) + kBaseLines.substr(7));
+    EXPECT_NE(refused.find("base.name"), std::string::npos) << refused;
+    EXPECT_LT(refused.size(), 400u) << refused;
+  }
+  EXPECT_EQ(error_of("[base]\nname = \"plain-name_1.a\"\n" + kBaseLines.substr(7)), "");
+  // An axis longer than a study may be, refused before its values are compared; its message short.
+  const std::string long_axis = error_of(study_with_seeds(kMaximumStudyCases + 1, 0));
+  EXPECT_NE(long_axis.find("an axis of 100001 values"), std::string::npos) << long_axis.substr(0, 400);
+  EXPECT_LT(long_axis.size(), 400u);
+  // Thousands of bad values: a bounded message, the first ones with their positions.
+  const std::string many = error_of(study_with_seeds(5000, -5000));
+  EXPECT_NE(many.find("study.toml:6:9: matrix.seed[0] = -5000: must be ≥ 0"), std::string::npos) << many.substr(0, 400);
+  EXPECT_NE(many.find("more cases have problems"), std::string::npos);
+  EXPECT_LT(many.size(), 5000u);
+}
+
+TEST(StudyFile, AFolderIsNotAStudyFile) {
+  const std::string folder = ::testing::TempDir();
+  try {
+    read_study_file(folder);
+    ADD_FAILURE() << "no error";
+  } catch (const CaseFileError& error) {
+    EXPECT_NE(std::string(error.what()).find("is a folder, not a study file"), std::string::npos) << error.what();
+  }
+}
+
 TEST(StudyFile, UnreadableFileIsAnError) {
   EXPECT_THROW(read_study_file(kStudies / "no-such-study.toml"), CaseFileError);
 }
