@@ -411,6 +411,10 @@ int study_task(const Arguments& args) {
   }
   fmt::print(stderr, "{}: {} nodes, {} done before, {} completed now, {} failed, {} left; wall {:.1f} s\n", share,
              report.nodes, report.already_done, report.completed, report.failed, report.left, report.wall_seconds);
+  if (!report.stop_reason.empty()) {  // a full disk, a permission: the nodes it ran are pending again
+    fmt::print(stderr, "{}: the task stopped: {}\n", share, report.stop_reason);
+    return 1;
+  }
   if (report.stopped) {
     fmt::print(stderr, "{}: stopped by a signal; the cases it was running are checkpointed, and submitting the "
                        "study again continues them\n", share);

@@ -48,12 +48,13 @@ int run_command(const Arguments& args) {
   const std::filesystem::path checkpoint_path = out_dir / (name + ".checkpoint");
   const bool restart = options.flag("restart") || options.flag("overwrite");
   if (restart) std::filesystem::remove(checkpoint_path);
-  const bool resuming = std::filesystem::exists(checkpoint_path) && std::filesystem::exists(h5_path);
-  if (!resuming) std::filesystem::remove(checkpoint_path);
-  if (!resuming && !restart && std::filesystem::exists(h5_path))
+  if (!restart && !std::filesystem::exists(checkpoint_path) && std::filesystem::exists(h5_path))
     throw UsageError(fmt::format("{} exists from an earlier finished run; pass --restart to run the case again",
                                  h5_path.string()));
-  CaseOutput output = open_case_output(h5_path, resuming, d, {{"name", name}});
+  bool resuming = false;  // a damaged checkpoint or file: the case starts again (and says why)
+  CaseOutput output = open_case_output_to_continue(
+      h5_path, checkpoint_path, d, {{"name", name}},
+      [&](const std::string& why) { fmt::print(stderr, "{}: {}\n", name, why); }, resuming);
 
   const bool quiet = options.flag("quiet");
   const bool terminal = isatty(fileno(stderr)) != 0;

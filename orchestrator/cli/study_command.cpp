@@ -1,6 +1,8 @@
 // `triax study run|status|export`: the product's main job, a whole parameter study.
 #include <unistd.h>
 
+#include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -43,6 +45,26 @@ std::function<void(const std::string& line, bool transient)> progress_reporter(s
 }
 
 namespace {
+
+// Ctrl-C or SIGTERM during `triax study run`: the running cases checkpoint at their next record,
+// give their nodes back and the run ends; the handler is reset, so a second signal stops at once.
+std::atomic<bool> stop_signalled{false};
+static_assert(std::atomic<bool>::is_always_lock_free, "set from a signal handler");
+extern "C" void request_stop(int) {
+  stop_signalled.store(true);
+  constexpr char kSaid[] =
+      "\ntriax: stopping: each running case checkpoints at its next record (a signal again stops at once)\n";
+  [[maybe_unused]] const ssize_t ignored = ::write(STDERR_FILENO, kSaid, sizeof kSaid - 1);
+}
+
+void stop_cleanly_on_signals() {
+  struct sigaction action {};
+  action.sa_handler = request_stop;
+  action.sa_flags = SA_RESTART | SA_RESETHAND;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+}
 
 constexpr const char* kStudyUsage =
     "usage: triax study run FILE [--threads N] [--db PATH] [--results DIR] [--retry-failed]\n"
@@ -97,6 +119,8 @@ int study_run(const Arguments& args) {
   if (!(run.lease_seconds >= 1.0)) throw UsageError("--lease must be at least 1 s");
   const bool terminal = isatty(fileno(stderr)) != 0;
   run.report = progress_reporter(std::chrono::seconds(30));
+  run.stop_requested = [] { return stop_signalled.load(std::memory_order_relaxed); };
+  stop_cleanly_on_signals();
   refuse_while_cluster_jobs_run(std::filesystem::absolute(study_database(run.study_path.string(), options)),
                                 "run it here");
   try {  // the estimate before the run: a failure here only leaves it out
@@ -119,6 +143,16 @@ int study_run(const Arguments& args) {
              report.wall_seconds, report.threads, report.preparation_core_seconds, report.case_core_seconds,
              report.cpu_seconds, 100.0 * report.cpu_seconds / std::max(1e-9, report.wall_seconds * report.threads),
              100.0 * report.busy_until_last_start);
+  if (!report.stop_reason.empty()) {
+    fmt::print(stderr, "the run stopped: {}\nOnce that is fixed, run the same command again: it continues where this "
+                       "run stopped.\n", report.stop_reason);
+    return 1;
+  }
+  if (report.stopped) {
+    fmt::print(stderr, "stopped by a signal: the cases that were running are checkpointed; run the same command "
+                       "again to continue them.\n");
+    return 128 + SIGINT;
+  }
   return report.failed > 0 ? 1 : 0;
 }
 

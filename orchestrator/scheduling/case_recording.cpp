@@ -2,6 +2,10 @@
 
 #include <sstream>
 
+#include <fmt/format.h>
+
+#include "engine/io/checkpoint_file.h"
+
 namespace triax {
 namespace {
 
@@ -33,6 +37,46 @@ CaseOutput open_case_output(const std::filesystem::path& path, bool resuming, co
   }
   output.series().declare(series_columns());
   return output;
+}
+
+std::string checkpoint_damage(const std::filesystem::path& checkpoint) {
+  try {
+    const CheckpointReader verified(checkpoint);  // magic, version, size and CRC
+    return {};
+  } catch (const CheckpointError& e) {
+    return e.what();
+  }
+}
+
+CaseOutput open_case_output_to_continue(const std::filesystem::path& path, const std::filesystem::path& checkpoint,
+                                        const CaseDescription& description,
+                                        const std::vector<std::pair<std::string, std::string>>& extra,
+                                        const std::function<void(const std::string& why)>& say, bool& continuing) {
+  std::error_code ignored;
+  std::filesystem::remove(checkpoint.string() + ".tmp", ignored);
+  const auto start_again = [&](const std::string& why) {
+    say(fmt::format("{}; starting it again from its preparation", why));
+    std::filesystem::remove(checkpoint);
+  };
+  continuing = false;
+  bool resuming = std::filesystem::exists(checkpoint) && std::filesystem::exists(path);
+  if (!resuming) std::filesystem::remove(checkpoint);
+  if (resuming) {
+    if (const std::string damage = checkpoint_damage(checkpoint); !damage.empty()) {
+      start_again(fmt::format("its checkpoint cannot be continued from ({})", damage));
+      resuming = false;
+    }
+  }
+  if (resuming) {
+    try {
+      CaseOutput output = open_case_output(path, true, description, extra);
+      continuing = true;
+      return output;
+    } catch (const OutputFileError& e) {
+      start_again(fmt::format("its output file cannot be continued ({})", e.what()));
+    }
+  }
+  return open_case_output(path, false, description, extra);
 }
 
 void record_into(CaseOutput& output, const CaseDescription& d, RunOptions& run) {

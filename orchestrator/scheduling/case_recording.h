@@ -2,6 +2,7 @@
 // A triaxial test's HDF5 output (docs/output-format.md), shared by `triax run` and the study
 // runner: the file opened fresh or continued, and the hooks that write the run into it.
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -15,6 +16,20 @@ namespace triax {
 /// it to continue a run (`resuming`).
 CaseOutput open_case_output(const std::filesystem::path& path, bool resuming, const CaseDescription& description,
                             const std::vector<std::pair<std::string, std::string>>& extra);
+
+/// The case's HDF5 file continued from its checkpoint when both are there and usable; otherwise a
+/// new file, the checkpoint removed. A full disk or a crash can leave either damaged: a checkpoint
+/// that fails its checks (magic, size, CRC) or an HDF5 file that cannot be opened to append makes
+/// the case start again from its preparation, and `say` is told why, instead of the case failing
+/// on every run. A checkpoint's temporary file, left by a kill, is removed. `continuing` says which.
+CaseOutput open_case_output_to_continue(const std::filesystem::path& path, const std::filesystem::path& checkpoint,
+                                        const CaseDescription& description,
+                                        const std::vector<std::pair<std::string, std::string>>& extra,
+                                        const std::function<void(const std::string& why)>& say, bool& continuing);
+
+/// Why a checkpoint (or prepared sample) cannot be read back: damaged, truncated, unreadable.
+/// Empty when it can.
+std::string checkpoint_damage(const std::filesystem::path& checkpoint);
 
 /// Points the run's record, bond-break and snapshot hooks at `output` (keeping none of theirs).
 void record_into(CaseOutput& output, const CaseDescription& description, RunOptions& run);

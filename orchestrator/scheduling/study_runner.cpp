@@ -4,6 +4,8 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
+#include <csignal>
 #include <chrono>
 #include <condition_variable>
 #include <map>
@@ -15,6 +17,8 @@
 #include <tbb/task_arena.h>
 #include <tbb/task_group.h>
 
+#include "engine/io/checkpoint_file.h"
+#include "engine/io/output_file_error.h"
 #include "engine/protocol/triaxial_run.h"
 #include "orchestrator/scheduling/case_recording.h"
 #include "orchestrator/scheduling/task_progress.h"
@@ -95,7 +99,13 @@ struct Shared {
   Clock::time_point started = Clock::now();
   Clock::time_point last_start = Clock::now();
   double busy_core_seconds_at_last_start = 0.0;
-  std::atomic<bool> stop{false};
+  std::atomic<bool> stop{false};  ///< no new node starts; running ones checkpoint and stop
+  std::string stop_reason;         ///< why the run stopped early (an I/O failure), under report_mutex
+  std::set<std::string> waits_said;  ///< leases of others this run has said it waits for, under report_mutex
+
+  [[nodiscard]] bool stop_requested() const {
+    return stop.load() || (options.stop_requested && options.stop_requested());
+  }
 
   struct Running {
     std::string label;
@@ -110,67 +120,101 @@ struct Shared {
   }
 };
 
-/// Runs one node (claimed by `owner`) to its end; returns its wall time.
-void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
-  const StageNode* stage_node = shared.graph.find(node.key);
-  if (!stage_node || !stage_node->description)
-    throw std::runtime_error(fmt::format("node {} is not part of this study's graph", node.key));
-  const CaseDescription& d = *stage_node->description;
-  const auto started = Clock::now();
-  auto last_renew = started;
+/// Files a crash or a kill can leave beside a node's results: a checkpoint's temporary file
+/// (an interrupted commit) is never read, so it goes.
+void remove_debris(const std::filesystem::path& checkpoint) {
+  std::error_code ignored;
+  std::filesystem::remove(checkpoint.string() + ".tmp", ignored);
+}
+
+/// The lease renewal, progress and stop hooks of a node's run.
+RunOptions node_run_options(Shared& shared, ResultsStore& store, const NodeRecord& node, const CaseDescription& d) {
   RunOptions run;
   run.threads = 1;
   run.hooks.record_interval = d.record_interval > 0 ? d.record_interval : 1000;
   run.checkpoint_interval = shared.options.checkpoint_interval;
   // The tail of a sweep: when fewer nodes run than there are cores, a node takes the spare ones.
-  run.hooks.thread_budget = [&] { return std::max(1, shared.threads / std::max(1, shared.active.load())); };
+  run.hooks.thread_budget = [&shared] { return std::max(1, shared.threads / std::max(1, shared.active.load())); };
   const double renew_every = shared.options.lease_seconds / 5.0;
-  auto keep_lease = [&] {
+  auto keep_lease = [&shared, &store, node, renew_every, last_renew = Clock::now()]() mutable {
     const auto now = Clock::now();
     if (std::chrono::duration<double>(now - last_renew).count() < renew_every) return;
     last_renew = now;
     if (!store.renew_lease(node.key, shared.owner, shared.options.lease_seconds))
       throw LeaseLost(store.path(), fmt::format("lost the lease on {} ({})", node.label, node.key));
   };
-  run.hooks.progress = [&](const Progress& p) {
+  run.hooks.progress = [&shared, keep_lease, key = node.key](const Progress& p) mutable {
     keep_lease();
     std::lock_guard lock(shared.report_mutex);
-    auto& r = shared.running[node.key];
+    auto& r = shared.running[key];
     r.stage = p.stage;
     r.strain = p.axial_strain;
     r.final_strain = p.final_axial_strain;
   };
-  run.stage_started = [&](StageId stage) {
+  run.stage_started = [&shared, keep_lease, key = node.key](StageId stage) mutable {
     keep_lease();
     std::lock_guard lock(shared.report_mutex);
-    shared.running[node.key].stage = stage;
+    shared.running[key].stage = stage;
   };
-  if (shared.options.stop_requested) run.hooks.stop_requested = shared.options.stop_requested;
-  run.hooks.warning = [&](const std::string& message) { shared.say(fmt::format("{}: warning: {}", node.label, message), false); };
+  run.hooks.stop_requested = [&shared] { return shared.stop_requested(); };
+  run.hooks.warning = [&shared, label = node.label](const std::string& message) {
+    shared.say(fmt::format("{}: warning: {}", label, message), false);
+  };
+  return run;
+}
 
-  if (stage_node->kind == NodeKind::preparation) {
-    run.prepared_sample_path = shared.paths.prepared_sample(node.key);
-    run.checkpoint_path = shared.paths.preparations / (short_key(node.key) + ".checkpoint");
-    run.stop_after_preparation = true;
-    run_triaxial_test(d, run);
-    std::filesystem::remove(run.checkpoint_path);
-    const double wall = std::chrono::duration<double>(Clock::now() - started).count();
-    store.complete_node(node.key, shared.owner, {wall, run.prepared_sample_path.string()});
-    return;
+/// A preparation: its prepared sample, from its checkpoint when a valid one is there.
+void run_preparation(Shared& shared, ResultsStore& store, const NodeRecord& node, const CaseDescription& d,
+                     RunOptions& run, Clock::time_point started) {
+  run.prepared_sample_path = shared.paths.prepared_sample(node.key);
+  run.checkpoint_path = shared.paths.preparations / (short_key(node.key) + ".checkpoint");
+  run.stop_after_preparation = true;
+  remove_debris(run.checkpoint_path);
+  if (std::filesystem::exists(run.checkpoint_path)) {
+    if (const std::string damage = checkpoint_damage(run.checkpoint_path); !damage.empty()) {
+      shared.say(fmt::format("{}: its checkpoint cannot be continued from ({}); starting it again", node.label,
+                             damage),
+                 false);
+      std::filesystem::remove(run.checkpoint_path);
+    }
   }
+  run_triaxial_test(d, run);
+  std::filesystem::remove(run.checkpoint_path);
+  const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+  store.complete_node(node.key, shared.owner, {wall, run.prepared_sample_path.string()});
+}
+
+/// Runs one node (claimed by `owner`) to its end.
+void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
+  const StageNode* stage_node = shared.graph.find(node.key);
+  if (!stage_node || !stage_node->description)
+    throw std::runtime_error(fmt::format("node {} is not part of this study's graph", node.key));
+  const CaseDescription& d = *stage_node->description;
+  const auto started = Clock::now();
+  RunOptions run = node_run_options(shared, store, node, d);
+  if (stage_node->kind == NodeKind::preparation) return run_preparation(shared, store, node, d, run, started);
 
   const std::string preparation_key = stage_node->depends_on.empty() ? std::string() : stage_node->depends_on.front();
   run.prepared_sample_path = shared.paths.prepared_sample(preparation_key);
+  if (std::filesystem::exists(run.prepared_sample_path)) {
+    // Without it the case runs its preparation itself first.
+    if (const std::string damage = checkpoint_damage(run.prepared_sample_path); !damage.empty()) {
+      shared.say(fmt::format("{}: its prepared sample cannot be read ({}); the case prepares its sample itself",
+                             node.label, damage),
+                 false);
+      std::filesystem::remove(run.prepared_sample_path);
+    }
+  }
   run.checkpoint_path = shared.paths.checkpoint(node.label, node.key);
   const std::filesystem::path h5_path = shared.paths.output(node.label, node.key);
-  const bool resuming = std::filesystem::exists(run.checkpoint_path) && std::filesystem::exists(h5_path);
-  if (!resuming) std::filesystem::remove(run.checkpoint_path);
-  if (resuming)
+  bool continuing = false;
+  CaseOutput output = open_case_output_to_continue(
+      h5_path, run.checkpoint_path, d, {{"name", node.label}, {"study", shared.study.name}, {"key", node.key}},
+      [&](const std::string& why) { shared.say(fmt::format("{}: {}", node.label, why), false); }, continuing);
+  if (continuing)
     run.resumed = [&](std::int64_t step) {
       shared.say(fmt::format("{}: continuing from its checkpoint at step {}", node.label, step), false);
     };
-  CaseOutput output = open_case_output(h5_path, resuming, d,
-                                       {{"name", node.label}, {"study", shared.study.name}, {"key", node.key}});
   record_into(output, d, run);
   std::vector<SeriesRow> rows;
   const CaseSummary summary = run_triaxial_test(d, run, &rows);
@@ -210,70 +254,150 @@ void status_line(Shared& shared) {
              true);
 }
 
+/// A failure of the machine rather than of the case: a file or the database that cannot be
+/// written or read (a full disk, permissions, a failing device). The case is not at fault, so it
+/// goes back to pending, and the run stops: the next run, once the cause is gone, continues it.
+bool is_io_failure(const std::exception& e) {
+  return dynamic_cast<const OutputFileError*>(&e) || dynamic_cast<const CheckpointError*>(&e) ||
+         dynamic_cast<const std::filesystem::filesystem_error*>(&e) ||
+         (dynamic_cast<const StoreError*>(&e) && !dynamic_cast<const LeaseLost*>(&e));
+}
+
+/// "host:pid:clock", as owner_name() writes it: true when the process is on this machine and has exited.
+bool owner_is_gone(const std::string& owner) {
+  const std::size_t last = owner.rfind(':');
+  if (last == std::string::npos || last == 0) return false;
+  const std::size_t middle = owner.rfind(':', last - 1);
+  if (middle == std::string::npos || owner.substr(0, middle) != host_name()) return false;
+  const std::string pid_text = owner.substr(middle + 1, last - middle - 1);
+  if (pid_text.empty() || pid_text.find_first_not_of("0123456789") != std::string::npos) return false;
+  const pid_t pid = static_cast<pid_t>(std::stoll(pid_text));
+  if (pid <= 0 || pid == ::getpid()) return false;
+  return ::kill(pid, 0) != 0 && errno == ESRCH;
+}
+
+/// Nodes left running by a process of this machine that was killed are taken up at once, without
+/// waiting for their leases to expire; says so.
+void take_up_abandoned(Shared& shared, ResultsStore& store) {
+  const double now = unix_now();
+  for (const NodeRecord& n : store.reset_abandoned(owner_is_gone))
+    shared.say(fmt::format("{}: its runner {} is gone (its lease had {:.0f} s left); taking it up now", n.label,
+                           n.lease_owner, std::max(0.0, n.lease_expires.value_or(now) - now)),
+               false);
+}
+
+/// Nothing claimable: fails the cases whose preparation failed, and says once per node which
+/// leases of other runners it waits for. False when nothing is left to wait for.
+bool wait_for_others(Shared& shared, ResultsStore& store) {
+  take_up_abandoned(shared, store);
+  store.reset_interrupted();
+  bool waiting = false;
+  const std::vector<NodeRecord> nodes = store.nodes(shared.study.name);
+  std::map<std::string, NodeStatus> status;
+  for (const NodeRecord& n : nodes) status[n.key] = n.status;
+  const double now = unix_now();
+  for (const NodeRecord& n : nodes) {
+    if (n.status == NodeStatus::pending && !n.depends_on.empty() && status[n.depends_on] == NodeStatus::failed) {
+      // Its preparation failed: the case cannot run; say so instead of waiting for ever.
+      if (store.claim_node(n.key, shared.owner, shared.options.lease_seconds)) {
+        store.release_failed(n.key, shared.owner, "its preparation failed (see that node's failure)");
+        ++shared.failed_now;
+      }
+      continue;
+    }
+    if (n.status == NodeStatus::pending || n.status == NodeStatus::running) waiting = true;
+    if (n.status != NodeStatus::running || n.lease_owner == shared.owner) continue;
+    std::lock_guard lock(shared.report_mutex);
+    if (!shared.waits_said.insert(n.key + n.lease_owner).second) continue;
+    shared.say(fmt::format("waiting for {}: another runner, {}, holds it (its lease runs {:.0f} s more; a runner "
+                           "that is gone loses it then)",
+                           n.label, n.lease_owner, std::max(0.0, n.lease_expires.value_or(now) - now)),
+               false);
+  }
+  return waiting;
+}
+
+/// Runs one claimed node and records how it ended.
+void work_on(Shared& shared, ResultsStore& store, const NodeRecord& node) {
+  const auto started = Clock::now();
+  const auto give_back = [&](const std::string& reason) {
+    try {
+      store.release_node(node.key, shared.owner, reason);
+    } catch (const std::exception& inner) {  // its lease expires instead
+      shared.say(fmt::format("{}: could not give it back: {}", node.label, inner.what()), false);
+    }
+  };
+  try {
+    run_node(shared, store, node);
+    ++shared.completed;
+    shared.say(fmt::format("done {} ({:.1f} s)", node.label,
+                           std::chrono::duration<double>(Clock::now() - started).count()),
+               false);
+  } catch (const LeaseLost& e) {
+    shared.say(fmt::format("{}: {}", node.label, e.what()), false);
+  } catch (const RunStopped& e) {
+    // Pending again: the next run continues it from the checkpoint just written, at once.
+    shared.stop = true;
+    shared.say(fmt::format("{}: {}", node.label, e.what()), false);
+    give_back({});
+  } catch (const std::exception& e) {
+    const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+    if (is_io_failure(e)) {
+      shared.stop = true;
+      {
+        std::lock_guard lock(shared.report_mutex);
+        if (shared.stop_reason.empty()) shared.stop_reason = fmt::format("{}: {}", node.label, e.what());
+      }
+      shared.say(fmt::format("stopped {}: {}", node.label, e.what()), false);
+      give_back(fmt::format("stopped by an I/O failure (continued by the next run): {}", e.what()));
+      return;
+    }
+    ++shared.failed_now;
+    shared.say(fmt::format("failed {}: {}", node.label, e.what()), false);
+    try {
+      store.release_failed(node.key, shared.owner, e.what(), wall);
+    } catch (const std::exception& inner) {
+      shared.say(fmt::format("{}: could not record the failure: {}", node.label, inner.what()), false);
+    }
+  }
+}
+
 void worker(Shared& shared) {
   ResultsStore store = open_database(shared.options);
-  while (!shared.stop && !(shared.options.stop_requested && shared.options.stop_requested())) {
+  while (!shared.stop_requested()) {
     std::optional<NodeRecord> node = store.claim_next(shared.study.name, shared.owner, shared.options.lease_seconds);
     if (!node) {
       // Nothing claimable: the study is finished, or waits on nodes other workers (or another
       // runner, or an expired lease) hold.
-      store.reset_interrupted();
-      bool waiting = false;
-      const std::vector<NodeRecord> nodes = store.nodes(shared.study.name);
-      std::map<std::string, NodeStatus> status;
-      for (const NodeRecord& n : nodes) status[n.key] = n.status;
-      for (const NodeRecord& n : nodes) {
-        if (n.status == NodeStatus::pending && !n.depends_on.empty() && status[n.depends_on] == NodeStatus::failed) {
-          // Its preparation failed: the case cannot run; say so instead of waiting for ever.
-          if (store.claim_node(n.key, shared.owner, shared.options.lease_seconds)) {
-            store.release_failed(n.key, shared.owner, "its preparation failed (see that node's failure)");
-            ++shared.failed_now;
-          }
-          continue;
-        }
-        if (n.status == NodeStatus::pending || n.status == NodeStatus::running) waiting = true;
-      }
-      if (!waiting) return;
+      if (!wait_for_others(shared, store)) return;
       std::this_thread::sleep_for(std::chrono::milliseconds(500));
       continue;
     }
     {
       std::lock_guard lock(shared.report_mutex);
       shared.running[node->key] = {node->label, StageId::generation, 0.0, 0.0};
-      const auto now = Clock::now();
-      shared.busy_core_seconds_at_last_start =
-          shared.preparation_core_seconds + shared.case_core_seconds;
-      shared.last_start = now;
+      shared.busy_core_seconds_at_last_start = shared.preparation_core_seconds + shared.case_core_seconds;
+      shared.last_start = Clock::now();
     }
     ++shared.active;
     const auto started = Clock::now();
-    try {
-      run_node(shared, store, *node);
-      ++shared.completed;
-      shared.say(fmt::format("done {} ({:.1f} s)", node->label,
-                             std::chrono::duration<double>(Clock::now() - started).count()),
-                 false);
-    } catch (const LeaseLost& e) {
-      shared.say(fmt::format("{}: {}", node->label, e.what()), false);
-    } catch (const RunStopped& e) {
-      // Left running under its lease: the next run continues it from the checkpoint just written.
-      shared.stop = true;
-      shared.say(fmt::format("{}: {}", node->label, e.what()), false);
-    } catch (const std::exception& e) {
-      ++shared.failed_now;
-      const double wall = std::chrono::duration<double>(Clock::now() - started).count();
-      shared.say(fmt::format("failed {}: {}", node->label, e.what()), false);
-      try {
-        store.release_failed(node->key, shared.owner, e.what(), wall);
-      } catch (const std::exception& inner) {
-        shared.say(fmt::format("{}: could not record the failure: {}", node->label, inner.what()), false);
-      }
-    }
+    work_on(shared, store, *node);
     --shared.active;
     const double wall = std::chrono::duration<double>(Clock::now() - started).count();
     std::lock_guard lock(shared.report_mutex);
     shared.running.erase(node->key);
     (node->kind == NodeKind::preparation ? shared.preparation_core_seconds : shared.case_core_seconds) += wall;
+  }
+}
+
+/// A worker whose own database fails (a full disk, a lost file) ends the run with the reason.
+void guarded_worker(Shared& shared) {
+  try {
+    worker(shared);
+  } catch (const std::exception& e) {
+    shared.stop = true;
+    std::lock_guard lock(shared.report_mutex);
+    if (shared.stop_reason.empty()) shared.stop_reason = e.what();
   }
 }
 
@@ -326,6 +450,7 @@ std::set<std::string> register_nodes(Shared& shared, const StudyDefinition& stud
                                          "study again makes the missing ones)",
                                          missing));
   if (shared.options.retry_failed) store.reset_failed(study.name);
+  take_up_abandoned(shared, store);
   store.reset_interrupted();
   for (const NodeRecord& n : store.nodes(study.name)) {
     if (made_elsewhere.count(n.key)) continue;
@@ -372,6 +497,118 @@ std::filesystem::path prepared_sample_path(const std::filesystem::path& results_
 
 namespace {
 
+/// The progress file of a cluster task (none when options.progress_path is empty), rewritten from
+/// the shared counters.
+class ProgressWriter {
+ public:
+  ProgressWriter(const StudyRunOptions& options, Shared& shared)
+      : options_(options), shared_(shared), progress_(progress_of_this_process(options)) {}
+
+  void write(const char* state) {
+    if (options_.progress_path.empty()) return;
+    std::lock_guard writing(mutex_);
+    {
+      std::lock_guard lock(shared_.report_mutex);
+      progress_.state = state;
+      progress_.nodes = shared_.total;
+      progress_.done = shared_.done_before + shared_.completed.load();
+      progress_.failed = shared_.failed_now.load();
+      progress_.running = running_text(shared_);
+      progress_.updated_unix = unix_now();
+    }
+    write_task_progress(options_.progress_path, progress_);
+  }
+
+ private:
+  const StudyRunOptions& options_;
+  Shared& shared_;
+  TaskProgress progress_;
+  std::mutex mutex_;  // one writer of the progress file at a time
+};
+
+/// A status line every second (the report decides what to show) and the progress file every two,
+/// on its own thread for as long as it lives.
+class Monitor {
+ public:
+  Monitor(Shared& shared, ProgressWriter& progress)
+      : thread_([this, &shared, &progress] { watch(shared, progress); }) {}
+  Monitor(const Monitor&) = delete;
+  Monitor& operator=(const Monitor&) = delete;
+  ~Monitor() {
+    {
+      std::lock_guard lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  void watch(Shared& shared, ProgressWriter& progress) {
+    std::unique_lock lock(mutex_);
+    for (int tick = 0; !wake_.wait_for(lock, std::chrono::seconds(1), [&] { return stop_; }); ++tick) {
+      try {  // a report that cannot be made must not end the run
+        status_line(shared);
+        if (tick % 2 == 0) progress.write("running");
+      } catch (const std::exception& e) {
+        try {
+          shared.say(fmt::format("warning: {}", e.what()), false);
+        } catch (const std::exception&) {
+        }
+      }
+    }
+  }
+
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool stop_ = false;
+  std::thread thread_;  // last: starts once the members it uses exist
+};
+
+/// The workers, one per thread of the arena, until nothing is left to run or the run stops.
+void run_workers(Shared& shared, int threads) {
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    tbb::task_group workers;
+    for (int w = 0; w < threads; ++w) workers.run([&] { guarded_worker(shared); });
+    workers.wait();
+  });
+}
+
+/// The report of a run that ended: the counters, and the nodes' states in the database.
+StudyRunReport final_report(const StudyRunOptions& options, const StudyDefinition& study, const Shared& shared,
+                            const std::set<std::string>& made_elsewhere, Clock::time_point started,
+                            double cpu_before, bool stopped) {
+  StudyRunReport report;
+  report.threads = shared.threads;
+  report.wall_seconds = std::chrono::duration<double>(Clock::now() - started).count();
+  report.cpu_seconds = process_cpu_seconds() - cpu_before;
+  report.preparation_core_seconds = shared.preparation_core_seconds;
+  report.case_core_seconds = shared.case_core_seconds;
+  const double until_last_start = std::chrono::duration<double>(shared.last_start - started).count();
+  report.busy_until_last_start =
+      until_last_start > 0 ? shared.busy_core_seconds_at_last_start / (until_last_start * shared.threads) : 1.0;
+  report.already_done = shared.done_before;
+  report.completed = shared.completed;
+  report.stopped = stopped;
+  report.stop_reason = shared.stop_reason;
+  try {
+    ResultsStore store = open_database(options);
+    for (const NodeRecord& n : store.nodes(study.name)) {
+      if (made_elsewhere.count(n.key)) continue;
+      ++report.nodes;
+      if (n.status == NodeStatus::failed) ++report.failed;
+      if (n.status == NodeStatus::pending || n.status == NodeStatus::running) ++report.left;
+    }
+  } catch (const StoreError&) {  // the database that stopped the run: count from this run's own tally
+    if (report.stop_reason.empty()) throw;
+    report.nodes = shared.total;
+    report.failed = shared.failed_now;
+    report.left = shared.total - shared.done_before - shared.completed - shared.failed_now;
+  }
+  return report;
+}
+
 /// run_study without recording its failure.
 StudyRunReport run_unguarded(const StudyRunOptions& options_in) {
   StudyRunOptions options = options_in;
@@ -383,23 +620,6 @@ StudyRunReport run_unguarded(const StudyRunOptions& options_in) {
   Shared shared(options, graph, study, Paths(options.results_dir), owner_name(), threads);
   std::filesystem::create_directories(shared.paths.preparations);
   std::filesystem::create_directories(shared.paths.cases);
-
-  TaskProgress progress = progress_of_this_process(options);
-  std::mutex progress_mutex;  // one writer of the progress file at a time
-  const auto write_progress = [&](const char* state) {
-    if (options.progress_path.empty()) return;
-    std::lock_guard writing(progress_mutex);
-    {
-      std::lock_guard lock(shared.report_mutex);
-      progress.state = state;
-      progress.nodes = shared.total;
-      progress.done = shared.done_before + shared.completed.load();
-      progress.failed = shared.failed_now.load();
-      progress.running = running_text(shared);
-      progress.updated_unix = unix_now();
-    }
-    write_task_progress(options.progress_path, progress);
-  };
   const std::set<std::string> made_elsewhere = register_nodes(shared, study, graph);
   shared.say(fmt::format("study {}: {} nodes ({} done before), {} threads, database {}", study.name, shared.total,
                          shared.done_before, threads, options.database_path.string()),
@@ -407,69 +627,20 @@ StudyRunReport run_unguarded(const StudyRunOptions& options_in) {
 
   const auto started = Clock::now();
   const double cpu_before = process_cpu_seconds();
-  // The monitor: a status line every second (the report decides what to show) and the progress file.
-  std::mutex monitor_mutex;
-  std::condition_variable monitor_wake;
-  bool monitor_stop = false;
-  std::thread monitor([&] {
-    std::unique_lock lock(monitor_mutex);
-    for (int tick = 0; !monitor_wake.wait_for(lock, std::chrono::seconds(1), [&] { return monitor_stop; }); ++tick) {
-      try {  // a report that cannot be made must not end the run
-        status_line(shared);
-        if (tick % 2 == 0) write_progress("running");
-      } catch (const std::exception& e) {
-        try {
-          shared.say(fmt::format("warning: {}", e.what()), false);
-        } catch (const std::exception&) {
-        }
-      }
-    }
-  });
-  const auto stop_monitor = [&] {
-    {
-      std::lock_guard lock(monitor_mutex);
-      monitor_stop = true;
-    }
-    monitor_wake.notify_all();
-    if (monitor.joinable()) monitor.join();
-  };
-  try {
-    write_progress("running");
-    tbb::task_arena arena(threads);
-    arena.execute([&] {
-      tbb::task_group workers;
-      for (int w = 0; w < threads; ++w) workers.run([&] { worker(shared); });
-      workers.wait();
-    });
-  } catch (...) {
-    stop_monitor();
-    throw;
+  ProgressWriter progress(options, shared);
+  {
+    Monitor monitor(shared, progress);
+    progress.write("running");
+    run_workers(shared, threads);
   }
-  stop_monitor();
   const bool stopped = shared.stop || (options.stop_requested && options.stop_requested() &&
                                         shared.done_before + shared.completed + shared.failed_now < shared.total);
-  write_progress(stopped ? "stopped" : "finished");
-
-  StudyRunReport report;
-  report.threads = threads;
-  report.wall_seconds = std::chrono::duration<double>(Clock::now() - started).count();
-  report.cpu_seconds = process_cpu_seconds() - cpu_before;
-  report.preparation_core_seconds = shared.preparation_core_seconds;
-  report.case_core_seconds = shared.case_core_seconds;
-  const double until_last_start = std::chrono::duration<double>(shared.last_start - started).count();
-  report.busy_until_last_start =
-      until_last_start > 0 ? shared.busy_core_seconds_at_last_start / (until_last_start * threads) : 1.0;
-  ResultsStore store = open_database(options);
-  for (const NodeRecord& n : store.nodes(study.name)) {
-    if (made_elsewhere.count(n.key)) continue;
-    ++report.nodes;
-    if (n.status == NodeStatus::failed) ++report.failed;
-    if (n.status == NodeStatus::pending || n.status == NodeStatus::running) ++report.left;
+  try {
+    progress.write(stopped ? "stopped" : "finished");
+  } catch (const std::exception& e) {
+    if (shared.stop_reason.empty()) throw;
   }
-  report.already_done = shared.done_before;
-  report.completed = shared.completed;
-  report.stopped = stopped;
-  return report;
+  return final_report(options, study, shared, made_elsewhere, started, cpu_before, stopped);
 }
 
 }  // namespace

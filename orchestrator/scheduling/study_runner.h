@@ -38,7 +38,8 @@ struct StudyRunOptions {
   /// a file written on another machine late), s.
   double prepared_sample_wait_seconds = 30.0;
   /// Polled while nodes run: true = each running node checkpoints at its next record and stops
-  /// (it stays `running` under its lease, to be continued later), and no new node starts.
+  /// (it becomes pending again, its lease released, to be continued by the next run at once), and
+  /// no new node starts.
   std::function<bool()> stop_requested;
 };
 
@@ -48,7 +49,10 @@ struct StudyRunReport {
   std::int64_t completed = 0;    ///< finished by this run
   std::int64_t failed = 0;       ///< failed during this run or earlier (not retried)
   std::int64_t left = 0;         ///< neither done nor failed at the end (held by another runner)
-  bool stopped = false;          ///< stop_requested ended the run early
+  bool stopped = false;          ///< stop_requested, or an I/O failure, ended the run early
+  /// Why the run stopped early, when it was not asked to: the file or database and the cause (a
+  /// full disk, permissions). The nodes it was running are pending again, for the next run.
+  std::string stop_reason;
   double wall_seconds = 0.0;
   double preparation_core_seconds = 0.0;  ///< wall time × threads spent in preparations
   double case_core_seconds = 0.0;         ///< wall time × threads spent in cases

@@ -101,7 +101,7 @@ TEST(StudyShare, AStopRequestLeavesTheCaseCheckpointedAndTheNextRunContinuesIt) 
   const StudyRunReport stopped = run_study(stopping);
   EXPECT_TRUE(stopped.stopped);
   EXPECT_EQ(stopped.completed, 0);
-  EXPECT_EQ(raw_scalar(shard, "SELECT status FROM nodes WHERE kind = 'case'"), "running");
+  EXPECT_EQ(raw_scalar(shard, "SELECT status FROM nodes WHERE kind = 'case'"), "pending");  // given back
   int checkpoints = 0;
   for (const auto& entry : fs::directory_iterator(study.results / "cases"))
     checkpoints += entry.path().extension() == ".checkpoint" ? 1 : 0;
