@@ -54,6 +54,16 @@ add_test(NAME cluster.SlurmArrayStudyEqualsLocalRun
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cluster/slurm_study_test.sh $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cluster.SlurmArrayStudyEqualsLocalRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE)
 
+# Fault injection (tests/fault/): a full disk, signals and malformed study files against `triax study
+# run`; the results after each are compared with an uninterrupted run's, the case files by an
+# independent HDF5 reader. Needs root to mount a small tmpfs (else it limits file sizes instead).
+add_executable(hdf5_same_datasets fault/hdf5_same_datasets.cpp)
+target_link_libraries(hdf5_same_datasets PRIVATE hdf5::hdf5)
+add_test(NAME fault.FullDiskSignalsAndMalformedStudies
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault/fault_injection_test.sh $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR}
+          $<TARGET_FILE:hdf5_same_datasets>)
+set_tests_properties(fault.FullDiskSignalsAndMalformedStudies PROPERTIES TIMEOUT 600)
+
 # Nothing tracked refers to material outside the repository: a user's clone has nothing beside it.
 add_test(NAME project.SelfContained COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/project/self_contained_test.sh ${PROJECT_SOURCE_DIR})
 
