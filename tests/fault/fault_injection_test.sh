@@ -62,8 +62,8 @@ fi
 seen_checkpoint=0 seen_case_file=0 seen_database=0
 # Sizes (KiB) at which the run (on one thread, so that its writes come in one order) meets the end
 # of the disk in the database (~0.12 MB), a case's checkpoint (~0.03 MB) or a case's HDF5 file
-# (~0.7-1 MB).
-for size in 100 200 225 250 275 300 700 1500; do
+# (~0.7-1 MB): every 25 KiB up to 400, where the first of each lies, then a few larger.
+for size in $(seq 100 25 400) 700 1100 1500; do
   results=$work/full-$size
   mkdir -p "$results"
   if [[ $disk == tmpfs ]]; then
