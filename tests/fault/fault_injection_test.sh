@@ -6,7 +6,9 @@
 #      room finishes with results equal to an uninterrupted run's;
 #   2. SIGINT at random moments (once: a clean stop; twice: at once): the next run starts at once and
 #      the results equal an uninterrupted run's;
-#   3. malformed study files, each refused at once with its message, touching nothing.
+#   3. malformed study files, each refused at once with its message, touching nothing;
+#   4. other hostile inputs (a damaged or empty database, coincident spheres, radii of 1e300 m, a
+#      folder as a case file): an error naming the cause, no number that is not one, no debris.
 # "Equal": every result row of the database (tests/cluster/compare_databases.py) and every dataset
 # of every case file (hdf5_same_datasets). Usage: fault_injection_test.sh TRIAX SOURCE_DIR HDF5_SAME
 set -uo pipefail
@@ -189,6 +191,35 @@ variant seeds "$(seeds i False 20000)"
 took=$(($(now_ms) - started))
 ((took < 60000)) || fail "study estimate of 20000 seeds took $took ms"
 echo "malformed study files: refused; estimate of 20000 seeds $took ms"
+
+# ---- 4. other hostile inputs -----------------------------------------------------------------------
+other=$work/other
+mkdir -p "$other"
+# A damaged database: its schema page overwritten with zeros halfway.
+cp "$work/reference/tiny.sqlite" "$other/damaged.sqlite"
+dd if=/dev/zero of="$other/damaged.sqlite" bs=1024 seek=8 count=16 conv=notrunc status=none
+"$triax" report "$other/damaged.sqlite" >"$other/report.out" 2>"$other/report.err" &&
+  fail "report of a damaged database succeeded"
+grep -q "Traceback" "$other/report.err" && fail "report of a damaged database: a Python traceback"
+grep -qF "$other/damaged.sqlite" "$other/report.err" || fail "report: the message does not name the file: $(head -c 300 "$other/report.err")"
+[[ -e $other/damaged-report-figures || -e $other/damaged-figures ]] && fail "report of a damaged database left a figures folder"
+: >"$other/empty.sqlite"
+"$triax" fit "$other/empty.sqlite" >/dev/null 2>"$other/fit.err" && fail "fit of a 0-byte file succeeded"
+[[ $(stat -c %s "$other/empty.sqlite") == 0 ]] || fail "fit gave a 0-byte file a schema"
+printf '# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4,3e-4,1e-4\n1e-4,2e-4,3e-4,1e-4\n' >"$other/coincident.csv"
+for format in "" --json; do
+  "$triax" inspect "$other/coincident.csv" $format >"$other/inspect.out" 2>"$other/inspect.err" &&
+    fail "inspect $format of coincident spheres succeeded"
+  [[ -s $other/inspect.out ]] && fail "inspect $format of coincident spheres printed: $(head -c 200 "$other/inspect.out")"
+  grep -q "same centre" "$other/inspect.err" || fail "inspect $format: $(head -c 300 "$other/inspect.err")"
+done
+"$triax" contact-curve --radius1 1e300 --radius2 1e300 --from 0 --to 1e299 --points 3 >"$other/curve.out" 2>"$other/curve.err" &&
+  fail "contact-curve with radii of 1e300 m succeeded"
+grep -qiE "inf|nan" "$other/curve.out" && fail "contact-curve printed non-finite rows"
+mkdir -p "$other/case-folder.toml"
+"$triax" run "$other/case-folder.toml" --out "$other/out" >/dev/null 2>"$other/run.err" && fail "run of a folder succeeded"
+grep -q "is a folder, not a case file" "$other/run.err" || fail "run of a folder: $(head -c 300 "$other/run.err")"
+echo "other inputs: damaged database, empty database, coincident spheres, huge radii, a folder: refused"
 
 if ((failures > 0)); then
   echo "$failures failures"
