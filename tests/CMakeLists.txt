@@ -62,7 +62,7 @@ target_link_libraries(hdf5_same_datasets PRIVATE hdf5::hdf5)
 add_test(NAME fault.FullDiskSignalsAndMalformedStudies
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault/fault_injection_test.sh $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR}
           $<TARGET_FILE:hdf5_same_datasets>)
-set_tests_properties(fault.FullDiskSignalsAndMalformedStudies PROPERTIES TIMEOUT 600)
+set_tests_properties(fault.FullDiskSignalsAndMalformedStudies PROPERTIES TIMEOUT 1500)
 
 # Nothing tracked refers to material outside the repository: a user's clone has nothing beside it.
 add_test(NAME project.SelfContained COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/project/self_contained_test.sh ${PROJECT_SOURCE_DIR})

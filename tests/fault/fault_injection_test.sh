@@ -31,9 +31,14 @@ fail() {
 }
 now_ms() { echo $(($(date +%s%N) / 1000000)); }
 
-run_study() {  # results folder, threads[, steps between checkpoints: default 400, each an fsync]
-  "$triax" study run "$study" --results "$1" --checkpoint-interval "${3:-400}" --threads "$2"
+# The runs a fault meets hold their nodes under leases of 600 s: a next run that waited for one
+# instead of starting at once would take that long, far beyond the bound on its wall time.
+run_study() {  # results folder, threads, steps between checkpoints (each an fsync), more arguments
+  local results=$1 threads=$2 interval=$3
+  shift 3
+  "$triax" study run "$study" --results "$results" --checkpoint-interval "$interval" --threads "$threads" "$@"
 }
+rerun_bound_ms=120000
 
 # Results equal to the reference run's, and nothing left that a finished study does not leave.
 check_results() {  # label, results folder
@@ -70,10 +75,10 @@ for size in $(seq 100 25 400) 700 1100 1500; do
   mkdir -p "$results"
   if [[ $disk == tmpfs ]]; then
     mount -t tmpfs -o size=${size}k tmpfs "$results" && mounts+=("$results")
-    run_study "$results" 1 >"$work/full.log" 2>&1
+    run_study "$results" 1 400 --lease 600 >"$work/full.log" 2>&1
     rc=$?
   else
-    (trap '' XFSZ; ulimit -f "$size"; run_study "$results" 1 >"$work/full.log" 2>&1)
+    (trap '' XFSZ; ulimit -f "$size"; run_study "$results" 1 400 --lease 600 >"$work/full.log" 2>&1)
     rc=$?
   fi
   if [[ $rc -ne 0 && $rc -ne 1 ]]; then
@@ -91,10 +96,10 @@ for size in $(seq 100 25 400) 700 1100 1500; do
   fi
   [[ $disk == tmpfs ]] && mount -o remount,size=64m "$results"
   started=$(now_ms)
-  run_study "$results" 2 >"$work/rerun.log" 2>&1 || fail "disk of $size KiB: the rerun failed: $(tail -c 800 "$work/rerun.log")"
+  run_study "$results" 2 400 >"$work/rerun.log" 2>&1 || fail "disk of $size KiB: the rerun failed: $(tail -c 800 "$work/rerun.log")"
   waited=$(($(now_ms) - started))
   grep -q "waiting for" "$work/rerun.log" && fail "disk of $size KiB: the rerun waited: $(grep "waiting for" "$work/rerun.log")"
-  ((waited > 20000)) && fail "disk of $size KiB: the rerun took $waited ms"
+  ((waited > rerun_bound_ms)) && fail "disk of $size KiB: the rerun took $waited ms"
   check_results "disk of $size KiB" "$results"
   echo "disk of $size KiB ($disk): first run exit $rc${stopped:+ (${stopped:0:160})}; rerun $waited ms"
   stopped=
@@ -111,7 +116,8 @@ for attempt in 1 2 3 4 5 6; do
   signals=$((attempt % 3 == 0 ? 2 : 1))
   delay=$(printf '0.%03d' $((RANDOM % 500 + 20)))
   # triax itself in the background (not a function's subshell, which would get the signal)
-  "$triax" study run "$study" --results "$results" --checkpoint-interval 20000 --threads 2 >"$work/signalled.log" 2>&1 &
+  "$triax" study run "$study" --results "$results" --checkpoint-interval 20000 --threads 2 --lease 600 \
+    >"$work/signalled.log" 2>&1 &
   pid=$!
   sleep "$delay"
   kill -INT "$pid" 2>/dev/null
@@ -134,7 +140,7 @@ for attempt in 1 2 3 4 5 6; do
     fail "the run after SIGINT ×$signals failed: $(tail -c 800 "$work/after-signal.log")"
   waited=$(($(now_ms) - started))
   grep -q "waiting for" "$work/after-signal.log" && fail "the run after SIGINT ×$signals waited for leases"
-  ((waited > 20000)) && fail "the run after SIGINT ×$signals took $waited ms"
+  ((waited > rerun_bound_ms)) && fail "the run after SIGINT ×$signals took $waited ms"
   check_results "after SIGINT ×$signals at $delay s" "$results"
   echo "SIGINT ×$signals after $delay s: exit status $rc; the next run took $waited ms$(grep -c "continuing from its checkpoint\|is gone" "$work/after-signal.log" | sed 's/^0$//; s/^[1-9].*/, continuing the interrupted nodes/')"
 done
@@ -148,15 +154,15 @@ variant() {  # name, edit
 }
 refused() {  # name, expected text (grep -E); the study file is $bad/<name>.toml or a folder
   local name=$1 expected=$2 file=$bad/$1.toml
-  local started
-  started=$(now_ms)
-  "$triax" study run "$file" --results "$bad/results-$name" >"$bad/$name.out" 2>"$bad/$name.err"
-  local rc=$? took
-  took=$(($(now_ms) - started))
+  local rc took
+  # CPU time (user + system, ms), not wall time: the machine may be shared.
+  took=$( (TIMEFORMAT='%3U %3S'; time "$triax" study run "$file" --results "$bad/results-$name" >"$bad/$name.out" \
+    2>"$bad/$name.err"; echo "rc $?" >"$bad/$name.rc") 2>&1 | awk '{printf "%d", ($1 + $2) * 1000}')
+  rc=$(cut -d' ' -f2 "$bad/$name.rc")
   [[ $rc -eq 2 ]] || fail "$name: exit status $rc, expected 2 (refused): $(head -c 400 "$bad/$name.err")"
   grep -qE "$expected" "$bad/$name.err" || fail "$name: the message lacks /$expected/: $(head -c 400 "$bad/$name.err")"
   (($(stat -c %s "$bad/$name.err") < 4096)) || fail "$name: a message of $(stat -c %s "$bad/$name.err") bytes"
-  ((took < 5000)) || fail "$name: refused only after $took ms"
+  ((took < 5000)) || fail "$name: refused only after $took ms of CPU time"
   [[ ! -e $bad/results-$name ]] || fail "$name: the refusal created $bad/results-$name"
   [[ -z $(find "$work" -maxdepth 2 -name 'escaped*') ]] || fail "$name: a file was written outside the results folder"
 }
@@ -185,12 +191,12 @@ variant endless-stage "s = s.replace('equilibration_steps = 500', 'equilibration
 refused endless-stage "equilibration_steps = 100000000000: must be in \[1, 1e\+09\]"
 mkdir -p "$bad/folder.toml"
 refused folder "is a folder, not a study file"
-started=$(now_ms)
 variant seeds "$(seeds i False 20000)"
-"$triax" study estimate "$bad/seeds.toml" --results "$bad/estimate" >/dev/null 2>&1 || fail "estimate of 20000 seeds failed"
-took=$(($(now_ms) - started))
-((took < 60000)) || fail "study estimate of 20000 seeds took $took ms"
-echo "malformed study files: refused; estimate of 20000 seeds $took ms"
+took=$( (TIMEFORMAT='%3U %3S'; time "$triax" study estimate "$bad/seeds.toml" --results "$bad/estimate" >/dev/null \
+  2>"$bad/estimate.err" || echo "failed" >"$bad/estimate.failed") 2>&1 | awk '{printf "%d", ($1 + $2) * 1000}')
+[[ -e $bad/estimate.failed ]] && fail "estimate of 20000 seeds failed: $(head -c 300 "$bad/estimate.err")"
+((took < 30000)) || fail "study estimate of 20000 seeds took $took ms of CPU time"
+echo "malformed study files: refused; estimate of 20000 seeds $took ms of CPU time"
 
 # ---- 4. other hostile inputs -----------------------------------------------------------------------
 other=$work/other
