@@ -33,7 +33,8 @@ herr_t collect(hid_t root, const char* name, const H5O_info_t* info, void* out) 
   hsize_t elements = 1;
   for (hsize_t extent : d.shape) elements *= extent;
   d.bytes.resize(static_cast<std::size_t>(elements * H5Tget_size(native)));
-  if (elements > 0 && H5Dread(dataset, native, H5S_ALL, H5S_ALL, H5P_DEFAULT, d.bytes.data()) < 0) d.type += "/unreadable";
+  if (elements > 0 && H5Dread(dataset, native, H5S_ALL, H5S_ALL, H5P_DEFAULT, d.bytes.data()) < 0)
+    d.type += "/unreadable";
   H5Tclose(native);
   H5Sclose(space);
   H5Tclose(type);
