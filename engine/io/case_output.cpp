@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
+#include <map>
 
 #include <fmt/format.h>
 
@@ -67,7 +69,7 @@ double break_real(const BondBreak& b, std::size_t column) {
 }
 
 void write_unit(const hdf5::Context& ctx, hid_t dataset, std::string_view unit) {
-  if (!unit.empty()) hdf5::write_attribute(ctx, dataset, "unit", unit);
+  if (!unit.empty()) hdf5::write_ascii_attribute(ctx, dataset, "unit", unit);  // H5MD 1.1: ASCII
 }
 
 /// Cuts the datasets of one table to their common row count, which it returns.
@@ -156,6 +158,46 @@ struct CaseFile {
   [[nodiscard]] std::filesystem::path xdmf_path() const {
     std::filesystem::path p = path;
     return p.replace_extension(".xdmf");
+  }
+  [[nodiscard]] std::filesystem::path strain_xdmf_path() const {
+    return path.parent_path() / (path.stem().string() + "-strain.xdmf");
+  }
+
+  /// The axial strain at each snapshot, interpolated in step between the observables rows around
+  /// it (exact at a constant strain rate); empty when the series has no axial_strain column.
+  [[nodiscard]] std::vector<double> snapshot_axial_strains() const {
+    const SeriesState& s = series_state;
+    std::size_t column = s.columns.size();
+    for (std::size_t k = 0; k < s.columns.size(); ++k)
+      if (s.columns[k].name == "axial_strain") column = k;
+    if (!s.declared || column == s.columns.size()) return {};
+    std::vector<std::int64_t> steps;
+    std::vector<double> strains;
+    if (s.rows_in_file > 0) {
+      steps = hdf5::read_int64_column(ctx, s.step.get());
+      strains = hdf5::read_double_column(ctx, s.values[column].get());
+      steps.resize(s.rows_in_file);
+      strains.resize(s.rows_in_file);
+    }
+    for (std::size_t r = 0; r < s.buffered_steps.size(); ++r) {
+      steps.push_back(s.buffered_steps[r]);
+      strains.push_back(s.buffered_values[r * s.columns.size() + column]);
+    }
+    if (steps.empty()) return {};
+    std::vector<double> out;
+    for (const std::int64_t step : snapshots.steps) {
+      const auto after = std::lower_bound(steps.begin(), steps.end(), step);
+      if (after == steps.end()) {
+        out.push_back(strains.back());
+      } else if (*after == step || after == steps.begin()) {
+        out.push_back(strains[static_cast<std::size_t>(after - steps.begin())]);
+      } else {
+        const auto k = static_cast<std::size_t>(after - steps.begin());
+        const double w = static_cast<double>(step - steps[k - 1]) / static_cast<double>(steps[k] - steps[k - 1]);
+        out.push_back(strains[k - 1] + w * (strains[k] - strains[k - 1]));
+      }
+    }
+    return out;
   }
 
   void build_layout(const CaseOutputOptions& options) {
@@ -500,6 +542,7 @@ struct CaseFile {
     if (snapshots.steps.empty()) {
       std::error_code ignored;
       std::filesystem::remove(xdmf_path(), ignored);
+      std::filesystem::remove(strain_xdmf_path(), ignored);
       return;
     }
     XdmfParticleSeries description{.hdf5_file = path.filename().string(),
@@ -511,6 +554,13 @@ struct CaseFile {
                                    .steps = snapshots.steps,
                                    .times = snapshots.times};
     write_particle_series_xdmf(description, xdmf_path());
+    // A second file for the shear: time = axial strain, and the cell drawn around the particles.
+    description.time_values = snapshot_axial_strains();
+    if (description.time_values.size() == snapshots.steps.size()) {
+      description.box_edges = hdf5::read_double_values(ctx, snapshots.edges.get());
+      description.box_edges.resize(3 * snapshots.steps.size());
+      write_particle_series_xdmf(description, strain_xdmf_path());
+    }
   }
 };
 
@@ -573,6 +623,7 @@ CaseOutput CaseOutput::create(const std::filesystem::path& path, const CaseOutpu
     file->build_layout(options);
     std::error_code ignored;
     std::filesystem::remove(file->xdmf_path(), ignored);  // a stale side file would show old snapshots
+    std::filesystem::remove(file->strain_xdmf_path(), ignored);
   } catch (...) {
     const bool created = static_cast<bool>(file->file);
     file.reset();
@@ -618,6 +669,47 @@ void CaseOutput::set_parameter(std::string_view name, std::int64_t value) {
   detail::CaseFile& f = file();
   hdf5::Lock lock;
   hdf5::write_attribute(f.ctx, f.parameters.get(), std::string(name), value);
+}
+
+void CaseOutput::set_parameter(std::string_view name, std::span<const double> values) {
+  detail::CaseFile& f = file();
+  hdf5::Lock lock;
+  hdf5::write_attribute(f.ctx, f.parameters.get(), std::string(name), values);
+}
+
+void CaseOutput::set_parameter(std::string_view name, std::span<const std::int64_t> values) {
+  detail::CaseFile& f = file();
+  hdf5::Lock lock;
+  hdf5::write_attribute(f.ctx, f.parameters.get(), std::string(name), values);
+}
+
+void CaseOutput::set_parameter_unit(std::string_view name, std::string_view unit) {
+  detail::CaseFile& f = file();
+  hdf5::Lock lock;
+  hdf5::Handle units = hdf5::link_exists(f.ctx, f.parameters.get(), "units")
+                     ? hdf5::open_group(f.ctx, f.parameters.get(), "units")
+                     : hdf5::create_group(f.ctx, f.parameters.get(), "units");
+  hdf5::write_ascii_attribute(f.ctx, units.get(), std::string(name), unit);
+}
+
+std::string CaseOutput::parameter_unit(std::string_view name) const {
+  detail::CaseFile& f = file();
+  hdf5::Lock lock;
+  if (!hdf5::link_exists(f.ctx, f.parameters.get(), "units")) return {};
+  hdf5::Handle units = hdf5::open_group(f.ctx, f.parameters.get(), "units");
+  const std::string key(name);
+  return hdf5::has_attribute(f.ctx, units.get(), key) ? hdf5::read_string_attribute(f.ctx, units.get(), key)
+                                                      : std::string();
+}
+
+std::vector<double> CaseOutput::parameter_numbers(std::string_view name) const {
+  detail::CaseFile& f = file();
+  const std::string key(name);
+  hdf5::Lock lock;
+  if (!hdf5::has_attribute(f.ctx, f.parameters.get(), key)) return {};
+  const H5T_class_t type = hdf5::attribute_class(f.ctx, f.parameters.get(), key);
+  if (type != H5T_INTEGER && type != H5T_FLOAT) f.ctx.fail(fmt::format("parameter '{}' is not numeric", key));
+  return hdf5::read_double_array_attribute(f.ctx, f.parameters.get(), key);
 }
 
 std::optional<ParameterValue> CaseOutput::parameter(std::string_view name) const {
@@ -688,6 +780,8 @@ void CaseOutput::close() {
   hdf5::Lock lock;
   try {
     f.write_everything();
+    // The last snapshots' axial strains may need the rows recorded after them.
+    if (!f.snapshots.steps.empty()) f.write_xdmf();
   } catch (...) {
     file_.reset();
     throw;
@@ -698,5 +792,56 @@ void CaseOutput::close() {
 const std::filesystem::path& CaseOutput::path() const { return file().path; }
 
 std::filesystem::path CaseOutput::xdmf_path() const { return file().xdmf_path(); }
+
+std::string canonical_parameter_unit(std::string_view key) {
+  static const std::map<std::string, std::string, std::less<>> units = {
+      {"material.young_modulus", "Pa"}, {"material.density", "kg m-3"}, {"psd_diameter", "m"},
+      {"first_pressure", "Pa"},         {"bonding_pressure", "Pa"},     {"confining_pressure", "Pa"},
+      {"bond_strength", "J m-2"},       {"damping_frequency", "s-1"},   {"shear_strain_rate", "s-1"}};
+  const auto found = units.find(key);
+  return found == units.end() ? std::string() : found->second;
+}
+
+void write_canonical_parameters(CaseOutput& output, std::string_view text) {
+  std::vector<double> diameters;
+  std::vector<std::int64_t> counts;
+  std::size_t from = 0;
+  while (from < text.size()) {
+    std::size_t to = text.find('\n', from);
+    if (to == std::string_view::npos) to = text.size();
+    const std::string_view line = text.substr(from, to - from);
+    from = to + 1;
+    const std::size_t eq = line.find('=');
+    if (eq == std::string_view::npos) continue;
+    const std::string key(line.substr(0, eq));
+    const std::string value(line.substr(eq + 1));
+    if (key == "psd") {  // psd=diameter:count, one line per class
+      const std::size_t colon = value.find(':');
+      diameters.push_back(std::strtod(value.substr(0, colon).c_str(), nullptr));
+      counts.push_back(colon == std::string::npos ? 0 : std::strtoll(value.c_str() + colon + 1, nullptr, 10));
+      continue;
+    }
+    // Counts are integers; every physical quantity is a float64 even when it prints as one (300000).
+    const bool count = key == "seed" || key == "particle_count" || key == "peak_rows" ||
+                       (key.size() > 6 && key.compare(key.size() - 6, 6, "_steps") == 0);
+    char* end = nullptr;
+    const long long integer = std::strtoll(value.c_str(), &end, 10);
+    if (count && !value.empty() && end == value.c_str() + value.size()) {
+      output.set_parameter(key, static_cast<std::int64_t>(integer));
+    } else {
+      const double number = std::strtod(value.c_str(), &end);
+      if (!value.empty() && end == value.c_str() + value.size())
+        output.set_parameter(key, number);
+      else
+        output.set_parameter(key, std::string_view(value));
+    }
+    if (const std::string unit = canonical_parameter_unit(key); !unit.empty()) output.set_parameter_unit(key, unit);
+  }
+  if (!diameters.empty()) {
+    output.set_parameter("psd_diameter", std::span<const double>(diameters));
+    output.set_parameter("psd_count", std::span<const std::int64_t>(counts));
+    output.set_parameter_unit("psd_diameter", "m");
+  }
+}
 
 }  // namespace triax

@@ -1,7 +1,7 @@
 #pragma once
 // The HDF5 file of one triaxial case, laid out by H5MD 1.1 (docs/output-format.md):
 //   /h5md                       version [1,1], author, creator, modules/units
-//   /parameters                 the case parameters, as attributes
+//   /parameters                 the case parameters, as typed attributes; units in /parameters/units
 //   /observables/<name>         the time series of docs/model.md#protocol (step, time, value), and stage codes
 //   /particles/all              snapshots: position, velocity, radius, id, box/edges
 //   /bonds/breaks               one row per broken cement bond
@@ -109,7 +109,17 @@ class CaseOutput {
   requires(!std::same_as<Integer, std::int64_t>) void set_parameter(std::string_view name, Integer value) {
     set_parameter(name, static_cast<std::int64_t>(value));
   }
+  /// An array parameter (the PSD's diameters and counts).
+  void set_parameter(std::string_view name, std::span<const double> values);
+  void set_parameter(std::string_view name, std::span<const std::int64_t> values);
+  /// The unit of parameter `name` (H5MD unit string, ASCII), as attribute `name` of /parameters/units.
+  void set_parameter_unit(std::string_view name, std::string_view unit);
+  /// The unit of parameter `name`, '' when dimensionless or unset.
+  [[nodiscard]] std::string parameter_unit(std::string_view name) const;
+  /// A scalar parameter (string, integer or float); an array parameter reads with parameter_numbers.
   [[nodiscard]] std::optional<ParameterValue> parameter(std::string_view name) const;
+  /// Every element of a numeric parameter (scalar or array), as doubles; empty when absent.
+  [[nodiscard]] std::vector<double> parameter_numbers(std::string_view name) const;
   [[nodiscard]] std::vector<std::string> parameter_names() const;
 
   TimeSeries& series();
@@ -144,5 +154,14 @@ class CaseOutput {
   detail::CaseFile& file() const;
   std::unique_ptr<detail::CaseFile> file_;
 };
+
+/// Writes a case's canonical text (key=value lines, docs/output-format.md) as typed /parameters:
+/// integers as int64, other numbers as float64, anything else as a string, each with its SI unit
+/// in /parameters/units; the repeated `psd=diameter:count` lines become two arrays,
+/// psd_diameter (m) and psd_count, one element per class.
+void write_canonical_parameters(CaseOutput& output, std::string_view canonical_text);
+
+/// The SI unit (H5MD unit string) of a canonical-text key, '' when dimensionless.
+std::string canonical_parameter_unit(std::string_view key);
 
 }  // namespace triax

@@ -184,6 +184,29 @@ void write_attribute(const Context& ctx, hid_t object, const std::string& name, 
   write_raw_attribute(ctx, object, name, H5T_STD_I32LE, space.get(), H5T_NATIVE_INT32, values.data());
 }
 
+void write_attribute(const Context& ctx, hid_t object, const std::string& name, std::span<const std::int64_t> values) {
+  const hsize_t dims[1] = {values.size()};
+  Handle space = simple_space(ctx, dims);
+  write_raw_attribute(ctx, object, name, H5T_STD_I64LE, space.get(), H5T_NATIVE_INT64, values.data());
+}
+
+void write_attribute(const Context& ctx, hid_t object, const std::string& name, std::span<const double> values) {
+  const hsize_t dims[1] = {values.size()};
+  Handle space = simple_space(ctx, dims);
+  write_raw_attribute(ctx, object, name, H5T_IEEE_F64LE, space.get(), H5T_NATIVE_DOUBLE, values.data());
+}
+
+void write_ascii_attribute(const Context& ctx, hid_t object, const std::string& name, std::string_view value) {
+  const std::string text(value);
+  Handle type = ctx.check(H5Tcopy(H5T_C_S1), H5Tclose, "cannot copy the string type");
+  ctx.check(H5Tset_size(type.get(), std::max<std::size_t>(text.size(), 1)), "cannot size the string type");
+  ctx.check(H5Tset_strpad(type.get(), H5T_STR_NULLPAD), "cannot set the string padding");
+  ctx.check(H5Tset_cset(type.get(), H5T_CSET_ASCII), "cannot set the string character set");
+  Handle space = scalar_space(ctx);
+  std::string buffer = text.empty() ? std::string(1, '\0') : text;
+  write_raw_attribute(ctx, object, name, type.get(), space.get(), type.get(), buffer.data());
+}
+
 void write_attribute(const Context& ctx, hid_t object, const std::string& name, std::string_view value,
                      StringStorage storage) {
   const std::string text(value);
@@ -240,6 +263,13 @@ double read_double_attribute(const Context& ctx, hid_t object, const std::string
   double value = 0.0;
   ctx.check(H5Aread(attribute.get(), H5T_NATIVE_DOUBLE, &value), fmt::format("cannot read attribute '{}'", name));
   return value;
+}
+
+std::vector<double> read_double_array_attribute(const Context& ctx, hid_t object, const std::string& name) {
+  Handle attribute = open_attribute(ctx, object, name);
+  std::vector<double> values(attribute_element_count(ctx, attribute.get(), name));
+  ctx.check(H5Aread(attribute.get(), H5T_NATIVE_DOUBLE, values.data()), fmt::format("cannot read attribute '{}'", name));
+  return values;
 }
 
 std::string read_string_attribute(const Context& ctx, hid_t object, const std::string& name) {
@@ -342,6 +372,15 @@ std::vector<std::int64_t> read_int64_column(const Context& ctx, hid_t dataset) {
 
 std::vector<double> read_double_column(const Context& ctx, hid_t dataset) {
   return read_column<double>(ctx, dataset, H5T_NATIVE_DOUBLE);
+}
+
+std::vector<double> read_double_values(const Context& ctx, hid_t dataset) {
+  std::size_t count = 1;
+  for (const hsize_t d : dimensions(ctx, dataset)) count *= d;
+  std::vector<double> values(count);
+  if (!values.empty())
+    ctx.check(H5Dread(dataset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()), "cannot read a dataset");
+  return values;
 }
 
 }  // namespace triax::hdf5

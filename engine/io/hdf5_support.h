@@ -114,6 +114,10 @@ bool has_attribute(const Context& ctx, hid_t object, const std::string& name);
 void write_attribute(const Context& ctx, hid_t object, const std::string& name, std::int64_t value);
 void write_attribute(const Context& ctx, hid_t object, const std::string& name, double value);
 void write_attribute(const Context& ctx, hid_t object, const std::string& name, std::span<const std::int32_t> values);
+void write_attribute(const Context& ctx, hid_t object, const std::string& name, std::span<const std::int64_t> values);
+void write_attribute(const Context& ctx, hid_t object, const std::string& name, std::span<const double> values);
+/// A fixed-length ASCII string attribute, as H5MD 1.1 has its `unit` attributes.
+void write_ascii_attribute(const Context& ctx, hid_t object, const std::string& name, std::string_view value);
 void write_attribute(const Context& ctx, hid_t object, const std::string& name, std::string_view value,
                      StringStorage storage = StringStorage::variable_length);
 void write_attribute(const Context& ctx, hid_t object, const std::string& name, std::span<const std::string> values,
@@ -122,6 +126,8 @@ void write_attribute(const Context& ctx, hid_t object, const std::string& name, 
 H5T_class_t attribute_class(const Context& ctx, hid_t object, const std::string& name);
 std::int64_t read_int64_attribute(const Context& ctx, hid_t object, const std::string& name);
 double read_double_attribute(const Context& ctx, hid_t object, const std::string& name);
+/// Every element of a numeric attribute (scalar or array), converted to double.
+std::vector<double> read_double_array_attribute(const Context& ctx, hid_t object, const std::string& name);
 /// Reads fixed- and variable-length strings alike.
 std::string read_string_attribute(const Context& ctx, hid_t object, const std::string& name);
 std::vector<std::string> read_string_array_attribute(const Context& ctx, hid_t object, const std::string& name);
@@ -138,5 +144,7 @@ void append_rows(const Context& ctx, hid_t dataset, hid_t memory_type, const voi
 void resize_rows(const Context& ctx, hid_t dataset, hsize_t rows);
 std::vector<std::int64_t> read_int64_column(const Context& ctx, hid_t dataset);
 std::vector<double> read_double_column(const Context& ctx, hid_t dataset);
+/// Every element of a float dataset of any shape, in C order.
+std::vector<double> read_double_values(const Context& ctx, hid_t dataset);
 
 }  // namespace triax::hdf5

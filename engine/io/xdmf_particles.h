@@ -20,6 +20,12 @@ struct XdmfParticleSeries {
   std::size_t particles = 0;
   std::vector<std::int64_t> steps;  ///< one per snapshot, in row order of the datasets
   std::vector<double> times;        ///< s, one per snapshot
+  /// The Time of each snapshot in the document; empty: `times`. <name>-strain.xdmf gives the
+  /// axial true strain here, so that ParaView's time slider reads εa.
+  std::vector<double> time_values;
+  /// Cell edges Lx Ly Lz per snapshot, m; when given, each snapshot is a spatial collection of the
+  /// particles and the cell [0, Lx] × [0, Ly] × [0, Lz] (one hexahedron).
+  std::vector<double> box_edges;
 };
 
 /// The XDMF 3 document (plain XML, no XInclude).

@@ -23,11 +23,7 @@ CaseOutput open_case_output(const std::filesystem::path& path, bool resuming, co
   options.overwrite = true;
   CaseOutput output = resuming ? CaseOutput::open_for_append(path) : CaseOutput::create(path, options);
   if (!resuming) {
-    std::istringstream canonical(d.case_canonical_text());
-    for (std::string line; std::getline(canonical, line);) {
-      const auto eq = line.find('=');
-      if (eq != std::string::npos) output.set_parameter(line.substr(0, eq), std::string_view(line).substr(eq + 1));
-    }
+    write_canonical_parameters(output, d.case_canonical_text());  // typed, with units; the PSD as arrays
     output.set_parameter("fidelity", d.fidelity.preset);
     for (const auto& [key, value] : extra) output.set_parameter(key, value);
   }

@@ -19,6 +19,8 @@
 #include <thread>
 #include <vector>
 
+#include <fmt/format.h>
+
 #include "engine/io/hdf5_support.h"
 #include "engine/particles/packing.h"
 
@@ -513,6 +515,84 @@ TEST_F(CaseOutputTest, ParametersReadBackWithTheirTypes) {
   EXPECT_EQ(out.parameter_names(), (std::vector<std::string>{"bond_strength_J_per_m2", "density_class", "seed"}));
 }
 
+TEST_F(CaseOutputTest, CanonicalTextKeepsEveryPsdBinTypedWithUnits) {
+  // Eight PSD classes (the reference PSD of docs/model.md) as a canonical text lists them, one line each.
+  const std::vector<double> diameters{0.15e-3, 0.18e-3, 0.20e-3, 0.22e-3, 0.25e-3, 0.275e-3, 0.30e-3, 0.355e-3};
+  const std::vector<double> counts{614, 911, 783, 811, 1027, 583, 318, 159};
+  std::string text = "model=triax-model-3\nmaterial.young_modulus=70000000000\n";
+  for (std::size_t k = 0; k < diameters.size(); ++k) text += fmt::format("psd={:.17g}:{:g}\n", diameters[k], counts[k]);
+  text += "density=loose\nseed=7\nconfining_pressure=300000\nequilibration_steps=5000\n";
+  const fs::path path = file("canonical.h5");
+  {
+    CaseOutput out = CaseOutput::create(path);
+    write_canonical_parameters(out, text);
+  }
+  CaseOutput out = CaseOutput::open_for_append(path);
+  EXPECT_EQ(out.parameter_numbers("psd_diameter"), diameters);
+  EXPECT_EQ(out.parameter_numbers("psd_count"), counts);
+  EXPECT_EQ(out.parameter_unit("psd_diameter"), "m");
+  EXPECT_EQ(out.parameter("confining_pressure"), std::optional<ParameterValue>(300e3));  // a float, not an integer
+  EXPECT_EQ(out.parameter_unit("confining_pressure"), "Pa");
+  EXPECT_EQ(out.parameter("seed"), std::optional<ParameterValue>(std::int64_t{7}));
+  EXPECT_EQ(out.parameter("equilibration_steps"), std::optional<ParameterValue>(std::int64_t{5000}));
+  EXPECT_EQ(out.parameter("density"), std::optional<ParameterValue>(std::string("loose")));
+  EXPECT_EQ(out.parameter_unit("density"), "");
+  EXPECT_EQ(out.parameter("psd"), std::nullopt);  // no scalar left holding only the last class
+  out.close();
+  // Read independently: the unit attribute is a fixed-length ASCII string (H5MD 1.1).
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(f, 0);
+  const hid_t units = H5Gopen2(f, "parameters/units", H5P_DEFAULT);
+  const hid_t attribute = H5Aopen(units, "confining_pressure", H5P_DEFAULT);
+  const hid_t type = H5Aget_type(attribute);
+  EXPECT_EQ(H5Tget_cset(type), H5T_CSET_ASCII);
+  EXPECT_EQ(H5Tis_variable_str(type), 0);
+  H5Tclose(type);
+  H5Aclose(attribute);
+  H5Gclose(units);
+  H5Fclose(f);
+}
+
+TEST_F(CaseOutputTest, StrainXdmfTimesSnapshotsByAxialStrainAndDrawsTheCell) {
+  // Rows every 10 steps with εa = 1e-6 × step (row_values); snapshots at steps 15 and 40: εa =
+  // 1.5e-5 (between two rows, linear in step as at a constant strain rate) and 4e-5 (on a row).
+  const fs::path path = file("strain.h5");
+  {
+    CaseOutput out = CaseOutput::create(path);
+    out.series().declare(triaxial_columns);
+    for (std::int64_t step = 0; step <= 50; step += 10) {
+      out.series().append(step, 0.1 * step, "shear", row_values(step));
+      for (const int at : {15, 40})
+        if (step == at - at % 10) {  // the snapshot follows the row before it, as in a run
+          const Particles p = particles_at(at, 4);
+          out.append_snapshot(at, 0.1 * at, p.positions, p.velocities, p.radii, p.edges);
+        }
+    }
+    out.close();  // rewrites the side files with every row known
+  }
+  const fs::path strain_xdmf = path.parent_path() / "strain-strain.xdmf";
+  ASSERT_TRUE(fs::exists(strain_xdmf));
+  const XmlNode root = XmlReader(read_text(strain_xdmf)).document();
+  const auto snapshots = root.only("Domain").only("Grid").all("Grid");
+  ASSERT_EQ(snapshots.size(), 2u);
+  const std::vector<double> strains{15e-6, 40e-6};
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(snapshots[k]->attributes.at("CollectionType"), "Spatial");
+    EXPECT_NEAR(std::stod(snapshots[k]->only("Time").attributes.at("Value")), strains[k], 1e-18);
+    const auto grids = snapshots[k]->all("Grid");
+    ASSERT_EQ(grids.size(), 2u);  // the cell, then the particles
+    EXPECT_EQ(grids[0]->only("Topology").attributes.at("TopologyType"), "Hexahedron");
+    std::stringstream corners(grids[0]->only("Geometry").only("DataItem").text);
+    std::vector<double> xyz;
+    for (double v; corners >> v;) xyz.push_back(v);
+    ASSERT_EQ(xyz.size(), 24u);
+    const Particles p = particles_at(k == 0 ? 15 : 40, 4);
+    EXPECT_EQ(xyz[3 * 6 + 0], p.edges.x);  // corner 6 is (Lx, Ly, Lz)
+    EXPECT_EQ(xyz[3 * 6 + 1], p.edges.y);
+    EXPECT_EQ(xyz[3 * 6 + 2], p.edges.z);
+  }
+}
+
 TEST_F(CaseOutputTest, AppendAfterReopenContinuesEveryDataset) {
   const fs::path path = file("resumed.h5");
   constexpr std::size_t particles = 4;
@@ -799,7 +879,7 @@ with h5py.File(h5_path, "r") as f:
     stages = list(f["observables"].attrs["stage_names"])
     labels = [stages[c] for c in f["observables/stage/value"][()]]
     assert labels == ["iso"] * 3 + ["shear"] * 4, labels
-    assert f["observables/sigma_z/value"].attrs["unit"] == "Pa"
+    assert f["observables/sigma_z/value"].attrs["unit"] == b"Pa"  # fixed-length ASCII (H5MD 1.1): bytes
     assert f["bonds/breaks/particle_j"].shape == (1,)
     root = ET.parse(xdmf_path).getroot()
     grids = root.find("Domain").find("Grid").findall("Grid")
