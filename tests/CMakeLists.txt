@@ -39,6 +39,7 @@ add_executable(triax_tests
   orchestrator/scheduling/study_runner_test.cpp
   orchestrator/scheduling/study_share_test.cpp
   orchestrator/scheduling/task_progress_test.cpp
+  orchestrator/store/database_queries_test.cpp
   orchestrator/store/results_store_test.cpp
   orchestrator/study/case_file_test.cpp
   orchestrator/study/stage_graph_test.cpp

@@ -359,11 +359,7 @@ std::vector<NodeSpec> node_specs(const StudyDefinition& study, const StageGraph&
     spec.kind = n.kind;
     spec.study = study.name;
     spec.label = n.label;
-    spec.parameters_json = fmt::format("{{\"canonical\": \"{}\"}}", [&] {
-      std::string escaped;
-      for (char c : n.canonical_text) escaped += c == '\n' ? std::string("\\n") : c == '"' ? std::string("\\\"") : std::string(1, c);
-      return escaped;
-    }());
+    spec.parameters_json = node_parameters_json(n.canonical_text);  // every parameter for json_extract
     spec.depends_on = n.depends_on.empty() ? std::string() : n.depends_on.front();
     spec.output_path =
         n.kind == NodeKind::preparation ? paths.prepared_sample(n.key).string() : paths.output(n.label, n.key).string();

@@ -5,9 +5,12 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdlib>
 #include <stdexcept>
 
 #include <fmt/format.h>
+
+#include "engine/io/case_output.h"
 
 #ifndef TRIAX_VERSION
 #define TRIAX_VERSION "unknown"
@@ -81,6 +84,58 @@ SummaryRecord make_summary_record(const CaseSummary& summary, std::span<const Se
   }
   record.peak_sigma1_pa = record.peak_sigma3_pa + record.peak_q_pa;  // docs/model.md#analysis
   return record;
+}
+
+namespace {
+
+std::string json_string(const std::string& text) {
+  std::string out = "\"";
+  for (const char c : text) {
+    if (c == '"' || c == '\\') out += '\\', out += c;
+    else if (c == '\n') out += "\\n";
+    else out += c;
+  }
+  return out + "\"";
+}
+
+/// `value` as a JSON number when it is one (finite, the whole text), else as a string.
+std::string json_value(const std::string& value) {
+  char* end = nullptr;
+  const double number = std::strtod(value.c_str(), &end);
+  const bool numeric = !value.empty() && end == value.c_str() + value.size() && std::isfinite(number);
+  return numeric ? value : json_string(value);
+}
+
+}  // namespace
+
+std::string node_parameters_json(const std::string& canonical_text) {
+  std::string parameters, units, diameters, counts;
+  std::size_t from = 0;
+  while (from < canonical_text.size()) {
+    std::size_t to = canonical_text.find('\n', from);
+    if (to == std::string::npos) to = canonical_text.size();
+    const std::string line = canonical_text.substr(from, to - from);
+    from = to + 1;
+    const std::size_t eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    const std::string key = line.substr(0, eq), value = line.substr(eq + 1);
+    if (key == "psd") {  // psd=diameter:count, one line per class
+      const std::size_t colon = value.find(':');
+      diameters += (diameters.empty() ? "" : ", ") + json_value(value.substr(0, colon));
+      counts += (counts.empty() ? "" : ", ") + json_value(colon == std::string::npos ? "0" : value.substr(colon + 1));
+      continue;
+    }
+    parameters += fmt::format("{}{}: {}", parameters.empty() ? "" : ", ", json_string(key), json_value(value));
+    if (const std::string unit = canonical_parameter_unit(key); !unit.empty())
+      units += fmt::format("{}{}: {}", units.empty() ? "" : ", ", json_string(key), json_string(unit));
+  }
+  if (!diameters.empty()) {
+    parameters += fmt::format("{}\"psd_diameter\": [{}], \"psd_count\": [{}]", parameters.empty() ? "" : ", ",
+                              diameters, counts);
+    units += fmt::format("{}\"psd_diameter\": \"m\"", units.empty() ? "" : ", ");
+  }
+  return fmt::format("{{\"canonical\": {}, \"parameters\": {{{}}}, \"units\": {{{}}}}}", json_string(canonical_text),
+                     parameters, units);
 }
 
 CaseWarningRecord run_warning_record(const std::string& key, const std::string& message) {

@@ -68,6 +68,11 @@ CaseRecord make_case_record(const CaseDescription& description);
 /// after the peak and σ3 at the peak are read there; the rest comes from `summary`.
 SummaryRecord make_summary_record(const CaseSummary& summary, std::span<const SeriesRow> rows);
 
+/// A node's parameters_json: {"canonical": the canonical text, "parameters": every key of it as a
+/// JSON value (numbers as numbers, the PSD as psd_diameter and psd_count arrays), "units": the SI
+/// unit of each dimensioned one}, so that json_extract reads any parameter (docs/database.md).
+std::string node_parameters_json(const std::string& canonical_text);
+
 /// A warning the run of node `key` raised (StageHooks::warning, "stage: text"), as a case_warnings
 /// row: its stage, what it affects (the shear, or the preparation) and its rule ("quasi_static",
 /// "stage_budget", else "run_warning"). A run's warnings never invalidate its numbers by themselves.

@@ -148,6 +148,18 @@ CREATE TABLE IF NOT EXISTS case_warnings (
   message     TEXT    NOT NULL
 );
 CREATE INDEX IF NOT EXISTS case_warnings_by_key ON case_warnings (key);
+
+-- One row per case of each study: its name and study beside its parameters and results, every
+-- column named with its unit (docs/database.md).
+CREATE VIEW IF NOT EXISTS case_overview AS
+SELECT m.study, n.label AS case_name, c.key, c.density, c.confining_pressure_pa, c.bond_strength_j_m2, c.seed,
+       c.particle_count, c.fidelity, c.shear_strain_rate AS shear_strain_rate_per_s,
+       s.void_ratio_start_of_shear, s.bonds_created, s.bonds_broken, s.peak_q_pa, s.peak_sigma1_pa,
+       s.peak_sigma3_pa, s.peak_p_pa, s.peak_axial_strain, s.critical_p_pa, s.critical_q_pa,
+       s.critical_void_ratio, s.critical_q_slope_pa, s.critical_e_slope, s.total_steps,
+       n.wall_seconds AS wall_s, n.output_path, n.parameters_json
+FROM study_nodes m JOIN nodes n ON n.key = m.key JOIN cases c ON c.key = m.key
+LEFT JOIN case_summaries s ON s.key = m.key;
 )sql";
 
 }  // namespace
@@ -183,7 +195,7 @@ void create_or_upgrade_schema(sqlite::Connection& connection) {
   require_known_schema_version(connection, version);
   if (version == kSchemaVersion) {
     const bool has_additive_tables =
-        connection.scalar_text("SELECT 1 FROM sqlite_schema WHERE type = 'table' AND name = 'case_warnings'")
+        connection.scalar_text("SELECT 1 FROM sqlite_schema WHERE type = 'view' AND name = 'case_overview'")
             .has_value();
     if (has_additive_tables) return;  // the destructor ends the (empty) transaction
     connection.execute(kAdditiveTables);
