@@ -484,7 +484,7 @@ std::vector<NodeSpec> node_specs(const StudyDefinition& study, const StageGraph&
     spec.kind = n.kind;
     spec.study = study.name;
     spec.label = n.label;
-    spec.parameters_json = json::Writer().begin_object().field("canonical", n.canonical_text).end_object().text();
+    spec.parameters_json = node_parameters_json(n.canonical_text);  // every parameter for json_extract
     spec.depends_on = n.depends_on.empty() ? std::string() : n.depends_on.front();
     spec.output_path =
         n.kind == NodeKind::preparation ? paths.prepared_sample(n.key).string() : paths.output(n.label, n.key).string();

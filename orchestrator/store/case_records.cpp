@@ -1,13 +1,18 @@
 #include "orchestrator/store/case_records.h"
 
+#include "orchestrator/format/json_writer.h"
+
 #include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdlib>
 #include <stdexcept>
 
 #include <fmt/format.h>
+
+#include "engine/io/case_output.h"
 
 #ifndef TRIAX_VERSION
 #define TRIAX_VERSION "unknown"
@@ -81,6 +86,50 @@ SummaryRecord make_summary_record(const CaseSummary& summary, std::span<const Se
   }
   record.peak_sigma1_pa = record.peak_sigma3_pa + record.peak_q_pa;  // docs/model.md#analysis
   return record;
+}
+
+namespace {
+
+/// `value` as a number when it is one (finite, the whole text), else as a string.
+void write_value(json::Writer& out, const std::string& value) {
+  char* end = nullptr;
+  const double number = std::strtod(value.c_str(), &end);
+  const bool numeric = !value.empty() && end == value.c_str() + value.size() && std::isfinite(number);
+  if (numeric) out.value(number);
+  else out.value(value);
+}
+
+}  // namespace
+
+std::string node_parameters_json(const std::string& canonical_text) {
+  std::vector<std::pair<std::string, std::string>> parameters;
+  std::vector<double> diameters, counts;
+  std::size_t from = 0;
+  while (from < canonical_text.size()) {
+    std::size_t to = canonical_text.find('\n', from);
+    if (to == std::string::npos) to = canonical_text.size();
+    const std::string line = canonical_text.substr(from, to - from);
+    from = to + 1;
+    const std::size_t eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    const std::string key = line.substr(0, eq), value = line.substr(eq + 1);
+    if (key == "psd") {  // psd=diameter:count, one line per class
+      const std::size_t colon = value.find(':');
+      diameters.push_back(std::strtod(value.substr(0, colon).c_str(), nullptr));
+      counts.push_back(colon == std::string::npos ? 0.0 : std::strtod(value.substr(colon + 1).c_str(), nullptr));
+      continue;
+    }
+    parameters.emplace_back(key, value);
+  }
+  json::Writer out;
+  out.begin_object().field("canonical", canonical_text).key("parameters").begin_object();
+  for (const auto& [key, value] : parameters) write_value(out.key(key), value);
+  if (!diameters.empty()) out.field("psd_diameter", diameters).field("psd_count", counts);
+  out.end_object().key("units").begin_object();
+  for (const auto& [key, value] : parameters)
+    if (const std::string unit = canonical_parameter_unit(key); !unit.empty()) out.field(key, unit);
+  if (!diameters.empty()) out.field("psd_diameter", "m");
+  return out.end_object().end_object().text();
 }
 
 CaseWarningRecord run_warning_record(const std::string& key, const std::string& message) {
