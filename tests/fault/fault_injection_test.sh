@@ -166,9 +166,9 @@ refused() {  # name, expected text (grep -E); the study file is $bad/<name>.toml
   [[ ! -e $bad/results-$name ]] || fail "$name: the refusal created $bad/results-$name"
   [[ -z $(find "$work" -maxdepth 2 -name 'escaped*') ]] || fail "$name: a file was written outside the results folder"
 }
-variant huge-count "s = s.replace('particle_count = 60', 'particle_count = 1000000000000')"
+variant huge-count "s = s.replace('particle_count = 160', 'particle_count = 1000000000000')"
 refused huge-count "particle_count = 1000000000000: must be in \[1, 1e\+09\]"
-variant beyond-memory "s = s.replace('particle_count = 60', 'particle_count = 900000000')"
+variant beyond-memory "s = s.replace('particle_count = 160', 'particle_count = 900000000')"
 refused beyond-memory "particle_count = 900000000: .*GB of memory.*this machine's"
 variant relative-name "s = s.replace('seed = 5', 'seed = 5\\nname = \"../../escaped\"')"
 refused relative-name "base.name = \"\.\./\.\./escaped\": must be a plain file name"
