@@ -7,6 +7,7 @@ add_library(orchestrator
   cli/cluster_command.cpp
   cli/commands.cpp
   cli/contact_curve_command.cpp
+  cli/export_command.cpp
   cli/fit_command.cpp
   cli/inspect_command.cpp
   cli/plot_command.cpp

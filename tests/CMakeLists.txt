@@ -27,6 +27,7 @@ add_executable(triax_tests
   engine/stability/particle_count_test.cpp
   engine/stability/time_step_factor_test.cpp
   orchestrator/cli/contact_curve_test.cpp
+  orchestrator/cli/export_test.cpp
   orchestrator/cli/plot_report_test.cpp
   orchestrator/cluster/shard_merge_test.cpp
   orchestrator/cluster/submission_test.cpp

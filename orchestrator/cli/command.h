@@ -52,5 +52,6 @@ int fit_command(const Arguments& args);
 int calibrate_command(const Arguments& args);
 int plot_command(const Arguments& args);
 int report_command(const Arguments& args);
+int export_command(const Arguments& args);
 
 }  // namespace triax::cli

@@ -11,6 +11,7 @@ const std::vector<Command>& commands() {
       {"calibrate", "the bond strength Γ reproducing a laboratory peak, from the stored c'(Γ)", calibrate_command},
       {"plot", "draw a study's figures (PNG and SVG) from its results database", plot_command},
       {"report", "write one self-contained HTML report of a study: figures, fits, cases, provenance", report_command},
+      {"export", "write a prepared sample or a case's snapshot as LAMMPS data, CSV or VTK", export_command},
       {"run", "run one triaxial test from a case file and write its HDF5 output", run_command},
       {"bench", "time the engine on the reference scene (ns per particle-step)", bench_command},
       {"stability", "scan the time-step factor on the stiffest scene: where it blows up, where it drifts", stability_command},
