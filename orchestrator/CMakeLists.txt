@@ -9,6 +9,7 @@ add_library(orchestrator
   cli/commands.cpp
   cli/contact_curve_command.cpp
   cli/cpu_guard.cpp
+  cli/export_command.cpp
   cli/fit_command.cpp
   cli/inspect_command.cpp
   cli/instruction_sets_compiled.cpp

@@ -29,6 +29,7 @@ add_executable(triax_tests
   orchestrator/cli/command_line_test.cpp
   orchestrator/cli/contact_curve_test.cpp
   orchestrator/cli/cpu_guard_test.cpp
+  orchestrator/cli/export_test.cpp
   orchestrator/cli/plot_report_test.cpp
   orchestrator/cluster/shard_merge_test.cpp
   orchestrator/cluster/submission_test.cpp

@@ -10,6 +10,7 @@ const std::vector<Command>& commands() {
       {"calibrate", "the bond strength Γ reproducing a laboratory peak, from the stored c'(Γ)", calibrate_command},
       {"plot", "draw a study's figures (PNG and SVG) from its results database", plot_command},
       {"report", "write one self-contained HTML report of a study: figures, fits, cases, provenance", report_command},
+      {"export", "write a prepared sample or a case's snapshot as LAMMPS data, CSV or VTK", export_command},
       {"run", "run one triaxial test from a case file and write its HDF5 output", run_command},
       {"inspect", "print the static state of a packing file (stress, void ratio, contacts, Z, Zm)", inspect_command},
       {"bench", "time the engine on the reference scene (ns per particle-step)", bench_command},
