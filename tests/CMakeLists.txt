@@ -14,12 +14,14 @@ add_executable(triax_tests
   engine/dynamics/conservation_test.cpp
   engine/dynamics/determinism_test.cpp
   engine/dynamics/pair_collision_test.cpp
+  engine/dynamics/rotation_test.cpp
   engine/io/case_output_test.cpp
   engine/io/checkpoint_file_test.cpp
   engine/io/packing_io_test.cpp
   engine/neighbour/verlet_list_test.cpp
   engine/observables/lattice_stress_test.cpp
   engine/protocol/peak_confirmation_test.cpp
+  engine/protocol/preparation_rotation_test.cpp
   engine/protocol/servo_test.cpp
   engine/protocol/triaxial_run_test.cpp
   engine/stability/blow_up_detection_test.cpp

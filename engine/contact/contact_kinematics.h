@@ -10,7 +10,7 @@ namespace triax {
 struct ContactKinematics {
   double overlap;            ///< α = Ri + Rj − |l|, m (> 0 when pressed)
   Vec3 normal;               ///< unit vector from i to the nearest image of j
-  Vec3 relative_velocity;    ///< (vj − vi)_fluct + D·l, m/s
+  Vec3 relative_velocity;    ///< of j's surface relative to i's at the contact point, m/s (ContactGeometry)
   double effective_radius;   ///< R*, m
   double effective_mass;     ///< m*, kg
 };
@@ -21,7 +21,9 @@ template <class Real>
 struct ContactGeometry {
   Real overlap;                    ///< α = Ri + Rj − |l|, m (> 0 when pressed)
   Vec3Of<Real> normal;             ///< unit vector from i to the nearest image of j
-  Vec3Of<Real> relative_velocity;  ///< (vj − vi)_fluct + D·l, m/s
+  /// (vj − vi)_fluct + D·l, plus the spins' velocity at the contact point when the scene
+  /// rotates (docs/model.md eq. contact-velocity), m/s
+  Vec3Of<Real> relative_velocity;
   Real effective_radius;           ///< R*, m
   Real effective_mass;             ///< m*, kg
 };

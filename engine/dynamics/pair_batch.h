@@ -14,6 +14,7 @@
 #include "engine/core/lanes.h"
 #include "engine/core/vec3.h"
 #include "engine/dynamics/particle_records.h"
+#include "engine/dynamics/rotation.h"
 
 namespace triax {
 
@@ -31,6 +32,10 @@ struct PairLoopInputs {
   const double* sum_radii;         ///< Ri + Rj, padded
   History* history;
   Vec3* pair_force;
+  /// Rotation::free only (null otherwise): the spheres' angular state, and per pair the torque
+  /// on its first particle (slot 2p) and on its second (slot 2p + 1), N·m.
+  const SpinInertia* spin;
+  Vec3* pair_torque;
   Vec3 edges;                  ///< cell edges, m
   Vec3 rate;                   ///< D of the last step, 1/s
   double dt;                   ///< s
@@ -47,8 +52,10 @@ struct LaneSums {
 };
 
 /// The batch of pairs [p0, p0 + count). Flattened: the SIMD library's small functions must all be
-/// inlined to stay in registers.
-template <class Law>
+/// inlined to stay in registers. With Rotation::free the relative velocity is that of the contact
+/// point and the batch writes the torques of its forces (docs/model.md#rotation); with
+/// Rotation::locked neither is compiled.
+template <Rotation R, class Law>
 [[gnu::flatten]] inline void evaluate_batch(std::size_t p0, int count, const Law& law,
                                             const PairLoopInputs<typename Law::History>& in, LaneSums& sums) {
   const double* pos = reinterpret_cast<const double*>(in.pos);
@@ -74,6 +81,21 @@ template <class Law>
       gather_records(vel, second, 0) - gather_records(vel, first, 0) + LaneReal(in.rate.x) * branch.x,
       gather_records(vel, second, 1) - gather_records(vel, first, 1) + LaneReal(in.rate.y) * branch.y,
       gather_records(vel, second, 2) - gather_records(vel, first, 2) + LaneReal(in.rate.z) * branch.z};
+  // docs/model.md#rotation: the contact point lies at Ri − α/2 from i's centre along n and at
+  // Rj − α/2 from j's along −n, so the spins add −(arm_i ωi + arm_j ωj) × n to the velocity of j's
+  // surface relative to i's there.
+  [[maybe_unused]] LaneReal arm_i, arm_j;
+  if constexpr (R == Rotation::free) {
+    const double* spin = reinterpret_cast<const double*>(in.spin);
+    const LaneReal half_overlap = LaneReal(0.5) * contact.overlap;
+    arm_i = gather_records(pos, first, 3) - half_overlap;
+    arm_j = gather_records(pos, second, 3) - half_overlap;
+    const Vec3Of<LaneReal> spins{
+        gather_records(spin, first, 0) * arm_i + gather_records(spin, second, 0) * arm_j,
+        gather_records(spin, first, 1) * arm_i + gather_records(spin, second, 1) * arm_j,
+        gather_records(spin, first, 2) * arm_i + gather_records(spin, second, 2) * arm_j};
+    contact.relative_velocity = contact.relative_velocity - cross(spins, contact.normal);
+  }
   contact.effective_radius = contiguous(in.effective_radius);
   contact.effective_mass = contiguous(in.effective_mass);
   const LaneMask valid = LaneReal([&](auto k) { return double(int(k) < count); }) > LaneReal(0.0);
@@ -97,6 +119,15 @@ template <class Law>
   static_assert(sizeof(Vec3) == 3 * sizeof(double), "pair forces are 3 contiguous doubles");
   double* forces = reinterpret_cast<double*>(in.pair_force + p0);
   if (!store_records3(forces, count, fx, fy, fz)) store_strided<3>(forces, 3, count, {fx, fy, fz});
+  if constexpr (R == Rotation::free) {
+    // The force F on i acts at the contact point: torque arm_i n × F on i, and (−arm_j n) × (−F)
+    // = arm_j n × F on j. The arms sum to |l|, so the pair adds no angular momentum.
+    const Vec3Of<LaneReal> moment = cross(normal, Vec3Of<LaneReal>{fx, fy, fz});
+    double* torques = reinterpret_cast<double*>(in.pair_torque + 2 * p0);
+    store_strided<6>(torques, 6, count,
+                     {moment.x * arm_i, moment.y * arm_i, moment.z * arm_i, moment.x * arm_j, moment.y * arm_j,
+                      moment.z * arm_j});
+  }
 }
 
 }  // namespace triax

@@ -1,7 +1,9 @@
 #pragma once
 // The DEM loop for one periodic scene and one contact law: the pair force loop (periodic images,
 // affine relative velocity, action–reaction, the servo's sums) and leapfrog (velocity-Verlet
-// equivalent) integration of the fluctuating velocities. Rotations are locked: no angular state.
+// equivalent) integration of the fluctuating velocities, and of the spheres' angular velocities
+// in a scene whose rotations are free (the Rotation policy, rotation.h; locked by default: no
+// angular state is compiled).
 // Its parts live beside it, one concept per header (docs/engine.md has the map):
 //   simulation_state.h  configuration and the state a checkpoint saves
 //   particle_records.h  the hot per-particle records
@@ -41,6 +43,7 @@
 #include "engine/dynamics/list_upkeep.h"
 #include "engine/dynamics/pair_batch.h"
 #include "engine/dynamics/particle_records.h"
+#include "engine/dynamics/rotation.h"
 #include "engine/dynamics/simulation_state.h"
 #include "engine/dynamics/work_chunks.h"
 #include "engine/material/material.h"
@@ -57,10 +60,10 @@ concept LaneContactLaw = requires(const Law& law, const ContactGeometry<LaneReal
 };
 
 /// The scene of one contact law: every law runs on SIMD lanes through its evaluate<LaneReal>
-/// (docs/conventions.md, contact laws).
-template <LaneContactLaw Law>
+/// (docs/conventions.md, contact laws). `R` says whether the spheres rotate (rotation.h).
+template <LaneContactLaw Law, Rotation R = Rotation::locked>
 class Simulation {
-  template <LaneContactLaw>
+  template <LaneContactLaw, Rotation>
   friend class Simulation;
 
  public:
@@ -69,6 +72,8 @@ class Simulation {
   /// Laws whose pairs can hold a bond say so (kHasBonds): the loop then tracks the bonds' reach
   /// and collects their breaks (docs/model.md#cement-bond).
   static constexpr bool kCanBreak = Law::kHasBonds;
+  /// Spheres carry an angular velocity and turn under their contact torques (docs/model.md#rotation).
+  static constexpr bool kRotates = R == Rotation::free;
 
   Simulation(const Packing& packing, const Material& material, Law law, SimulationConfig config)
       : law_(law),
@@ -108,6 +113,11 @@ class Simulation {
       velocity_[k] = {packing.velocities.empty() ? Vec3{} : packing.velocities[i], m};
       inverse_mass_[k] = 1.0 / m;
     }
+    if constexpr (kRotates) {
+      spin_.resize(n);
+      for (std::size_t k = 0; k < n; ++k)
+        spin_[k] = {Vec3{}, 1.0 / sphere_moment_of_inertia(velocity_[k].mass, position_[k].radius)};
+    }
     rebuild();
   }
 
@@ -125,7 +135,7 @@ class Simulation {
   /// overlap_m, effective_radius_m)` returns the new history (e.g. the bonding event, which
   /// bonds the touching pairs). The neighbour list is rebuilt for the new law's reach.
   template <class FromLaw, class Convert>
-  Simulation(const Simulation<FromLaw>& from, Law law, Convert&& convert)
+  Simulation(const Simulation<FromLaw, R>& from, Law law, Convert&& convert)
       : law_(law),
         config_(from.config_),
         blow_up_(from.blow_up_),
@@ -145,6 +155,7 @@ class Simulation {
     state.radius = old.radius;
     state.mass = old.mass;
     state.velocity = old.velocity;
+    state.angular_velocity = old.angular_velocity;
     state.force = old.force;
     state.original_index = old.original_index;
     state.reference_position = old.reference_position;
@@ -185,6 +196,10 @@ class Simulation {
       s.radius[i] = position_[i].radius;
       s.mass[i] = velocity_[i].mass;
       s.velocity[i] = velocity_[i].velocity;
+    }
+    if constexpr (kRotates) {
+      s.angular_velocity.resize(n);
+      for (std::size_t i = 0; i < n; ++i) s.angular_velocity[i] = spin_[i].angular_velocity;
     }
     s.force = force_;
     s.original_index = original_index_;
@@ -239,6 +254,15 @@ class Simulation {
   /// Fluctuating velocity (affine field removed) at the last half step, m/s
   [[nodiscard]] Vec3 velocity(std::size_t i) const { return velocity_[i].velocity; }
   [[nodiscard]] double mass(std::size_t i) const { return velocity_[i].mass; }
+  /// Angular velocity ω at the last half step, rad/s; zero in a scene whose rotations are locked.
+  [[nodiscard]] Vec3 angular_velocity(std::size_t i) const {
+    if constexpr (kRotates) return spin_[i].angular_velocity;
+    return Vec3{};
+  }
+  /// Moment of inertia of a solid sphere, (2/5) m r², kg·m²
+  [[nodiscard]] double moment_of_inertia(std::size_t i) const {
+    return sphere_moment_of_inertia(velocity_[i].mass, position_[i].radius);
+  }
   /// Net force (elastic + damping) of the last step, N
   [[nodiscard]] const Vec3& force(std::size_t i) const { return force_[i]; }
   /// Index of particle i in the packing it was built from.
@@ -330,6 +354,19 @@ class Simulation {
       min_radius_ = std::min(min_radius_, s.radius[i]);
     }
     force_ = s.force.size() == n ? s.force : std::vector<Vec3>(n, Vec3{});
+    if constexpr (kRotates) {
+      // A state saved with rotations locked (no angular velocities) starts from rest.
+      if (!s.angular_velocity.empty() && s.angular_velocity.size() != n)
+        throw std::invalid_argument("simulation state: angular velocities differ from the particles in count");
+      spin_.resize(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        const Vec3 w = s.angular_velocity.empty() ? Vec3{} : s.angular_velocity[i];
+        if (!std::isfinite(norm2(w)))
+          throw std::invalid_argument(
+              fmt::format("simulation state: particle {} has a non-finite angular velocity", s.original_index[i]));
+        spin_[i] = {w, 1.0 / sphere_moment_of_inertia(s.mass[i], s.radius[i])};
+      }
+    }
     original_index_ = s.original_index;
     upkeep_.restore(s.row_begin, s.second, s.shift, s.reference_position, s.reference_edges, s.list_range,
                     s.rebuild_count);
@@ -385,6 +422,8 @@ class Simulation {
                                      pair_sum_radii_.data(),
                                      history_.data(),
                                      pair_force_.data(),
+                                     spin_.data(),
+                                     pair_torque_.data(),
                                      cell_.edges(),
                                      last_deformation_rate_,
                                      config_.time_step,
@@ -395,7 +434,7 @@ class Simulation {
     parallel_blocks(batches, [&](std::size_t begin, std::size_t end, BlockSums& sums) {
       LaneSums lanes;
       for (std::size_t b = begin; b < end; ++b)
-        evaluate_batch(b * kLanes, static_cast<int>(std::min<std::size_t>(kLanes, pairs - b * kLanes)), law, in, lanes);
+        evaluate_batch<R>(b * kLanes, static_cast<int>(std::min<std::size_t>(kLanes, pairs - b * kLanes)), law, in, lanes);
       for (int d = 0; d < 3; ++d) {
         sums.stress[d] = stdx::reduce(lanes.stress[d]);
         sums.stiffness[d] = stdx::reduce(lanes.stiffness[d]);
@@ -417,6 +456,8 @@ class Simulation {
     const std::uint32_t* incidence_begin = incidence_begin_.data();
     const std::uint32_t* incidence = incidence_.data();
     const Vec3* pair_force = pair_force_.data();
+    [[maybe_unused]] const Vec3* pair_torque = pair_torque_.data();
+    [[maybe_unused]] SpinInertia* spin = spin_.data();
     auto* pos = position_.data();
     auto* vel = velocity_.data();
     Vec3* force = force_.data();
@@ -452,6 +493,11 @@ class Simulation {
                 Vec3 f = force[i] = gather(i, incidence_begin, incidence, pair_force);
                 VelocityMass& v = vel[i];
                 v.velocity += f * (inverse_mass[i] * step);
+                if constexpr (kRotates) {
+                  SpinInertia& w = spin[i];
+                  w.angular_velocity += gather_torque(i, incidence_begin, incidence, pair_torque) *
+                                        (w.inverse_inertia * step);
+                }
                 PositionRadius& x = pos[i];
                 x.x += v.velocity.x * to_scaled.x;
                 x.y += v.velocity.y * to_scaled.y;
@@ -495,7 +541,17 @@ class Simulation {
     return f;
   }
 
-  /// How much closer two particles can have come since a list was built at cell edges `built`:
+  /// The torque on i (Rotation::free): the torque slots of its entries, in the order of the list
+  /// (entry 2p is pair p's torque on its first particle, 2p + 1 on its second; padding entries
+  /// read the last slot, zero).
+  Vec3 gather_torque(std::size_t i, const std::uint32_t* incidence_begin, const std::uint32_t* incidence,
+                     const Vec3* pair_torque) const {
+    Vec3 t{};
+    for (std::uint32_t k = incidence_begin[i]; k < incidence_begin[i + 1]; k += kGatherWidth)
+      for (std::uint32_t u = 0; u < kGatherWidth; ++u) t += pair_torque[incidence[k + u]];
+    return t;
+  }
+
 
   void rebuild_list() {
     cell_.require_thickness(interaction_range());
@@ -554,6 +610,7 @@ class Simulation {
     // Lane arrays are padded to whole batches with copies of the last pair (read, never written).
     const std::size_t padded = (pairs + kLanes - 1) / kLanes * kLanes;
     pair_force_.assign(pairs + 1, Vec3{});  // the last slot stays zero: the gather's padding
+    if constexpr (kRotates) pair_torque_.assign(2 * (pairs + 1), Vec3{});  // the same for the torques
     pair_first_.resize(padded);
     pair_second_.resize(padded);
     for (auto& axis : pair_shift_) axis.resize(padded);
@@ -695,6 +752,7 @@ class Simulation {
   std::vector<VelocityMass> velocity_;
   std::vector<Vec3> force_;
   std::vector<double> inverse_mass_;
+  std::vector<SpinInertia> spin_;  ///< Rotation::free only (empty otherwise)
   // cold particle state
   std::vector<std::uint32_t> original_index_;
 
@@ -703,6 +761,7 @@ class Simulation {
   std::vector<History> history_;
   std::vector<History> spare_history_;          ///< rebuild buffer, kept to reuse its memory
   std::vector<Vec3> pair_force_;                ///< one per pair, then one zero slot
+  std::vector<Vec3> pair_torque_;               ///< Rotation::free: two per pair (on first, on second), then zeros
   std::vector<std::uint32_t> incidence_begin_;  ///< per particle + 1: its range of incidence_
   std::vector<std::uint32_t> incidence_;        ///< the gather's entries (build_incidence)
   std::vector<std::uint32_t> pair_first_;

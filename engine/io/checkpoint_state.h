@@ -26,7 +26,7 @@ inline std::string record_name(std::string_view prefix, std::string_view field) 
 template <class History>
 inline constexpr bool kStateFieldsCovered = sizeof(SimulationState<History>) ==
                                             4 * sizeof(Vec3) + 3 * sizeof(std::int64_t) + sizeof(double) +
-                                                11 * sizeof(std::vector<History>);
+                                                12 * sizeof(std::vector<History>);
 
 template <class History>
 void put_state(CheckpointWriter& writer, std::string_view prefix, const SimulationState<History>& state) {
@@ -45,6 +45,7 @@ void put_state(CheckpointWriter& writer, std::string_view prefix, const Simulati
   writer.put(name("radius"), state.radius);
   writer.put(name("mass"), state.mass);
   writer.put(name("velocity"), state.velocity);
+  writer.put(name("angular_velocity"), state.angular_velocity);
   writer.put(name("force"), state.force);
   writer.put(name("original_index"), state.original_index);
   writer.put(name("reference_position"), state.reference_position);
@@ -73,6 +74,8 @@ SimulationState<History> get_state(const CheckpointReader& reader, std::string_v
   state.radius = reader.get<double>(name("radius"));
   state.mass = reader.get<double>(name("mass"));
   state.velocity = reader.get<Vec3>(name("velocity"));
+  // Checkpoints written before scenes could rotate have no angular velocities: a locked scene's.
+  if (reader.has(name("angular_velocity"))) state.angular_velocity = reader.get<Vec3>(name("angular_velocity"));
   state.force = reader.get<Vec3>(name("force"));
   state.original_index = reader.get<std::uint32_t>(name("original_index"));
   state.reference_position = reader.get<Vec3>(name("reference_position"));

@@ -36,8 +36,8 @@ struct Observables {
 };
 
 /// Computes every observable of the current state. Serial and in a fixed order: deterministic.
-template <class Law>
-Observables observe(const Simulation<Law>& sim, const Material& material) {
+template <class Law, Rotation R>
+Observables observe(const Simulation<Law, R>& sim, const Material& material) {
   Observables out;
   const std::size_t n = sim.size();
   std::vector<int> contacts_of(n, 0);

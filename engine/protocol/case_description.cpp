@@ -51,7 +51,7 @@ std::string preparation_key_text(const CaseDescription& d) {
                                 bond_strength,       // case_key_text: the preparation does not depend on Γ
                                 confining_pressure,  // case_key_text: nor on σc
                                 seed, initial_solid_fraction, first_pressure, bonding_pressure, damping_fraction,
-                                damping_frequency, fidelity,
+                                damping_frequency, preparation_rotation, fidelity,
                                 snapshot_strains,          // outputs only: what is saved, not what is computed
                                 record_interval,           // outputs only: rows of the isotropic stages
                                 shear_record_strain] = d;  // case_key_text
@@ -76,6 +76,8 @@ std::string preparation_key_text(const CaseDescription& d) {
                       particle_count, time_step_factor, preparation_inertial_number);
   text += fmt::format("first_compression_min_steps={}\nfirst_compression_max_steps={}\nequilibration_steps={}\n",
                       first_compression_min_steps, first_compression_max_steps, equilibration_steps);
+  // Only rotating preparations add a line: the keys of the others are those of before the option.
+  if (preparation_rotation) text += "preparation_rotation=true\n";
   return text;
 }
 

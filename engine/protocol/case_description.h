@@ -62,6 +62,9 @@ struct CaseDescription {
   double bonding_pressure = 80e3;         ///< stage 3–4 target mean stress, Pa
   double damping_fraction = 0.05;         ///< docs/model.md#damping
   double damping_frequency = 0.5;         ///< docs/model.md#damping, 1/s
+  /// Spheres rotate in every stage before the shear, which drops their spins and keeps rotations
+  /// locked (docs/model.md#rotation). Only `true` enters the key texts.
+  bool preparation_rotation = false;
   Fidelity fidelity;
   std::vector<double> snapshot_strains;   ///< axial strains of shear where particles are saved
   std::int64_t record_interval = 0;       ///< steps between rows of the isotropic stages (0 = every 1000 steps)

@@ -101,8 +101,8 @@ struct StrainOrigin {
   double volume = 0.0;      ///< V0, m³
 };
 
-template <class Law>
-SeriesRow make_row(const Simulation<Law>& sim, const Material& material, StageId stage, const StrainOrigin& origin) {
+template <class Law, Rotation R>
+SeriesRow make_row(const Simulation<Law, R>& sim, const Material& material, StageId stage, const StrainOrigin& origin) {
   const Observables o = observe(sim, material);
   SeriesRow row;
   row.step = sim.step_count();
@@ -170,11 +170,11 @@ namespace stage_detail {
 
 /// One step of the scene and of the servo (which sets the cell's strain rates from the step's
 /// stress), and the bonds that broke in it, handed to the hooks with the axial strain.
-template <class Law>
-void step_with_servo(Simulation<Law>& sim, CellServo& servo, const StrainOrigin& origin, const StageHooks& hooks) {
+template <class Law, Rotation R>
+void step_with_servo(Simulation<Law, R>& sim, CellServo& servo, const StrainOrigin& origin, const StageHooks& hooks) {
   sim.step();
   sim.set_true_strain_rates(servo.update(sim.contact_stress(), sim.affine_stiffness(), sim.time_step()));
-  if constexpr (Simulation<Law>::kCanBreak) {
+  if constexpr (Simulation<Law, R>::kCanBreak) {
     if (hooks.bond_break) {
       const double strain = origin.axial_edge > 0.0 ? -std::log(sim.cell().edges().z / origin.axial_edge) : 0.0;
       for (BondBreak b : sim.take_breaks()) {
@@ -188,8 +188,8 @@ void step_with_servo(Simulation<Law>& sim, CellServo& servo, const StrainOrigin&
 }
 
 /// The row of the current state; a non-finite stress is a failure.
-template <class Law>
-SeriesRow checked_row(const Simulation<Law>& sim, const Material& material, StageId stage, const StrainOrigin& origin) {
+template <class Law, Rotation R>
+SeriesRow checked_row(const Simulation<Law, R>& sim, const Material& material, StageId stage, const StrainOrigin& origin) {
   SeriesRow row = make_row(sim, material, stage, origin);
   if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
   return row;
@@ -242,8 +242,8 @@ inline std::string budget_warning(StageId stage, const StopRule& rule, const Ste
 
 /// After a step of an axial_strain stage: snapshots, the row (when due), and whether the stage
 /// is done (the final strain reached, or the peak confirmed when the rule stops after it).
-template <class Law>
-bool strain_stage_done(Simulation<Law>& sim, const Material& material, StageId stage, const StopRule& rule,
+template <class Law, Rotation R>
+bool strain_stage_done(Simulation<Law, R>& sim, const Material& material, StageId stage, const StopRule& rule,
                        const StrainOrigin& origin, const StageHooks& hooks, StageCursor& cursor, bool record_now) {
   const double strain = -std::log(sim.cell().edges().z / origin.axial_edge);
   const bool done = strain >= rule.final_axial_strain;
@@ -274,8 +274,8 @@ bool strain_stage_done(Simulation<Law>& sim, const Material& material, StageId s
 /// After a step of a steady_at_pressure stage: the row (when due), the steadiness check every
 /// tenth of the window, and whether the stage is done (steady, or its budget spent at pressure).
 /// Throws StageFailure when the budget and a window more are spent without holding the pressure.
-template <class Law>
-bool pressure_stage_done(Simulation<Law>& sim, const Material& material, StageId stage, const StopRule& rule,
+template <class Law, Rotation R>
+bool pressure_stage_done(Simulation<Law, R>& sim, const Material& material, StageId stage, const StopRule& rule,
                          const StrainOrigin& origin, const StageHooks& hooks, StageCursor& cursor, bool record_now) {
   const std::int64_t steps = cursor.steps;
   const std::int64_t check_interval = std::max<std::int64_t>(1, rule.window_steps / 10);
@@ -308,8 +308,8 @@ bool pressure_stage_done(Simulation<Law>& sim, const Material& material, StageId
 
 /// The checkpoint every checkpoint_interval steps, and a stop on request (at a record): the
 /// checkpoint of this very step, then RunStopped.
-template <class Law>
-void checkpoint_or_stop(const Simulation<Law>& sim, StageId stage, const StageHooks& hooks, StageCursor& cursor,
+template <class Law, Rotation R>
+void checkpoint_or_stop(const Simulation<Law, R>& sim, StageId stage, const StageHooks& hooks, StageCursor& cursor,
                         bool record_now) {
   const bool checkpoint_now =
       hooks.checkpoint && hooks.checkpoint_interval > 0 && cursor.steps % hooks.checkpoint_interval == 0;
@@ -325,8 +325,8 @@ void checkpoint_or_stop(const Simulation<Law>& sim, StageId stage, const StageHo
 
 /// Runs one stage from `cursor` (fresh, or restored from a checkpoint) until its stop rule holds.
 /// Returns the steps the stage took.
-template <class Law>
-std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& material, StageId stage,
+template <class Law, Rotation R>
+std::int64_t run_stage(Simulation<Law, R>& sim, CellServo& servo, const Material& material, StageId stage,
                        const StopRule& rule, const StrainOrigin& origin, const StageHooks& hooks,
                        StageCursor& cursor) {
   using namespace stage_detail;

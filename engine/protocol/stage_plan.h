@@ -16,6 +16,8 @@ namespace triax {
 struct StagePlan {
   StageId stage = StageId::first_compression;
   double friction = 0.0;              ///< Coulomb μ of the contact law during the stage, dimensionless
+  /// The spheres rotate during the stage: it runs a scene of Rotation::free (docs/model.md#rotation).
+  bool rotation = false;
   std::array<AxisControl, 3> axes{};  ///< the servo's target per axis: a stress (Pa) or a true strain rate (1/s)
   ServoSettings servo;                ///< the servo's strain-rate cap (1/s) and integral time (s)
   StopRule stop;                      ///< when the stage is done

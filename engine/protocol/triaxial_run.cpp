@@ -3,6 +3,9 @@
 #include <chrono>
 #include <limits>
 #include <memory>
+#include <stdexcept>
+#include <type_traits>
+#include <utility>
 #include <variant>
 
 #include <fmt/format.h>
@@ -31,8 +34,18 @@ struct RunProgress {
   Vec3 servo_integral;
 };
 
-/// The scene of a run: Hertz until the bonding event bonds it (Γ > 0), bonded from then on.
-using Scene = std::variant<std::unique_ptr<Simulation<HertzMindlin>>, std::unique_ptr<Simulation<BondedHertzMindlin>>>;
+/// The scene of a run: Hertz until the bonding event bonds it (Γ > 0), bonded from then on; its
+/// spheres rotate in the stages whose row asks for it (docs/model.md#rotation).
+using Scene = std::variant<std::unique_ptr<Simulation<HertzMindlin>>, std::unique_ptr<Simulation<BondedHertzMindlin>>,
+                           std::unique_ptr<Simulation<HertzMindlin, Rotation::free>>,
+                           std::unique_ptr<Simulation<BondedHertzMindlin, Rotation::free>>>;
+
+/// A new scene of `Law` from `source` (a packing and material, or a saved state), rotating or not.
+template <class Law, class... Source>
+Scene make_scene(bool rotates, Source&&... source) {
+  if (rotates) return std::make_unique<Simulation<Law, Rotation::free>>(std::forward<Source>(source)...);
+  return std::make_unique<Simulation<Law>>(std::forward<Source>(source)...);
+}
 
 /// The law of a stage of friction μ, for a scene of each law.
 HertzMindlin law_of(const CaseDescription& d, double friction, const HertzMindlin*) {
@@ -66,8 +79,8 @@ struct Run {
   [[nodiscard]] StrainOrigin origin() const { return {progress.origin_axial_edge, progress.origin_volume}; }
 
   /// Saves the run to `path` (atomically).
-  template <class Law>
-  void save(const std::filesystem::path& path, const Simulation<Law>& sim) {
+  template <class Law, Rotation R>
+  void save(const std::filesystem::path& path, const Simulation<Law, R>& sim) {
     progress.servo_integral = servo.integral();
     CheckpointWriter writer;
     writer.put_string("case", d.case_canonical_text());
@@ -82,14 +95,14 @@ struct Run {
     writer.commit(path);
   }
 
-  template <class Law>
-  void checkpoint(const Simulation<Law>& sim) {
+  template <class Law, Rotation R>
+  void checkpoint(const Simulation<Law, R>& sim) {
     if (!options.checkpoint_path.empty()) save(options.checkpoint_path, sim);
   }
 
   /// The stage hooks of `row`: the run's, with the row's record interval and the checkpoints.
-  template <class Law>
-  StageHooks hooks_of(const StagePlan& row, const Simulation<Law>& sim) {
+  template <class Law, Rotation R>
+  StageHooks hooks_of(const StagePlan& row, const Simulation<Law, R>& sim) {
     StageHooks stage_hooks = hooks;
     if (row.record_interval > 0) stage_hooks.record_interval = row.record_interval;
     if (!options.checkpoint_path.empty() && options.checkpoint_interval > 0) {
@@ -104,8 +117,8 @@ struct Run {
 
   /// Measures strains from here on and drives the axial rate from the first step (a stage with
   /// strain_origin_at_start, once: a resumed stage keeps its origin).
-  template <class Law>
-  void set_strain_origin(const StagePlan& row, Simulation<Law>& sim) {
+  template <class Law, Rotation R>
+  void set_strain_origin(const StagePlan& row, Simulation<Law, R>& sim) {
     if (progress.origin_axial_edge != 0.0) return;
     progress.origin_axial_edge = sim.cell().edges().z;
     progress.origin_volume = sim.cell().volume();
@@ -114,8 +127,8 @@ struct Run {
   }
 
   /// Runs the stage of `row` from the cursor to its end, and moves to the next one.
-  template <class Law>
-  void run_row(const StagePlan& row, Simulation<Law>& sim) {
+  template <class Law, Rotation R>
+  void run_row(const StagePlan& row, Simulation<Law, R>& sim) {
     sim.set_law(law_of(d, row.friction, static_cast<const Law*>(nullptr)));
     if (row.strain_origin_at_start) set_strain_origin(row, sim);
     if (options.stage_started) options.stage_started(row.stage);
@@ -175,6 +188,27 @@ SimulationConfig scene_config(const CaseDescription& d, int threads) {
 
 bool file_exists(const std::filesystem::path& path) { return !path.empty() && std::filesystem::exists(path); }
 
+/// Whether the spheres rotate in the stage the run is in (or starts).
+bool rotates_at(const Run& run) {
+  for (const StagePlan& row : plan_stages(run.d))
+    if (static_cast<int>(row.stage) == run.progress.stage) return row.rotation;
+  return false;
+}
+
+/// The scene with the rotation policy of `row`: the same state continued by the other policy when
+/// they differ (a locked scene drops the spins; a free one starts them from rest). A resumed run
+/// builds its scene from the same state, so both take the same steps.
+void match_rotation(Scene& scene, const StagePlan& row, const CaseDescription& d) {
+  std::visit(
+      [&](auto& sim) {
+        using Sim = std::remove_reference_t<decltype(*sim)>;
+        if (Sim::kRotates == row.rotation) return;
+        using Law = std::remove_cvref_t<decltype(sim->law())>;
+        scene = make_scene<Law>(row.rotation, sim->state(), sim->law(), scene_config(d, sim->threads()));
+      },
+      scene);
+}
+
 /// The law the stage `run` is in (or starts) uses, for a scene built before its first row runs.
 double friction_at(const Run& run) {
   return run.progress.stage >= static_cast<int>(StageId::bonding) ? run.d.shear_friction : run.d.generation_friction;
@@ -189,25 +223,32 @@ Scene open_scene(Run& run, const SimulationConfig& config) {
     // (The law is built after load(): its friction depends on the stage the checkpoint is in.)
     if (reader.get_value<RunProgress>("progress").bonded_scene) {
       auto state = load<BondedHertzMindlin::History>(reader, run, d.case_canonical_text(), options.checkpoint_path);
-      return std::make_unique<Simulation<BondedHertzMindlin>>(
-          state, law_of(d, d.shear_friction, static_cast<const BondedHertzMindlin*>(nullptr)), config);
+      return make_scene<BondedHertzMindlin>(
+          rotates_at(run), state, law_of(d, d.shear_friction, static_cast<const BondedHertzMindlin*>(nullptr)),
+          config);
     }
     auto state = load<HertzMindlin::History>(reader, run, d.case_canonical_text(), options.checkpoint_path);
-    return std::make_unique<Simulation<HertzMindlin>>(
-        state, law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+    return make_scene<HertzMindlin>(rotates_at(run), state,
+                                    law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
   }
   if (file_exists(options.prepared_sample_path)) {
     const CheckpointReader reader(options.prepared_sample_path);
     auto state = load<HertzMindlin::History>(reader, run, d.preparation_canonical_text(), options.prepared_sample_path);
-    return std::make_unique<Simulation<HertzMindlin>>(
-        state, law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+    return make_scene<HertzMindlin>(rotates_at(run), state,
+                                    law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
   }
   if (options.stage_started) options.stage_started(StageId::generation);
   const auto start = Clock::now();
   const Packing gas = generate_gas(d);
   run.progress.stage_seconds[0] = std::chrono::duration<double>(Clock::now() - start).count();
-  return std::make_unique<Simulation<HertzMindlin>>(
-      gas, d.material, law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+  return make_scene<HertzMindlin>(rotates_at(run), gas, d.material,
+                                  law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+}
+
+/// True while the scene runs the Hertz law (before a bonding event that bonded it).
+bool is_hertz(const Scene& scene) {
+  return std::visit(
+      [](const auto& sim) { return std::is_same_v<std::remove_cvref_t<decltype(sim->law())>, HertzMindlin>; }, scene);
 }
 
 /// The bonding event (docs/model.md#protocol, bonding), once per run: with Γ > 0 every touching
@@ -217,23 +258,33 @@ void bonding_event(Run& run, Scene& scene) {
   run.progress.bonding_done = 1;
   const CaseDescription& d = run.d;
   if (!(d.bond_strength > 0.0)) return;
-  const auto& hertz = std::get<std::unique_ptr<Simulation<HertzMindlin>>>(scene);
   const auto start = Clock::now();
   const BondedHertzMindlin law = law_of(d, d.shear_friction, static_cast<const BondedHertzMindlin*>(nullptr));
   std::int64_t created = 0;
-  auto bonded = std::make_unique<Simulation<BondedHertzMindlin>>(
-      *hertz, law, [&](const HertzMindlin::History& h, double overlap, double effective_radius) {
-        bool bonded_now = false;
-        const auto out = BondedHertzMindlin::from_hertz(h, law, overlap, effective_radius, bonded_now);
-        created += bonded_now ? 1 : 0;
-        return out;
-      });
-  run.progress.bonds_created = created;
-  run.progress.bonded_scene = 1;
-  run.progress.stage_seconds[static_cast<int>(StageId::bonding) - 1] +=
-      std::chrono::duration<double>(Clock::now() - start).count();
-  run.checkpoint(*bonded);
-  scene = std::move(bonded);
+  const auto bond = [&](const HertzMindlin::History& h, double overlap, double effective_radius) {
+    bool bonded_now = false;
+    const auto out = BondedHertzMindlin::from_hertz(h, law, overlap, effective_radius, bonded_now);
+    created += bonded_now ? 1 : 0;
+    return out;
+  };
+  // The bonded scene keeps the Hertz scene's rotation policy.
+  std::visit(
+      [&](auto& hertz) {
+        using Sim = std::remove_reference_t<decltype(*hertz)>;
+        if constexpr (std::is_same_v<std::remove_cvref_t<decltype(hertz->law())>, HertzMindlin>) {
+          constexpr Rotation kRotation = Sim::kRotates ? Rotation::free : Rotation::locked;
+          auto bonded = std::make_unique<Simulation<BondedHertzMindlin, kRotation>>(*hertz, law, bond);
+          run.progress.bonds_created = created;
+          run.progress.bonded_scene = 1;
+          run.progress.stage_seconds[static_cast<int>(StageId::bonding) - 1] +=
+              std::chrono::duration<double>(Clock::now() - start).count();
+          run.checkpoint(*bonded);
+          scene = std::move(bonded);
+        } else {
+          throw std::logic_error("bonding event: the scene is bonded already");
+        }
+      },
+      scene);
 }
 
 std::int64_t step_count(const Scene& scene) {
@@ -312,8 +363,7 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
   // A preparation-only run stops at the first row after the prepared sample, while the scene is
   // not yet bonded.
   const auto stop_here = [&](bool prepared) {
-    return prepared && options.stop_after_preparation &&
-           std::holds_alternative<std::unique_ptr<Simulation<HertzMindlin>>>(scene);
+    return prepared && options.stop_after_preparation && is_hertz(scene);
   };
   bool prepared = false;
   for (const StagePlan& row : plan_stages(d)) {
@@ -321,6 +371,7 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
     if (!done) {
       if (stop_here(prepared)) return preparation_summary(run, scene, rows_out);
       if (row.bonding_event_before) bonding_event(run, scene);
+      match_rotation(scene, row, d);
       std::visit([&](auto& sim) { run.run_row(row, *sim); }, scene);
       if (row.ends_preparation && !options.prepared_sample_path.empty() && !file_exists(options.prepared_sample_path))
         std::visit([&](const auto& sim) { run.save(options.prepared_sample_path, *sim); }, scene);

@@ -81,8 +81,8 @@ struct BenchResult {
 
 const double kBeta = CaseDescription{}.damping_beta();  // s: the cases' damping (docs/model.md#damping)
 
-template <class Law>
-BenchResult time_steps(Simulation<Law>& scene, const Material& material, long long steps, std::size_t particles) {
+template <class Law, Rotation R>
+BenchResult time_steps(Simulation<Law, R>& scene, const Material& material, long long steps, std::size_t particles) {
   scene.set_true_strain_rates({0.0, 0.0, 1e-4});
   scene.run(std::min<long long>(200, steps / 10));  // warm-up
   const auto start = std::chrono::steady_clock::now();
@@ -92,7 +92,9 @@ BenchResult time_steps(Simulation<Law>& scene, const Material& material, long lo
           scene.rebuild_count()};
 }
 
-/// The scene under the peers' loading; with Γ > 0 every touching pair is bonded first.
+/// The scene under the peers' loading; with Γ > 0 every touching pair is bonded first; its
+/// spheres rotate with R = Rotation::free.
+template <Rotation R>
 BenchResult time_scene(const Packing& packing, const Material& material, long long steps, int threads,
                        double time_step, double skin, double candidate_skin, double gamma) {
   SimulationConfig config;
@@ -100,24 +102,32 @@ BenchResult time_scene(const Packing& packing, const Material& material, long lo
   config.skin = skin;
   config.candidate_skin = candidate_skin;
   config.threads = threads;
-  Simulation<HertzMindlin> scene(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, kBeta)},
-                                 config);
+  Simulation<HertzMindlin, R> scene(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, kBeta)},
+                                    config);
   if (gamma <= 0.0) return time_steps(scene, material, steps, packing.size());
   const BondedHertzMindlin law{BondedHertzMindlin::Params::from(material, 0.3, kBeta, gamma)};
-  Simulation<BondedHertzMindlin> bonded(scene, law, [&](const HertzMindlin::History& h, double overlap, double r) {
+  Simulation<BondedHertzMindlin, R> bonded(scene, law, [&](const HertzMindlin::History& h, double overlap, double r) {
     bool bonded_now = false;
     return BondedHertzMindlin::from_hertz(h, law, overlap, r, bonded_now);
   });
   return time_steps(bonded, material, steps, packing.size());
 }
 
+BenchResult time_scene(bool rotation, const Packing& packing, const Material& material, long long steps, int threads,
+                       double time_step, double skin, double candidate_skin, double gamma) {
+  return rotation
+             ? time_scene<Rotation::free>(packing, material, steps, threads, time_step, skin, candidate_skin, gamma)
+             : time_scene<Rotation::locked>(packing, material, steps, threads, time_step, skin, candidate_skin, gamma);
+}
+
 }  // namespace
 
 int bench_command(const Arguments& args) {
-  const OptionReader options(args, {"scene", "steps", "threads", "time-step", "skin", "candidate-skin", "gamma", "tile"}, {"help"});
+  const OptionReader options(args, {"scene", "steps", "threads", "time-step", "skin", "candidate-skin", "gamma", "tile"},
+                              {"help", "rotation"});
   if (options.flag("help")) {
     fmt::print("usage: triax bench [--scene FILE] [--steps N] [--threads T] [--time-step S] [--skin M]\n"
-               "                   [--candidate-skin M] [--gamma J/M2] [--tile K]\n"
+               "                   [--candidate-skin M] [--gamma J/M2] [--tile K] [--rotation]\n"
                "  Runs the scene (default: the reference jammed-5206 packing) under axial compression at a true\n"
                "  strain rate of 1e-4 1/s with fixed lateral edges, Hertz–Mindlin–Thornton, mu = 0.3, and prints\n"
                "  ns_per_particle_step for one thread and for T threads (default: all cores). The neighbour list\n"
@@ -125,7 +135,8 @@ int bench_command(const Arguments& args) {
                "  that skin (--skin, --candidate-skin; --candidate-skin 0 searches the bins at every rebuild;\n"
                "  the peers' input files use --skin 1.5e-5). --gamma bonds every touching pair first (the\n"
                "  modified JKR law). --tile K runs K×K×K periodic copies of the scene (K = 2: 41 648 spheres,\n"
-               "  K = 3: 140 562 from the reference); the peak resident memory is printed.\n");
+               "  K = 3: 140 562 from the reference); the peak resident memory is printed. --rotation lets the\n"
+               "  spheres rotate (docs/model.md#rotation).\n");
     return 0;
   }
   const std::filesystem::path scene_path = options.value("scene") ? std::filesystem::path(*options.value("scene")) : default_scene();
@@ -144,15 +155,16 @@ int bench_command(const Arguments& args) {
   const double candidate_skin = options.number("candidate-skin", kCandidateSkinRatio * skin);
   if (!(skin > 0.0)) throw UsageError("--skin must be > 0 m");
   if (candidate_skin < 0.0) throw UsageError("--candidate-skin must be ≥ 0 m (0: no candidate list)");
+  const bool rotation = options.flag("rotation");
   const Material material;
   const std::optional<double> resident_before = peak_resident_bytes();
-  fmt::print("scene {}{} ({} particles), {} steps of {} s, skin {:.3g} m, candidate skin {:.3g} m\n",
+  fmt::print("scene {}{} ({} particles), {} steps of {} s, skin {:.3g} m, candidate skin {:.3g} m{}\n",
              scene_path.filename().string(), tile > 1 ? fmt::format(" tiled {}×{}×{}", tile, tile, tile) : "",
-             packing.size(), steps, time_step, skin, candidate_skin);
-  const BenchResult one = time_scene(packing, material, steps, 1, time_step, skin, candidate_skin, gamma);
+             packing.size(), steps, time_step, skin, candidate_skin, rotation ? ", rotating" : "");
+  const BenchResult one = time_scene(rotation, packing, material, steps, 1, time_step, skin, candidate_skin, gamma);
   fmt::print("threads 1 ns_per_particle_step {:.2f}\n", one.ns_per_particle_step);
   if (threads > 1) {
-    const BenchResult all = time_scene(packing, material, steps, threads, time_step, skin, candidate_skin, gamma);
+    const BenchResult all = time_scene(rotation, packing, material, steps, threads, time_step, skin, candidate_skin, gamma);
     fmt::print("threads {} ns_per_particle_step {:.2f}\n", threads, all.ns_per_particle_step);
     fmt::print("speed-up {:.2f}\n", one.ns_per_particle_step / all.ns_per_particle_step);
   }

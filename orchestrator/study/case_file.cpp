@@ -152,6 +152,14 @@ class TableReader {
     return checked_integer(*node, key(name), range);
   }
 
+  std::optional<bool> boolean(std::string_view name) {
+    const toml::node* node = find(name);
+    if (!node) return std::nullopt;
+    if (const auto* flag = node->as_boolean()) return flag->get();
+    diagnostics_.bad_value(*node, key(name), fmt::format("expected true or false, found {}", type_name(*node)));
+    return std::nullopt;
+  }
+
   std::optional<std::string> string(std::string_view name) {
     const toml::node* node = find(name);
     if (!node) return std::nullopt;
@@ -435,6 +443,7 @@ ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
   if (auto v = table.number("damping_fraction", non_negative("docs/model.md#damping, dimensionless")))
     description.damping_fraction = *v;
   if (auto v = table.number("damping_frequency", positive("docs/model.md#damping, 1/s"))) description.damping_frequency = *v;
+  if (auto v = table.boolean("preparation_rotation")) description.preparation_rotation = *v;
   if (auto v = table.numbers("snapshot_strains", non_negative("axial true strains of the shear"), true))
     description.snapshot_strains = *v;
   nodes.snapshot_strains = table.present() ? table.table()->get("snapshot_strains") : nullptr;

@@ -553,6 +553,7 @@ const std::vector<std::string>& case_parameter_keys() {
       "protocol.bonding_pressure_kpa",
       "protocol.damping_fraction",
       "protocol.damping_frequency",
+      "protocol.preparation_rotation",
       "protocol.shear_record_strain",
       "fidelity.preset",
       "fidelity.particle_count",

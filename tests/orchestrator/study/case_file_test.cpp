@@ -58,6 +58,7 @@ TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
   EXPECT_EQ(read.first_pressure, 10e3);
   EXPECT_EQ(read.bonding_pressure, 80e3);
   EXPECT_EQ(read.damping_fraction, 0.05);
+  EXPECT_FALSE(read.preparation_rotation);
   EXPECT_EQ(read.damping_frequency, 0.5);
   EXPECT_EQ(read.snapshot_strains, (std::vector<double>{0.0, 0.05, 0.10, 0.20, 0.46}));
   EXPECT_EQ(read.record_interval, 0);
@@ -307,6 +308,9 @@ INSTANTIATE_TEST_SUITE_P(
         Malformed{"shear stop not a string",
                   with("[fidelity]\nshear_stop = true\n"),
                   {"case.toml:6:", "fidelity.shear_stop", "expected a string"}},
+        Malformed{"preparation rotation not a boolean",
+                  with("[protocol]\npreparation_rotation = \"yes\"\n"),
+                  {"case.toml:6:", "protocol.preparation_rotation", "\"yes\"", "expected true or false"}},
         Malformed{"maximum below minimum steps",
                   with("[fidelity]\nfirst_compression_min_steps = 5000\nfirst_compression_max_steps = 100\n"),
                   {"case.toml:7:", "fidelity.first_compression_max_steps = 100", "5000"}},
