@@ -42,7 +42,9 @@ add_library(orchestrator
 target_link_libraries(orchestrator PUBLIC engine SQLite::SQLite3 tomlplusplus::tomlplusplus)
 target_compile_definitions(orchestrator PRIVATE
   TRIAX_VERSION="${PROJECT_VERSION}" TRIAX_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
-  TRIAX_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TRIAX_COMPILED_TARGET="${TRIAX_COMPILED_TARGET}")
+  TRIAX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_source_files_properties(cli/instruction_sets_compiled.cpp PROPERTIES
+  COMPILE_DEFINITIONS "TRIAX_COMPILED_TARGET=\"${TRIAX_COMPILED_TARGET}\"")
 # The start-up check of the CPU runs before any code compiled for AVX2/AVX-512: baseline x86-64
 # for its own file (the last -march given wins).
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")

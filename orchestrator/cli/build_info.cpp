@@ -17,8 +17,10 @@ namespace triax::cli {
 
 BuildInfo build_info() {
   BuildInfo info{TRIAX_VERSION, TRIAX_GIT_COMMIT, kModelVersion, TRIAX_BUILD_TYPE, kCompiledTarget, ""};
-  for (std::size_t k = 0; k < kCompiledInstructionSetCount; ++k)
-    info.instruction_sets += (k ? " " : "") + std::string(kCompiledInstructionSets[k]);
+  for (std::size_t k = 0; k < kCompiledInstructionSetCount; ++k) {
+    if (k > 0) info.instruction_sets += ' ';
+    info.instruction_sets += kCompiledInstructionSets[k];
+  }
   return info;
 }
 

@@ -17,6 +17,7 @@ struct Checked {
   bool (*present)();
 };
 
+#if defined(__x86_64__) || defined(__i386__)
 // __builtin_cpu_supports takes a string literal: one small function per extension.
 #define TRIAX_CHECKED(feature) {feature, [] { return __builtin_cpu_supports(feature) != 0; }}
 const Checked kChecked[] = {
@@ -32,6 +33,11 @@ const Checked kChecked[] = {
     TRIAX_CHECKED("avx512bf16"),
 };
 #undef TRIAX_CHECKED
+#else
+// Other architectures: the build names no x86 extension, and none is checked.
+bool never() { return false; }
+const Checked kChecked[] = {{"", never}};
+#endif
 
 /// Whether `name` is one of the comma-separated names in `list`.
 bool listed(const char* list, const char* name) {
@@ -68,14 +74,16 @@ __attribute__((constructor(101))) void check_at_start() { require_compiled_instr
 
 bool instruction_set_known(const char* name) {
   for (const Checked& checked : kChecked)
-    if (std::strcmp(checked.name, name) == 0) return true;
+    if (checked.name[0] != '\0' && std::strcmp(checked.name, name) == 0) return true;
   return false;
 }
 
 bool cpu_has_instruction_set(const char* name) {
+#if defined(__x86_64__) || defined(__i386__)
   __builtin_cpu_init();  // needed when called from a constructor, harmless after
+#endif
   for (const Checked& checked : kChecked)
-    if (std::strcmp(checked.name, name) == 0) return checked.present();
+    if (checked.name[0] != '\0' && std::strcmp(checked.name, name) == 0) return checked.present();
   return false;
 }
 
