@@ -18,6 +18,7 @@ add_library(engine
   protocol/case_description.cpp
   protocol/fidelity_presets.cpp
   protocol/generation.cpp
+  protocol/preparation_target.cpp
   protocol/servo.cpp
   protocol/stage_loop.cpp
   protocol/stage_plan.cpp

@@ -18,8 +18,10 @@ add_executable(triax_tests
   engine/io/checkpoint_file_test.cpp
   engine/io/packing_io_test.cpp
   engine/neighbour/verlet_list_test.cpp
+  engine/observables/contact_count_test.cpp
   engine/observables/lattice_stress_test.cpp
   engine/protocol/peak_confirmation_test.cpp
+  engine/protocol/preparation_target_test.cpp
   engine/protocol/servo_test.cpp
   engine/protocol/triaxial_run_test.cpp
   engine/stability/blow_up_detection_test.cpp

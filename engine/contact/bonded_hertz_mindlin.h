@@ -27,6 +27,17 @@ namespace triax {
 /// Lifecycle of a pair under the bonded law (docs/model.md#cement-bond). Zero (hertz) for a new pair.
 enum class BondState : std::uint8_t { hertz, bonded, broken };
 
+/// The Coulomb cap of a bonded pair's tangential force (docs/model.md#tangential-force).
+enum class BondedSlidingLimit : std::uint8_t {
+  paper,     ///< |Ft| ≤ μ max(Fn, 0), Fn the JKR force: a bonded pair in tension carries no Ft (the paper's eq. 5)
+  adhesive,  ///< |Ft| ≤ μ (Fn + 2 Fnc): Thornton & Yin's adhesive cap
+};
+
+/// "paper" or "adhesive", as in a case file
+constexpr const char* to_string(BondedSlidingLimit limit) {
+  return limit == BondedSlidingLimit::paper ? "paper" : "adhesive";
+}
+
 struct BondedHertzMindlin {
   struct Params {
     double effective_modulus;        ///< E*, Pa
@@ -34,9 +45,12 @@ struct BondedHertzMindlin {
     double friction;                 ///< Coulomb coefficient μ, dimensionless
     double damping;                  ///< β of docs/model.md#damping, dimensionless
     double bond_strength;            ///< work of adhesion Γ, J/m² (> 0 for bonds to form)
+    BondedSlidingLimit sliding = BondedSlidingLimit::adhesive;  ///< the cap of a bonded pair's Ft
 
-    static Params from(const Material& material, double friction, double damping, double bond_strength) {
-      return {material.effective_modulus(), material.effective_shear_modulus(), friction, damping, bond_strength};
+    static Params from(const Material& material, double friction, double damping, double bond_strength,
+                       BondedSlidingLimit sliding = BondedSlidingLimit::adhesive) {
+      return {material.effective_modulus(), material.effective_shear_modulus(), friction, damping, bond_strength,
+              sliding};
     }
   };
 
@@ -142,10 +156,11 @@ struct BondedHertzMindlin {
     return hertz().normal_force(overlap, effective_radius);
   }
 
-  /// The sliding limit of a bonded pair (docs/model.md#tangential-force): the adhesive Coulomb cap
-  /// μ (Fn + 2 Fnc), N, from the JKR force and the critical force.
+  /// The sliding limit of a bonded pair (docs/model.md#tangential-force), N, from the JKR force Fn
+  /// and the critical force Fnc: μ max(Fn, 0) (paper) or the adhesive cap μ (Fn + 2 Fnc).
   template <class Real>
   [[nodiscard]] Real sliding_limit(const JkrNormal::Contact<Real>& bond) const {
+    if (params.sliding == BondedSlidingLimit::paper) return Real(params.friction) * maximum(bond.normal_force, Real(0.0));
     return Real(params.friction) * (bond.normal_force + Real(2.0) * bond.critical_force);
   }
 

@@ -21,9 +21,12 @@ struct Observables {
   double deviator_stress = 0.0;          ///< q = σzz − (σxx + σyy)/2, Pa (axial z)
   double void_ratio = 0.0;               ///< e = V/Vs − 1
   double volume = 0.0;                   ///< cell volume V, m³
-  std::int64_t contacts = 0;             ///< touching pairs C (overlap > 0)
-  std::int64_t bonded_contacts = 0;      ///< touching pairs holding an intact bond
+  /// Contacts C: the pairs that carry a force — touching (α > 0), or bonded and held in tension
+  /// (α_break < α ≤ 0, still a JKR contact area), docs/model.md#periodic-cell-and-stress.
+  std::int64_t contacts = 0;
+  std::int64_t bonded_contacts = 0;      ///< contacts holding an intact bond (every intact bond)
   std::int64_t unbonded_contacts = 0;    ///< touching pairs without a bond (Hertz or broken)
+  std::int64_t tensile_bonded_contacts = 0;  ///< bonded contacts with α ≤ 0 (in tension)
   std::int64_t bonds_intact = 0;         ///< intact bonds, touching or in tension
   std::int64_t particles_without_contact = 0;  ///< N0
   std::int64_t particles_with_one_contact = 0; ///< N1
@@ -64,12 +67,11 @@ Observables observe(const Simulation<Law>& sim, const Material& material) {
     net_force[j] -= on_i;
     force_sum += norm(on_i);
     ++force_count;
-    if (overlap > 0.0) {
-      ++out.contacts;
-      ++(bonded ? out.bonded_contacts : out.unbonded_contacts);
-      ++contacts_of[i];
-      ++contacts_of[j];
-    }
+    ++out.contacts;
+    ++(bonded ? out.bonded_contacts : out.unbonded_contacts);
+    out.tensile_bonded_contacts += bonded && !(overlap > 0.0) ? 1 : 0;
+    ++contacts_of[i];
+    ++contacts_of[j];
   });
   out.volume = sim.cell().volume();
   out.stress = sum / out.volume;

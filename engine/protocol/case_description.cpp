@@ -51,7 +51,10 @@ std::string preparation_key_text(const CaseDescription& d) {
                                 bond_strength,       // case_key_text: the preparation does not depend on Γ
                                 confining_pressure,  // case_key_text: nor on σc
                                 seed, initial_solid_fraction, first_pressure, bonding_pressure, damping_fraction,
-                                damping_frequency, fidelity,
+                                damping_frequency, gas_velocity, target_void_ratio, target_bonds,
+                                target_void_ratio_offset,
+                                bonded_sliding_limit,  // case_key_text: the preparation has no bonds
+                                fidelity,
                                 snapshot_strains,          // outputs only: what is saved, not what is computed
                                 record_interval,           // outputs only: rows of the isotropic stages
                                 shear_record_strain] = d;  // case_key_text
@@ -72,6 +75,11 @@ std::string preparation_key_text(const CaseDescription& d) {
   text += fmt::format("initial_solid_fraction={:.17g}\nfirst_pressure={:.17g}\nbonding_pressure={:.17g}\n",
                       initial_solid_fraction, first_pressure, bonding_pressure);
   text += fmt::format("damping_fraction={:.17g}\ndamping_frequency={:.17g}\n", damping_fraction, damping_frequency);
+  text += fmt::format("gas_velocity={:.17g}\n", gas_velocity);
+  if (target_void_ratio > 0.0)
+    text += fmt::format("target_void_ratio={:.17g}\ntarget_void_ratio_offset={:.17g}\n", target_void_ratio,
+                        target_void_ratio_offset);
+  if (target_bonds > 0) text += fmt::format("target_bonds={}\n", target_bonds);
   text += fmt::format("particle_count={}\ntime_step_factor={:.17g}\npreparation_inertial_number={:.17g}\n",
                       particle_count, time_step_factor, preparation_inertial_number);
   text += fmt::format("first_compression_min_steps={}\nfirst_compression_max_steps={}\nequilibration_steps={}\n",
@@ -82,6 +90,7 @@ std::string preparation_key_text(const CaseDescription& d) {
 std::string case_key_text(const CaseDescription& d) {
   std::string text = preparation_key_text(d);
   text += fmt::format("bond_strength={:.17g}\nconfining_pressure={:.17g}\n", d.bond_strength, d.confining_pressure);
+  text += fmt::format("bonded_sliding_limit={}\n", to_string(d.bonded_sliding_limit));
   text += fmt::format("shear_strain_rate={:.17g}\nfinal_axial_strain={:.17g}\nshear_record_strain={:.17g}\n",
                       d.fidelity.shear_strain_rate, d.fidelity.final_axial_strain, d.shear_record_strain);
   // Only the early stop adds a line, with the rule's numbers: a case run to its final strain keeps

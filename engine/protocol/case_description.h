@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/material/material.h"
 #include "engine/material/psd.h"
 
@@ -62,6 +63,18 @@ struct CaseDescription {
   double bonding_pressure = 80e3;         ///< stage 3–4 target mean stress, Pa
   double damping_fraction = 0.05;         ///< docs/model.md#damping
   double damping_frequency = 0.5;         ///< docs/model.md#damping, 1/s
+  /// Standard deviation of each velocity component of the generated gas, m/s (0 = at rest):
+  /// the agitation that, with generation_friction, sets the bond count (docs/preparation.md).
+  double gas_velocity = 0.0;
+  /// e at the start of shear the preparation aims at (docs/preparation.md); 0 = no target.
+  double target_void_ratio = 0.0;
+  /// Bonds the bonding event creates (touching pairs of the prepared sample); 0 = no target.
+  std::int64_t target_bonds = 0;
+  /// e the trim aims at is target_void_ratio + this: the mean fall of e from the prepared sample to
+  /// the start of shear (bonding and compression to σc), docs/preparation.md.
+  double target_void_ratio_offset = 0.004;
+  /// The Coulomb cap of a bonded pair's tangential force (docs/model.md#tangential-force).
+  BondedSlidingLimit bonded_sliding_limit = BondedSlidingLimit::paper;
   Fidelity fidelity;
   std::vector<double> snapshot_strains;   ///< axial strains of shear where particles are saved
   std::int64_t record_interval = 0;       ///< steps between rows of the isotropic stages (0 = every 1000 steps)
@@ -80,6 +93,10 @@ struct CaseDescription {
   [[nodiscard]] std::int64_t shear_record_interval() const;
   /// Neighbour-list skin of the case's scenes, m: kSkinPerMinDiameter of the smallest diameter.
   [[nodiscard]] double neighbour_skin() const;
+  /// The preparation has a void-ratio target (docs/preparation.md).
+  [[nodiscard]] bool has_void_ratio_target() const { return target_void_ratio > 0.0; }
+  /// The void ratio the friction trim brings the prepared sample to: target + offset.
+  [[nodiscard]] double trim_void_ratio() const { return target_void_ratio + target_void_ratio_offset; }
 
   /// Canonical text of everything the prepared sample (stages 1–4 up to the bonding moment)
   /// depends on: density class, seed, PSD, material, generation and preparation knobs.
@@ -105,6 +122,6 @@ std::string case_key(const CaseDescription& description);
 inline constexpr double kSkinPerMinDiameter = 0.05;
 
 /// The version of the model: part of every cache key; bump when results would change.
-inline constexpr const char* kModelVersion = "triax-model-3";
+inline constexpr const char* kModelVersion = "triax-model-4";
 
 }  // namespace triax

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <random>
 #include <stdexcept>
 
@@ -10,6 +11,30 @@
 #include "engine/neighbour/verlet_list.h"
 
 namespace triax {
+
+std::vector<Vec3> gas_velocities(const std::vector<double>& radii, const CaseDescription& description) {
+  // Their own stream, so the positions are those of the gas at rest. Box–Muller on the same
+  // portable conversion to [0, 1) as the positions.
+  std::mt19937_64 rng(description.seed ^ 0x9e3779b97f4a7c15ULL);
+  const auto uniform = [&] { return static_cast<double>(rng() >> 11) * 0x1.0p-53; };
+  const auto gaussian = [&] {
+    const double u = 1.0 - uniform();  // (0, 1]
+    const double v = uniform();
+    return std::sqrt(-2.0 * std::log(u)) * std::cos(2.0 * std::numbers::pi * v);
+  };
+  std::vector<Vec3> velocities(radii.size());
+  Vec3 momentum{};
+  double mass = 0.0;  // in units of (4/3)πρ: the masses are proportional to R³
+  for (std::size_t i = 0; i < radii.size(); ++i) {
+    velocities[i] = Vec3{gaussian(), gaussian(), gaussian()} * description.gas_velocity;
+    const double m = radii[i] * radii[i] * radii[i];
+    momentum += velocities[i] * m;
+    mass += m;
+  }
+  const Vec3 drift = momentum * (1.0 / mass);  // the gas as a whole stays at rest
+  for (Vec3& v : velocities) v -= drift;
+  return velocities;
+}
 
 Packing generate_gas(const CaseDescription& description) {
   const auto counts = description.psd.scaled_counts(description.fidelity.particle_count);
@@ -79,6 +104,7 @@ Packing generate_gas(const CaseDescription& description) {
   }
   packing.positions.resize(n);
   for (std::size_t i = 0; i < n; ++i) packing.positions[i] = hadamard(scaled[i], edges);
+  if (description.gas_velocity > 0.0) packing.velocities = gas_velocities(packing.radii, description);
   return packing;
 }
 

@@ -62,9 +62,14 @@ struct Progress {
 
 /// When a stage is done.
 struct StopRule {
-  enum class Kind { steady_at_pressure, axial_strain } kind = Kind::steady_at_pressure;
+  /// fixed_steps: exactly max_steps steps holding the servo's targets (a step of the friction trim).
+  enum class Kind { steady_at_pressure, axial_strain, fixed_steps } kind = Kind::steady_at_pressure;
   double target_pressure = 0.0;      ///< Pa, for steady_at_pressure
-  double minimum_mechanical_coordination = 0.0;  ///< Zm the steady state must exceed
+  double minimum_mechanical_coordination = 0.0;  ///< Zm the steady state must exceed...
+  /// ...unless Zm has stopped changing: (max − min)/mean of Zm over this many steps at most
+  /// coordination_tolerance (0 = Zm must exceed the minimum), docs/preparation.md#stage-2.
+  std::int64_t coordination_window_steps = 0;
+  double coordination_tolerance = 0.01;  ///< relative
   std::int64_t window_steps = 5000;  ///< steadiness window
   std::int64_t min_steps = 0;
   std::int64_t max_steps = 1000000;  ///< failure when reached without the condition
@@ -138,6 +143,7 @@ struct StageCursor {
   };
   std::int64_t steps = 0;
   std::vector<Sample> window;
+  std::vector<double> coordination_window;  ///< Zm at the checks of the last coordination_window_steps
   std::uint64_t next_snapshot = 0;
   bool warned_inertial = false;  ///< the quasi-static warning was given in this stage
   /// axial_strain stages: the peak rule over the rows recorded so far. Not saved: a resumed run
@@ -200,15 +206,29 @@ struct Steadiness {
   bool at_pressure = false;      ///< every axis within the pressure tolerance of the target
   bool steady_volume = false;    ///< e varied less than the tolerance over the window
   bool steady_contacts = false;  ///< the contact count varied less than the tolerance over the window
-  bool coordinated = false;      ///< Zm above the rule's minimum
+  bool coordinated = false;      ///< Zm above the rule's minimum, or no longer changing
   [[nodiscard]] bool steady() const { return at_pressure && steady_volume && steady_contacts && coordinated; }
 };
 
 /// Adds `row` to the steadiness window (the last `window_samples` checks) and tests the state.
-inline Steadiness check_steadiness(const SeriesRow& row, const StopRule& rule, std::vector<StageCursor::Sample>& window,
-                                   std::size_t window_samples) {
+inline Steadiness check_steadiness(const SeriesRow& row, const StopRule& rule, StageCursor& cursor,
+                                   std::size_t window_samples, std::size_t coordination_samples) {
+  std::vector<StageCursor::Sample>& window = cursor.window;
   window.push_back({row.void_ratio, row.contacts});
   if (window.size() > window_samples) window.erase(window.begin());
+  bool stationary_coordination = false;
+  if (coordination_samples > 0) {
+    std::vector<double>& zm = cursor.coordination_window;
+    zm.push_back(row.mechanical_coordination);
+    if (zm.size() > coordination_samples) zm.erase(zm.begin());
+    if (zm.size() == coordination_samples) {
+      const auto [low, high] = std::minmax_element(zm.begin(), zm.end());
+      double mean = 0.0;
+      for (const double z : zm) mean += z;
+      mean /= static_cast<double>(zm.size());
+      stationary_coordination = mean > 0.0 && *high - *low <= rule.coordination_tolerance * mean;
+    }
+  }
   Steadiness out;
   const double target = rule.target_pressure;
   out.at_pressure = std::abs(row.sigma_x - target) <= rule.pressure_tolerance * target &&
@@ -226,7 +246,7 @@ inline Steadiness check_steadiness(const SeriesRow& row, const StopRule& rule, s
     out.steady_volume = e_max - e_min <= rule.void_ratio_tolerance;
     out.steady_contacts = static_cast<double>(c_max - c_min) <= rule.contact_tolerance * static_cast<double>(c_max);
   }
-  out.coordinated = row.mechanical_coordination > rule.minimum_mechanical_coordination;
+  out.coordinated = row.mechanical_coordination > rule.minimum_mechanical_coordination || stationary_coordination;
   return out;
 }
 
@@ -236,8 +256,8 @@ inline std::string budget_warning(StageId stage, const StopRule& rule, const Ste
                      rule.max_steps, rule.target_pressure, found.steady_volume ? "" : "void ratio still changing; ",
                      found.steady_contacts ? "" : "contact count still changing; ",
                      found.coordinated ? ""
-                                       : fmt::format("Zm = {:.3f} not above {:.3g}", row.mechanical_coordination,
-                                                     rule.minimum_mechanical_coordination));
+                                       : fmt::format("Zm = {:.3f} not above {:.3g} and still changing",
+                                                     row.mechanical_coordination, rule.minimum_mechanical_coordination));
 }
 
 /// After a step of an axial_strain stage: snapshots, the row (when due), and whether the stage
@@ -280,6 +300,9 @@ bool pressure_stage_done(Simulation<Law>& sim, const Material& material, StageId
   const std::int64_t steps = cursor.steps;
   const std::int64_t check_interval = std::max<std::int64_t>(1, rule.window_steps / 10);
   const std::size_t window_samples = static_cast<std::size_t>(rule.window_steps / check_interval) + 1;
+  const std::size_t coordination_samples =
+      rule.coordination_window_steps > 0 ? static_cast<std::size_t>(rule.coordination_window_steps / check_interval) + 1
+                                         : 0;
   if (steps % check_interval == 0 || record_now) {
     const SeriesRow row = checked_row(sim, material, stage, origin);
     if (record_now) {
@@ -287,7 +310,7 @@ bool pressure_stage_done(Simulation<Law>& sim, const Material& material, StageId
       if (hooks.progress) hooks.progress({stage, steps, 0.0, 0.0, &row});
     }
     if (steps % check_interval == 0) {
-      const Steadiness found = check_steadiness(row, rule, cursor.window, window_samples);
+      const Steadiness found = check_steadiness(row, rule, cursor, window_samples, coordination_samples);
       if (found.steady() && steps >= rule.min_steps) {
         if (hooks.record && !record_now) hooks.record(row);
         return true;
@@ -304,6 +327,18 @@ bool pressure_stage_done(Simulation<Law>& sim, const Material& material, StageId
     throw StageFailure(fmt::format("{}: servo did not reach a steady state at {:.6g} Pa within {} steps",
                                    stage_name(stage), rule.target_pressure, rule.max_steps));
   return false;
+}
+
+/// After a step of a fixed_steps stage: the row (when due), and whether max_steps are done.
+template <class Law>
+bool fixed_steps_done(Simulation<Law>& sim, const Material& material, StageId stage, const StopRule& rule,
+                      const StrainOrigin& origin, const StageHooks& hooks, StageCursor& cursor, bool record_now) {
+  if (record_now) {
+    const SeriesRow row = checked_row(sim, material, stage, origin);
+    if (hooks.record) hooks.record(row);
+    if (hooks.progress) hooks.progress({stage, cursor.steps, 0.0, 0.0, &row});
+  }
+  return cursor.steps >= rule.max_steps;
 }
 
 /// The checkpoint every checkpoint_interval steps, and a stop on request (at a record): the
@@ -335,9 +370,14 @@ std::int64_t run_stage(Simulation<Law>& sim, CellServo& servo, const Material& m
     ++cursor.steps;
     const bool record_now = hooks.record_interval > 0 && cursor.steps % hooks.record_interval == 0;
     if (record_now && hooks.thread_budget) sim.set_threads(hooks.thread_budget());
-    const bool done = rule.kind == StopRule::Kind::axial_strain
-                          ? strain_stage_done(sim, material, stage, rule, origin, hooks, cursor, record_now)
-                          : pressure_stage_done(sim, material, stage, rule, origin, hooks, cursor, record_now);
+    bool done = false;
+    if (rule.kind == StopRule::Kind::axial_strain) {
+      done = strain_stage_done(sim, material, stage, rule, origin, hooks, cursor, record_now);
+    } else if (rule.kind == StopRule::Kind::fixed_steps) {
+      done = fixed_steps_done(sim, material, stage, rule, origin, hooks, cursor, record_now);
+    } else {
+      done = pressure_stage_done(sim, material, stage, rule, origin, hooks, cursor, record_now);
+    }
     if (done) return cursor.steps;
     checkpoint_or_stop(sim, stage, hooks, cursor, record_now);
   }

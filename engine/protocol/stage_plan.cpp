@@ -7,6 +7,8 @@ namespace {
 
 /// Integral time of the servo in time steps (docs/servo.md).
 constexpr double kIntegralSteps = 200.0;
+/// Stage 2's Zm stationarity window in steadiness windows: 50 000 steps at paper fidelity.
+constexpr std::int64_t kCoordinationWindows = 10;
 
 std::array<AxisControl, 3> isotropic(double pressure) {
   return {AxisControl::stress(pressure), AxisControl::stress(pressure), AxisControl::stress(pressure)};
@@ -38,15 +40,18 @@ ServoSettings preparation_servo(const CaseDescription& d, double pressure) {
 
 std::vector<StagePlan> plan_stages(const CaseDescription& d) {
   std::vector<StagePlan> plan;
-  // docs/model.md#protocol, first compression: to 10 kPa with a mechanical coordination above 4.
+  // docs/model.md#protocol, first compression: to 10 kPa with a mechanical coordination above 4, or
+  // with Zm no longer changing where 4 is out of reach (docs/preparation.md#stage-2).
   StagePlan first = isotropic_stage(d, StageId::first_compression, d.first_pressure, d.generation_friction);
   first.stop.minimum_mechanical_coordination = 4.0;
+  first.stop.coordination_window_steps = kCoordinationWindows * d.fidelity.equilibration_steps;
   first.stop.min_steps = d.fidelity.first_compression_min_steps;
   plan.push_back(first);
 
   // To the bonding pressure; the prepared sample is the state at its end (before the bonds).
   StagePlan to_bonding = isotropic_stage(d, StageId::compression_to_bonding, d.bonding_pressure, d.generation_friction);
   to_bonding.ends_preparation = true;
+  to_bonding.trim = plan_trim(d);
   plan.push_back(to_bonding);
 
   // Friction reset and bonding at the bonding pressure, then re-equilibration there.

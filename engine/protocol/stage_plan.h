@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "engine/protocol/case_description.h"
+#include "engine/protocol/preparation_target.h"
 #include "engine/protocol/servo.h"
 #include "engine/protocol/stage_loop.h"
 
@@ -30,6 +31,8 @@ struct StagePlan {
   /// At its end the sample is prepared: it is saved as the prepared sample (when the run keeps
   /// one), and a run asked to stop after preparation stops.
   bool ends_preparation = false;
+  /// After its stop rule holds, the friction trim to the void-ratio target (docs/preparation.md).
+  TrimPlan trim;
 };
 
 /// The stages of `description`, 2 to 6, in the order they run.

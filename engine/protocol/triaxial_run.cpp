@@ -29,6 +29,11 @@ struct RunProgress {
   double origin_volume = 0.0;      ///< V0 of the shear, m³
   double stage_seconds[6] = {0, 0, 0, 0, 0, 0};
   Vec3 servo_integral;
+  /// Where the row with a friction trim is (docs/preparation.md): 0 its stop rule, 1 trimming,
+  /// 2 re-equilibrating at the generation friction.
+  int trim_phase = 0;
+  double trim_friction = 0.0;  ///< μ of the trim's current interval
+  PreparationResult preparation;
 };
 
 /// The scene of a run: Hertz until the bonding event bonds it (Γ > 0), bonded from then on.
@@ -39,7 +44,8 @@ HertzMindlin law_of(const CaseDescription& d, double friction, const HertzMindli
   return HertzMindlin{HertzMindlin::Params::from(d.material, friction, d.damping_beta())};
 }
 BondedHertzMindlin law_of(const CaseDescription& d, double friction, const BondedHertzMindlin*) {
-  return BondedHertzMindlin{BondedHertzMindlin::Params::from(d.material, friction, d.damping_beta(), d.bond_strength)};
+  return BondedHertzMindlin{
+      BondedHertzMindlin::Params::from(d.material, friction, d.damping_beta(), d.bond_strength, d.bonded_sliding_limit)};
 }
 
 /// Everything the stages of one run share.
@@ -75,6 +81,7 @@ struct Run {
     writer.put_value("progress", progress);
     writer.put_value("cursor.steps", cursor.steps);
     writer.put("cursor.window", cursor.window);
+    writer.put("cursor.coordination_window", cursor.coordination_window);
     writer.put_value("cursor.next_snapshot", cursor.next_snapshot);
     writer.put_value("cursor.warned_inertial", static_cast<std::uint8_t>(cursor.warned_inertial));
     writer.put("rows", rows);
@@ -113,12 +120,12 @@ struct Run {
     sim.set_true_strain_rates({rates.x, rates.y, row.axes[2].target});
   }
 
-  /// Runs the stage of `row` from the cursor to its end, and moves to the next one.
+  /// Runs `stop` at friction `friction` from the cursor to its end: the stage of `row`, or a part
+  /// of it (an interval of its trim). The servo's integral carries over to the next part.
   template <class Law>
-  void run_row(const StagePlan& row, Simulation<Law>& sim) {
-    sim.set_law(law_of(d, row.friction, static_cast<const Law*>(nullptr)));
+  void run_part(const StagePlan& row, const StopRule& stop, double friction, Simulation<Law>& sim) {
+    sim.set_law(law_of(d, friction, static_cast<const Law*>(nullptr)));
     if (row.strain_origin_at_start) set_strain_origin(row, sim);
-    if (options.stage_started) options.stage_started(row.stage);
     servo = CellServo(row.axes, row.servo);
     servo.set_integral(progress.servo_integral);
     const StageHooks stage_hooks = hooks_of(row, sim);
@@ -128,12 +135,77 @@ struct Run {
       hooks.record(start);
       cursor.peak_watch.add(start.axial_strain, start.deviator_stress);  // the rule sees every row
     }
-    run_stage(sim, servo, d.material, row.stage, row.stop, origin(), stage_hooks, cursor);
+    run_stage(sim, servo, d.material, row.stage, stop, origin(), stage_hooks, cursor);
     add_time();
+    progress.servo_integral = servo.integral();
+    cursor = StageCursor{};
+  }
+
+  /// The friction trim of `row` after its stop rule (docs/preparation.md#the-friction-trim), from
+  /// where the run is in it. Throws StageFailure when the aim is out of reach.
+  template <class Law>
+  void run_trim(const StagePlan& row, Simulation<Law>& sim) {
+    const TrimPlan& trim = row.trim;
+    if (progress.trim_phase == 0) {
+      run_part(row, row.stop, row.friction, sim);
+      progress.trim_phase = 1;
+      progress.trim_friction = row.friction;
+    }
+    if (progress.trim_phase == 1) {
+      StopRule interval;
+      interval.kind = StopRule::Kind::fixed_steps;
+      interval.max_steps = trim.interval_steps;
+      while (true) {
+        if (cursor.steps == 0) {  // between intervals: decide (a resumed interval keeps its μ)
+          const double e = observe(sim, d.material).void_ratio;
+          if (e <= trim.void_ratio) break;
+          const double next = next_trim_friction(progress.trim_friction, e, trim.void_ratio);
+          if (progress.preparation.trim_steps >= trim.max_steps || next < kTrimFrictionFloor)
+            throw StageFailure(fmt::format(
+                "preparation: the target void ratio {:.4f} at the start of shear (aim e* = {:.4f} at {:g} kPa) is "
+                "out of reach: the friction trim lowered μ from {:g} to {:.3g} in {} steps and e reached only {:.4f} "
+                "(a nearly frictionless packing is the densest this preparation makes; {})",
+                d.target_void_ratio, trim.void_ratio, d.bonding_pressure / 1e3, row.friction, progress.trim_friction,
+                progress.preparation.trim_steps, e,
+                next < kTrimFrictionFloor ? fmt::format("μ would fall below {:g}", kTrimFrictionFloor)
+                                          : fmt::format("the trim's budget of {} steps is spent", trim.max_steps)));
+          progress.trim_friction = next;
+        }
+        run_part(row, interval, progress.trim_friction, sim);
+        progress.preparation.trim_steps += trim.interval_steps;
+      }
+      progress.trim_phase = 2;
+    }
+    run_part(row, row.stop, row.friction, sim);  // μ back to the generation friction, re-equilibrated
+  }
+
+  /// Runs the stage of `row` from the cursor to its end, and moves to the next one.
+  template <class Law>
+  void run_row(const StagePlan& row, Simulation<Law>& sim) {
+    if (options.stage_started) options.stage_started(row.stage);
+    if (row.trim.active) {
+      run_trim(row, sim);
+    } else {
+      run_part(row, row.stop, row.friction, sim);
+    }
     servo.reset_integral();
     progress.servo_integral = Vec3{};
-    cursor = StageCursor{};
     ++progress.stage;
+  }
+
+  /// The sample is prepared: what the preparation found; returns how it misses the case's targets
+  /// ("" when it meets them).
+  template <class Law>
+  std::string finish_preparation(const StagePlan& row, const Simulation<Law>& sim) {
+    const Observables o = observe(sim, d.material);
+    PreparationResult& r = progress.preparation;
+    r.generation_friction = row.friction;
+    r.gas_velocity = d.gas_velocity;
+    r.trim_friction = row.trim.active ? std::min(progress.trim_friction, row.friction) : row.friction;
+    r.void_ratio = o.void_ratio;
+    r.contacts = o.contacts;
+    r.steps = sim.step_count();
+    return target_miss(d, r);
   }
 
   void add_time() {
@@ -154,6 +226,8 @@ SimulationState<History> load(const CheckpointReader& reader, Run& run, std::str
   run.progress = reader.get_value<RunProgress>("progress");
   run.cursor.steps = reader.get_value<std::int64_t>("cursor.steps");
   run.cursor.window = reader.get<StageCursor::Sample>("cursor.window");
+  if (reader.has("cursor.coordination_window"))
+    run.cursor.coordination_window = reader.get<double>("cursor.coordination_window");
   run.cursor.next_snapshot = reader.get_value<std::uint64_t>("cursor.next_snapshot");
   run.cursor.warned_inertial =
       reader.has("cursor.warned_inertial") && reader.get_value<std::uint8_t>("cursor.warned_inertial") != 0;
@@ -180,6 +254,16 @@ double friction_at(const Run& run) {
   return run.progress.stage >= static_cast<int>(StageId::bonding) ? run.d.shear_friction : run.d.generation_friction;
 }
 
+/// Stage 1: a new gas, the scene of the first row.
+Scene new_gas(Run& run, const SimulationConfig& config) {
+  if (run.options.stage_started) run.options.stage_started(StageId::generation);
+  const auto start = Clock::now();
+  const Packing gas = generate_gas(run.d);
+  run.progress.stage_seconds[0] += std::chrono::duration<double>(Clock::now() - start).count();
+  return std::make_unique<Simulation<HertzMindlin>>(
+      gas, run.d.material, law_of(run.d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+}
+
 /// The scene the run continues: its checkpoint, else its prepared sample, else a new gas (stage 1).
 Scene open_scene(Run& run, const SimulationConfig& config) {
   const CaseDescription& d = run.d;
@@ -202,12 +286,7 @@ Scene open_scene(Run& run, const SimulationConfig& config) {
     return std::make_unique<Simulation<HertzMindlin>>(
         state, law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
   }
-  if (options.stage_started) options.stage_started(StageId::generation);
-  const auto start = Clock::now();
-  const Packing gas = generate_gas(d);
-  run.progress.stage_seconds[0] = std::chrono::duration<double>(Clock::now() - start).count();
-  return std::make_unique<Simulation<HertzMindlin>>(
-      gas, d.material, law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+  return new_gas(run, config);
 }
 
 /// The bonding event (docs/model.md#protocol, bonding), once per run: with Γ > 0 every touching
@@ -244,6 +323,7 @@ std::int64_t step_count(const Scene& scene) {
 CaseSummary preparation_summary(Run& run, const Scene& scene, std::vector<SeriesRow>* rows_out) {
   CaseSummary summary;
   summary.total_steps = step_count(scene);
+  summary.preparation = run.progress.preparation;
   summary.stage_seconds.assign(run.progress.stage_seconds, run.progress.stage_seconds + 6);
   if (rows_out) *rows_out = run.rows;
   return summary;
@@ -305,7 +385,8 @@ CaseSummary summarize_shear(const std::vector<SeriesRow>& rows, double final_axi
 
 CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& options, std::vector<SeriesRow>* rows_out) {
   Run run(d, options);
-  Scene scene = open_scene(run, scene_config(d, options.threads));
+  const SimulationConfig config = scene_config(d, options.threads);
+  Scene scene = open_scene(run, config);
   if (step_count(scene) > 0 || run.progress.bonded_scene) {
     if (options.resumed) options.resumed(step_count(scene));
   }
@@ -322,6 +403,10 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
       if (stop_here(prepared)) return preparation_summary(run, scene, rows_out);
       if (row.bonding_event_before) bonding_event(run, scene);
       std::visit([&](auto& sim) { run.run_row(row, *sim); }, scene);
+      if (row.ends_preparation) {
+        const std::string miss = std::visit([&](const auto& sim) { return run.finish_preparation(row, *sim); }, scene);
+        if (!miss.empty()) throw StageFailure(fmt::format("preparation: {}", miss));
+      }
       if (row.ends_preparation && !options.prepared_sample_path.empty() && !file_exists(options.prepared_sample_path))
         std::visit([&](const auto& sim) { run.save(options.prepared_sample_path, *sim); }, scene);
       std::visit([&](const auto& sim) { run.checkpoint(*sim); }, scene);
@@ -332,6 +417,7 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
   CaseSummary summary = summarize_shear(run.rows, d.fidelity.final_axial_strain);
   summary.total_steps = step_count(scene);
   summary.bonds_created = run.progress.bonds_created;
+  summary.preparation = run.progress.preparation;
   summary.bonds_broken = std::visit([](const auto& sim) { return sim->broken_bond_count(); }, scene);
   summary.stage_seconds.assign(run.progress.stage_seconds, run.progress.stage_seconds + 6);
   if (rows_out) *rows_out = std::move(run.rows);

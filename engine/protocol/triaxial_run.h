@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "engine/protocol/case_description.h"
+#include "engine/protocol/preparation_target.h"
 #include "engine/protocol/stage_loop.h"
 
 namespace triax {
@@ -37,6 +38,7 @@ struct CaseSummary {
   bool reached_final_strain = false;  ///< the shear ran to final_axial_strain
   std::int64_t total_steps = 0;
   std::vector<double> stage_seconds;  ///< wall time per stage (index = StageId − 1)
+  PreparationResult preparation;      ///< the knob values and the state of the prepared sample
 };
 
 struct RunOptions {

@@ -97,6 +97,7 @@ int run_command(const Arguments& args) {
     if (!quiet && !terminal) fmt::print(stderr, "stage {}: {}\n", static_cast<int>(stage), stage_name(stage));
   };
   const CaseSummary s = run_triaxial_test(d, run);
+  record_preparation(output, s.preparation);
   output.flush();
   output.close();
   std::filesystem::remove(checkpoint_path);  // the HDF5 file is complete
@@ -105,6 +106,7 @@ int run_command(const Arguments& args) {
              to_string(d.density));
   fmt::print("  void ratio at start of shear  {:.4f}\n", s.void_ratio_start_of_shear);
   fmt::print("  bonds created / broken        {} / {}\n", s.bonds_created, s.bonds_broken);
+  fmt::print("  preparation                   {}\n", describe(s.preparation));
   fmt::print("  peak q                        {:.6g} kPa at εa = {:.4f}\n", s.peak_deviator_stress / 1e3,
              s.peak_axial_strain);
   if (s.reached_final_strain)

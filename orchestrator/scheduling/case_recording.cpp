@@ -35,6 +35,16 @@ CaseOutput open_case_output(const std::filesystem::path& path, bool resuming, co
   return output;
 }
 
+void record_preparation(CaseOutput& output, const PreparationResult& r) {
+  output.set_parameter("preparation.void_ratio", r.void_ratio);
+  output.set_parameter("preparation.contacts", r.contacts);
+  output.set_parameter("preparation.generation_friction", r.generation_friction);
+  output.set_parameter("preparation.gas_velocity", r.gas_velocity);
+  output.set_parameter("preparation.trim_friction", r.trim_friction);
+  output.set_parameter("preparation.steps", r.steps);
+  output.set_parameter("preparation.trim_steps", r.trim_steps);
+}
+
 void record_into(CaseOutput& output, const CaseDescription& d, RunOptions& run) {
   run.hooks.record = [&output](const SeriesRow& r) {
     output.series().append(r.step, r.time, stage_name(static_cast<StageId>(r.stage)),

@@ -16,6 +16,10 @@ namespace triax {
 CaseOutput open_case_output(const std::filesystem::path& path, bool resuming, const CaseDescription& description,
                             const std::vector<std::pair<std::string, std::string>>& extra);
 
+/// Writes what the preparation found (knob values, e and contacts of the prepared sample) as
+/// /parameters attributes `preparation.*`.
+void record_preparation(CaseOutput& output, const PreparationResult& preparation);
+
 /// Points the run's record, bond-break and snapshot hooks at `output` (keeping none of theirs).
 void record_into(CaseOutput& output, const CaseDescription& description, RunOptions& run);
 

@@ -152,7 +152,8 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
     run.prepared_sample_path = shared.paths.prepared_sample(node.key);
     run.checkpoint_path = shared.paths.preparations / (short_key(node.key) + ".checkpoint");
     run.stop_after_preparation = true;
-    run_triaxial_test(d, run);
+    const CaseSummary prepared = run_triaxial_test(d, run);
+    shared.say(fmt::format("{}: {}", node.label, describe(prepared.preparation)), false);
     std::filesystem::remove(run.checkpoint_path);
     const double wall = std::chrono::duration<double>(Clock::now() - started).count();
     store.complete_node(node.key, shared.owner, {wall, run.prepared_sample_path.string()});
@@ -174,6 +175,7 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
   record_into(output, d, run);
   std::vector<SeriesRow> rows;
   const CaseSummary summary = run_triaxial_test(d, run, &rows);
+  record_preparation(output, summary.preparation);
   output.close();  // the HDF5 file is complete before the database says the case is done
   const double wall = std::chrono::duration<double>(Clock::now() - started).count();
   store.complete_case(node.key, shared.owner, make_case_record(d), make_summary_record(summary, rows),

@@ -72,6 +72,7 @@ SummaryRecord make_summary_record(const CaseSummary& summary, std::span<const Se
   record.critical_e_slope = summary.critical_e_slope;
   record.total_steps = summary.total_steps;
   record.stage_seconds = summary.stage_seconds;
+  record.preparation = summary.preparation;
   const std::vector<const SeriesRow*> shear = shear_rows(rows);
   if (!shear.empty()) {
     const SeriesRow& peak = *shear[peak_index(shear)];

@@ -49,6 +49,7 @@ struct SummaryRecord {
   double critical_e_slope = 0.0;              ///< de/dεa over the window
   std::int64_t total_steps = 0;               ///< time steps of all stages
   std::vector<double> stage_seconds;          ///< wall time per stage, s (index = StageId − 1)
+  PreparationResult preparation;              ///< the knobs and the state of its prepared sample
 };
 
 /// The case's parameters, with this build's version and this host as provenance.

@@ -429,8 +429,12 @@ void ResultsStore::complete_case(std::string_view key, std::string_view owner, c
     INSERT INTO case_summaries (key, void_ratio_start_of_shear, bonds_created, bonds_broken, bonds_broken_before_peak,
                                 bonds_broken_after_peak, peak_q_pa, peak_sigma1_pa, peak_sigma3_pa, peak_p_pa,
                                 peak_axial_strain, critical_p_pa, critical_q_pa, critical_void_ratio,
-                                critical_q_slope_pa, critical_e_slope, total_steps, stage_seconds_json)
-    VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18))sql");
+                                critical_q_slope_pa, critical_e_slope, total_steps, stage_seconds_json,
+                                prepared_void_ratio, prepared_contacts, preparation_generation_friction,
+                                preparation_gas_velocity, preparation_trim_friction, preparation_steps,
+                                preparation_trim_steps)
+    VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23,
+            ?24, ?25))sql");
   summary_row.bind(1, key)
       .bind(2, summary.void_ratio_start_of_shear)
       .bind(3, summary.bonds_created)
@@ -448,7 +452,14 @@ void ResultsStore::complete_case(std::string_view key, std::string_view owner, c
       .bind(15, summary.critical_q_slope_pa)
       .bind(16, summary.critical_e_slope)
       .bind(17, summary.total_steps)
-      .bind(18, json_number_array(summary.stage_seconds));
+      .bind(18, json_number_array(summary.stage_seconds))
+      .bind(19, summary.preparation.void_ratio)
+      .bind(20, summary.preparation.contacts)
+      .bind(21, summary.preparation.generation_friction)
+      .bind(22, summary.preparation.gas_velocity)
+      .bind(23, summary.preparation.trim_friction)
+      .bind(24, summary.preparation.steps)
+      .bind(25, summary.preparation.trim_steps);
   summary_row.run();
 
   Statement curve_row = connection_.prepare(R"sql(

@@ -5,7 +5,8 @@
 namespace triax {
 namespace {
 
-// Version 1. Units are in docs/database.md; CHECKs keep the states a scheduler relies on.
+// The schema of a new file (version 1 with the columns version 2 added). Units are in
+// docs/database.md; CHECKs keep the states a scheduler relies on.
 constexpr const char* kSchemaVersion1 = R"sql(
 CREATE TABLE IF NOT EXISTS schema_version (
   version    INTEGER NOT NULL PRIMARY KEY,
@@ -87,7 +88,14 @@ CREATE TABLE IF NOT EXISTS case_summaries (
   critical_q_slope_pa       REAL,
   critical_e_slope          REAL,
   total_steps               INTEGER NOT NULL,
-  stage_seconds_json        TEXT    NOT NULL
+  stage_seconds_json        TEXT    NOT NULL,
+  prepared_void_ratio       REAL,
+  prepared_contacts         INTEGER,
+  preparation_generation_friction REAL,
+  preparation_gas_velocity  REAL,
+  preparation_trim_friction REAL,
+  preparation_steps         INTEGER,
+  preparation_trim_steps    INTEGER
 );
 
 CREATE TABLE IF NOT EXISTS case_curves (
@@ -132,6 +140,17 @@ CREATE TABLE IF NOT EXISTS correlations (
 CREATE INDEX IF NOT EXISTS correlations_by_kind ON correlations (study, kind);
 )sql";
 
+// Version 2: what the preparation found (docs/database.md), added to a version-1 database.
+constexpr const char* kSchemaVersion2Columns = R"sql(
+ALTER TABLE case_summaries ADD COLUMN prepared_void_ratio REAL;
+ALTER TABLE case_summaries ADD COLUMN prepared_contacts INTEGER;
+ALTER TABLE case_summaries ADD COLUMN preparation_generation_friction REAL;
+ALTER TABLE case_summaries ADD COLUMN preparation_gas_velocity REAL;
+ALTER TABLE case_summaries ADD COLUMN preparation_trim_friction REAL;
+ALTER TABLE case_summaries ADD COLUMN preparation_steps INTEGER;
+ALTER TABLE case_summaries ADD COLUMN preparation_trim_steps INTEGER;
+)sql";
+
 }  // namespace
 
 int stored_schema_version(const sqlite::Connection& connection) {
@@ -164,7 +183,10 @@ void create_or_upgrade_schema(sqlite::Connection& connection) {
   const int version = stored_schema_version(connection);
   require_known_schema_version(connection, version);
   if (version == kSchemaVersion) return;  // the destructor ends the (empty) transaction
-  connection.execute(kSchemaVersion1);
+  if (version == 1)
+    connection.execute(kSchemaVersion2Columns);
+  else
+    connection.execute(kSchemaVersion1);
   connection.execute(
       fmt::format("INSERT INTO schema_version (version, applied_at) VALUES ({}, strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
                   kSchemaVersion));

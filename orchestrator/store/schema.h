@@ -6,7 +6,7 @@ namespace triax {
 
 /// Version of the schema this build writes. Bump it, and add the migration from the previous one to
 /// create_or_upgrade_schema, whenever a table or column changes.
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 /// The version recorded in the database: 0 for an empty file. Throws StoreError for a SQLite file
 /// that is not a results database (tables but no schema_version).

@@ -80,6 +80,7 @@ Range non_negative(std::string_view reason = {}) { return {0.0, kInfinity, false
 Range at_least(double low, std::string_view reason = {}) { return {low, kInfinity, false, false, reason}; }
 Range open_closed(double low, double high, std::string_view reason = {}) { return {low, high, true, false, reason}; }
 Range open_open(double low, double high, std::string_view reason = {}) { return {low, high, true, true, reason}; }
+Range closed(double low, double high, std::string_view reason = {}) { return {low, high, false, false, reason}; }
 
 // ---- collecting errors --------------------------------------------------------------------------
 
@@ -415,7 +416,14 @@ struct ProtocolNodes {
   const toml::node* snapshot_strains = nullptr;
   const toml::node* shear_record_strain = nullptr;
   bool sets_generation_friction = false;
+  bool sets_gas_velocity = false;
+  bool sets_target_void_ratio = false;
+  bool sets_target_bonds = false;
+  bool sets_target_void_ratio_offset = false;
+  bool paper_targets = false;  ///< targets = "paper"
 };
+
+bool sets(const TableReader& table, std::string_view key) { return table.present() && table.table()->contains(key); }
 
 ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
   ProtocolNodes nodes;
@@ -444,6 +452,30 @@ ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
   if (auto v = table.number("shear_record_strain", open_closed(0.0, 0.01, "axial true strain between rows of the shear")))
     description.shear_record_strain = *v;
   nodes.shear_record_strain = table.present() ? table.table()->get("shear_record_strain") : nullptr;
+  // docs/preparation.md
+  if (auto v = table.number("gas_velocity", non_negative("standard deviation of each velocity component of the gas, m/s")))
+    description.gas_velocity = *v;
+  if (auto v = table.number("target_void_ratio",
+                            closed(0.0, 3.0, "void ratio at the start of shear the preparation aims at; 0 = none")))
+    description.target_void_ratio = *v;
+  if (auto v = table.integer("target_bonds",
+                             non_negative("bonds the bonding event creates (touching pairs of the prepared "
+                                          "sample); 0 = none")))
+    description.target_bonds = *v;
+  if (auto v = table.number("target_void_ratio_offset",
+                            closed(-0.1, 0.1, "fall of e from the prepared sample to the start of shear")))
+    description.target_void_ratio_offset = *v;
+  if (auto v = table.choice("targets", {"none", "paper"},
+                            "\"paper\": the reference paper's void ratio and bond count of the density"))
+    nodes.paper_targets = *v == "paper";
+  if (auto v = table.choice("bonded_sliding_limit", {to_string(BondedSlidingLimit::paper), to_string(BondedSlidingLimit::adhesive)},
+                            "the cap of a bonded pair's tangential force: μ max(Fn, 0) (paper) or μ (Fn + 2 Fnc) "
+                            "(adhesive), docs/model.md#tangential-force"))
+    description.bonded_sliding_limit = *v == "paper" ? BondedSlidingLimit::paper : BondedSlidingLimit::adhesive;
+  nodes.sets_gas_velocity = sets(table, "gas_velocity");
+  nodes.sets_target_void_ratio = sets(table, "target_void_ratio");
+  nodes.sets_target_bonds = sets(table, "target_bonds");
+  nodes.sets_target_void_ratio_offset = sets(table, "target_void_ratio_offset");
   return nodes;
 }
 
@@ -496,6 +528,24 @@ FidelityNodes apply_fidelity(TableReader& table, Fidelity& fidelity) {
   return nodes;
 }
 
+/// The targets of `targets = "paper"` (scaled to the case's sphere count), and the knobs a
+/// targeted preparation starts from unless the table sets them (docs/preparation.md).
+void apply_preparation_targets(const ProtocolNodes& nodes, CaseDescription& d) {
+  const PreparationDefaults defaults = preparation_defaults(d.density);
+  if (nodes.paper_targets) {
+    const PaperTargets paper = paper_targets(d.density);
+    if (!nodes.sets_target_void_ratio) d.target_void_ratio = paper.void_ratio;
+    if (!nodes.sets_target_bonds)
+      d.target_bonds = std::max<std::int64_t>(
+          1, std::llround(static_cast<double>(paper.bonds) * static_cast<double>(d.fidelity.particle_count) /
+                          static_cast<double>(kPaperParticleCount)));
+  }
+  if (!nodes.sets_target_void_ratio_offset) d.target_void_ratio_offset = defaults.target_void_ratio_offset;
+  if (!d.has_void_ratio_target() && d.target_bonds == 0) return;
+  if (!nodes.sets_generation_friction) d.generation_friction = defaults.generation_friction;
+  if (!nodes.sets_gas_velocity) d.gas_velocity = defaults.gas_velocity;
+}
+
 std::string normalised_prefix(std::string_view key_prefix) {
   while (!key_prefix.empty() && key_prefix.back() == '.') key_prefix.remove_suffix(1);
   return std::string(key_prefix);
@@ -537,6 +587,8 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
     description.generation_friction = default_generation_friction(*density);
   TableReader fidelity = root.subtable("fidelity");
   const FidelityNodes fidelity_nodes = apply_fidelity(fidelity, description.fidelity);
+
+  apply_preparation_targets(protocol_nodes, description);
 
   for (TableReader* reader : {&root, &material, &psd, &protocol, &fidelity}) reader->report_unknown_keys();
 
@@ -588,6 +640,15 @@ CaseFileError::CaseFileError(std::vector<std::string> errors)
     : std::runtime_error(join_lines(errors)), errors_(std::move(errors)) {}
 
 double default_generation_friction(DensityClass density) { return density == DensityClass::loose ? 0.3 : 0.1; }
+
+PaperTargets paper_targets(DensityClass density) {
+  return density == DensityClass::loose ? PaperTargets{0.698, 7526} : PaperTargets{0.617, 12225};
+}
+
+PreparationDefaults preparation_defaults(DensityClass density) {
+  // Measured at 5206 spheres (docs/preparation.md#measurements).
+  return density == DensityClass::loose ? PreparationDefaults{0.23, 1e-6, 0.004} : PreparationDefaults{0.1, 0.0, 0.003};
+}
 
 double minimum_cell_edge(const CaseDescription& description) {
   const double largest_diameter = description.psd.max_diameter();

@@ -46,6 +46,23 @@ void apply_case_table(const toml::table& table, CaseDescription& description, st
 /// μ of generation and first compression (docs/model.md#protocol, generation): 0.3 loose, 0.1 medium dense.
 double default_generation_friction(DensityClass density);
 
+/// The reference paper's samples (docs/preparation.md): e at the start of shear and bonds created, at
+/// kPaperParticleCount spheres.
+struct PaperTargets {
+  double void_ratio;
+  std::int64_t bonds;
+};
+inline constexpr std::int64_t kPaperParticleCount = 5206;
+PaperTargets paper_targets(DensityClass density);
+
+/// The knobs a preparation with a target starts from, unless the case sets them (docs/preparation.md).
+struct PreparationDefaults {
+  double generation_friction;       ///< μ of stages 2–3, dimensionless
+  double gas_velocity;              ///< m/s
+  double target_void_ratio_offset;  ///< fall of e from the prepared sample to the start of shear
+};
+PreparationDefaults preparation_defaults(DensityClass density);
+
 /// Fewest spheres a case may have, whatever its PSD (see validate_cell_thickness in case_file.cpp).
 inline constexpr std::int64_t kMinimumParticleCount = 50;
 

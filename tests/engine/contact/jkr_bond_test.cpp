@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <vector>
@@ -289,6 +290,27 @@ TEST(BondedHertzMindlin, CoulombCapOfABondIsMuTimesFnPlusTwoFnc) {
     // Keep sliding the same way: the force saturates at μ (Fn + 2 Fnc), even in tension.
     for (int k = 0; k < 300; ++k) force = loop_step(law, history, overlap, ref.R(), {0.0, small, 0.0});
     EXPECT_LT(relative_gap(history.tangential_force.y, cap, cap), 1e-12) << overlap;
+    EXPECT_EQ(history.state, BondState::bonded);
+  }
+}
+
+// The paper's cap (eq. 5): |Ft| ≤ μ Fn with Fn the JKR force, so a bonded pair in tension carries
+// no tangential force and a compressed one slides at μ Fn.
+TEST(BondedHertzMindlin, PaperCapIsMuTimesTheJkrForceAndZeroInTension) {
+  const Reference& ref = reference_pair;
+  const double friction = 0.3;
+  const BondedHertzMindlin law{{ref.effective_modulus, ref.effective_shear_modulus, friction, 0.0, ref.bond_strength,
+                                BondedSlidingLimit::paper}};
+  const double fnc = ref.critical_force();
+  for (double overlap : {0.0, ref.break_overlap() * 0.9, 3e-8}) {
+    BondedHertzMindlin::History history{};
+    ASSERT_TRUE(law.bond(history, 1e-9, ref.R()));
+    const double a = ref.contact_radius(overlap);
+    const double fn = ref.force(a);
+    const double cap = friction * std::max(fn, 0.0);
+    const double step = 1e-2 * (cap + friction * fnc) / (8.0 * ref.effective_shear_modulus * a);
+    for (int k = 0; k < 300; ++k) (void)loop_step(law, history, overlap, ref.R(), {0.0, step, 0.0});
+    EXPECT_LE(std::abs(history.tangential_force.y - cap), 1e-12 * friction * fnc) << overlap;
     EXPECT_EQ(history.state, BondState::bonded);
   }
 }

@@ -124,6 +124,34 @@ TEST(StudyRunner, TwoRunnersOnOneDatabaseRunEveryNodeOnce) {
   }
 }
 
+// docs/preparation.md: a preparation whose target is out of reach fails with what it reached; the
+// cases of the other preparation run to the end.
+TEST(StudyRunner, AnUnreachableTargetFailsItsPreparationAndItsCasesOnly) {
+  const fs::path dir = scratch("unreachable");
+  const fs::path study = write_study(
+      dir, test::tiny_study_toml("tiny",
+                                 "\"protocol.target_void_ratio\" = [0, 0.3]\n\"protocol.gas_velocity\" = [0]\n"
+                                 "\"protocol.generation_friction\" = [0.3]\n"
+                                 "confining_pressure_kpa = [100]\nbond_strength = [0, 30]"));
+  const pid_t runner = start_runner(study, dir, "1");
+  EXPECT_NE(wait_exit(runner), 0);  // some node failed
+  const ResultsStore store = ResultsStore::open_read_only(dir / "tiny.sqlite");
+  const QueryResult nodes = store.query("SELECT label, kind, status, coalesce(failure, '') FROM nodes ORDER BY label");
+  ASSERT_EQ(nodes.rows.size(), 6u);  // two preparations (targets 0 and 0.3), two cases each
+  int done = 0, failed = 0;
+  for (const auto& row : nodes.rows) {
+    const bool unreachable = row[0].find("0.3") != std::string::npos;
+    EXPECT_EQ(row[2], unreachable ? "failed" : "done") << row[0];
+    (unreachable ? failed : done) += 1;
+    if (unreachable && row[1] == "preparation") {
+      EXPECT_NE(row[3].find("target void ratio 0.3000"), std::string::npos) << row[3];
+      EXPECT_NE(row[3].find("e reached only"), std::string::npos) << row[3];
+    }
+  }
+  EXPECT_EQ(done, 3);
+  EXPECT_EQ(failed, 3);
+}
+
 TEST(StudyRunner, MalformedStudyIsRefusedBeforeAnyDatabaseExists) {
   const fs::path dir = scratch("malformed");
   std::string text = kStudy;

@@ -52,8 +52,12 @@ TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
     EXPECT_EQ(read.psd.classes[k].diameter, psd[k].first) << "class " << k;  // mm → m exactly as written
     EXPECT_EQ(read.psd.classes[k].count, psd[k].second) << "class " << k;
   }
-  EXPECT_EQ(read.generation_friction, 0.3);
+  EXPECT_EQ(read.generation_friction, 0.3);  // loose, no target: the density's default
   EXPECT_EQ(read.shear_friction, 0.3);
+  EXPECT_EQ(read.gas_velocity, 0.0);
+  EXPECT_EQ(read.target_void_ratio, 0.0);
+  EXPECT_EQ(read.target_bonds, 0);
+  EXPECT_EQ(read.bonded_sliding_limit, BondedSlidingLimit::paper);
   EXPECT_EQ(read.initial_solid_fraction, 0.45);
   EXPECT_EQ(read.first_pressure, 10e3);
   EXPECT_EQ(read.bonding_pressure, 80e3);
@@ -105,6 +109,7 @@ TEST(CaseFile, DefaultShearStopKeepsTheCanonicalTextOfBefore) {
                              "bonding_pressure=80000\n"
                              "damping_fraction=0.050000000000000003\n"
                              "damping_frequency=0.5\n"
+                             "gas_velocity=0\n"
                              "particle_count=5206\n"
                              "time_step_factor=0.20000000000000001\n"
                              "preparation_inertial_number=0.01\n"
@@ -113,6 +118,7 @@ TEST(CaseFile, DefaultShearStopKeepsTheCanonicalTextOfBefore) {
                              "equilibration_steps=5000\n"
                              "bond_strength=0\n"
                              "confining_pressure=100000\n"
+                             "bonded_sliding_limit=paper\n"
                              "shear_strain_rate=0.0001\n"
                              "final_axial_strain=0.46000000000000002\n"
                              "shear_record_strain=0.001\n";
@@ -139,6 +145,41 @@ TEST(CaseFile, DefaultShearStopKeepsTheCanonicalTextOfBefore) {
   EXPECT_EQ(preset.fidelity.shear_stop, ShearStop::after_peak);
 }
 
+// docs/preparation.md: targets = "paper" gives the paper's e and bond count of the density, the bonds
+// scaled to the sphere count; a target makes the density's targeted knobs the defaults; explicit
+// keys win.
+TEST(CaseFile, PreparationTargetsAndTheirKnobs) {
+  const std::string head = "bond_strength = 10\nconfining_pressure_kpa = 300\n";
+  const CaseDescription loose =
+      parse_case_toml(head + "density = \"loose\"\n[protocol]\ntargets = \"paper\"\n", "case.toml");
+  EXPECT_EQ(loose.target_void_ratio, 0.698);
+  EXPECT_EQ(loose.target_bonds, 7526);
+  EXPECT_EQ(loose.generation_friction, preparation_defaults(DensityClass::loose).generation_friction);
+  EXPECT_EQ(loose.gas_velocity, 1e-6);
+  EXPECT_EQ(loose.target_void_ratio_offset, 0.004);
+  const CaseDescription dense = parse_case_toml(
+      head + "density = \"medium_dense\"\n[protocol]\ntargets = \"paper\"\n[fidelity]\nparticle_count = 2603\n",
+      "case.toml");
+  EXPECT_EQ(dense.target_void_ratio, 0.617);
+  EXPECT_EQ(dense.target_bonds, 6113);  // 12 225 · 2603/5206 = 6112.5, rounded half away from zero
+  EXPECT_EQ(dense.generation_friction, 0.1);
+  EXPECT_EQ(dense.gas_velocity, 0.0);
+  EXPECT_EQ(dense.target_void_ratio_offset, 0.003);
+  const CaseDescription set = parse_case_toml(head +
+                                                  "density = \"loose\"\n[protocol]\ntargets = \"paper\"\n"
+                                                  "target_void_ratio = 0.75\ngeneration_friction = 0.3\n"
+                                                  "gas_velocity = 0\nbonded_sliding_limit = \"adhesive\"\n",
+                                              "case.toml");
+  EXPECT_EQ(set.target_void_ratio, 0.75);
+  EXPECT_EQ(set.target_bonds, 7526);
+  EXPECT_EQ(set.generation_friction, 0.3);
+  EXPECT_EQ(set.gas_velocity, 0.0);
+  EXPECT_EQ(set.bonded_sliding_limit, BondedSlidingLimit::adhesive);
+  const CaseDescription untargeted = parse_case_toml(head + "density = \"loose\"\n", "case.toml");
+  EXPECT_EQ(untargeted.generation_friction, 0.3);  // the paper's μ without a target
+  EXPECT_NE(case_key(set), case_key(untargeted));
+}
+
 TEST(CaseFile, UnitsAndDefaults) {
   const CaseDescription pascals = parse_case_toml(
       "density = \"medium_dense\"\nbond_strength = 0\nconfining_pressure = 1e6\n", "/some/dir/dense-p1000.toml");
@@ -148,6 +189,10 @@ TEST(CaseFile, UnitsAndDefaults) {
   EXPECT_EQ(pascals.generation_friction, 0.1);  // medium dense, docs/model.md#protocol, generation
   EXPECT_EQ(pascals.shear_friction, 0.3);
   EXPECT_EQ(pascals.psd.classes.size(), 8u);  // the reference PSD
+
+  EXPECT_EQ(pascals.bonded_sliding_limit, BondedSlidingLimit::paper);  // the paper's eq. (5)
+  EXPECT_EQ(pascals.target_void_ratio, 0.0);                          // no targets
+  EXPECT_EQ(pascals.gas_velocity, 0.0);
 
   const CaseDescription set = parse_case_toml(
       "density = \"medium_dense\"\nbond_strength = 10\nconfining_pressure_kpa = 0.5\n"
@@ -245,6 +290,21 @@ INSTANTIATE_TEST_SUITE_P(
         Malformed{"negative generation friction",
                   with("[protocol]\ngeneration_friction = -0.1\n"),
                   {"case.toml:6:", "protocol.generation_friction", "-0.1", "must be ≥ 0"}},
+        Malformed{"target void ratio above 3",
+                  with("[protocol]\ntarget_void_ratio = 3.5\n"),
+                  {"case.toml:6:", "protocol.target_void_ratio", "3.5", "[0, 3]"}},
+        Malformed{"negative target bonds",
+                  with("[protocol]\ntarget_bonds = -5\n"),
+                  {"case.toml:6:", "protocol.target_bonds", "-5", "must be ≥ 0"}},
+        Malformed{"negative gas velocity",
+                  with("[protocol]\ngas_velocity = -1e-6\n"),
+                  {"case.toml:6:", "protocol.gas_velocity", "-1e-06", "must be ≥ 0"}},
+        Malformed{"unknown targets preset",
+                  with("[protocol]\ntargets = \"lab\"\n"),
+                  {"case.toml:6:", "protocol.targets", "lab", "paper"}},
+        Malformed{"unknown sliding limit",
+                  with("[protocol]\nbonded_sliding_limit = \"thornton\"\n"),
+                  {"case.toml:6:", "protocol.bonded_sliding_limit", "thornton", "adhesive"}},
         Malformed{"negative shear friction",
                   with("[protocol]\nshear_friction = -0.3\n"),
                   {"case.toml:6:", "protocol.shear_friction", "-0.3", "must be ≥ 0"}},
