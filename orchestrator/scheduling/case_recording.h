@@ -31,6 +31,10 @@ CaseOutput open_case_output_to_continue(const std::filesystem::path& path, const
 /// Empty when it can.
 std::string checkpoint_damage(const std::filesystem::path& checkpoint);
 
+/// Writes what the preparation found (knob values, e and contacts of the prepared sample) as
+/// /parameters attributes `preparation.*`.
+void record_preparation(CaseOutput& output, const PreparationResult& preparation);
+
 /// Points the run's record, bond-break and snapshot hooks at `output` (keeping none of theirs).
 void record_into(CaseOutput& output, const CaseDescription& description, RunOptions& run);
 
