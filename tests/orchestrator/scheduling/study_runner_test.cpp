@@ -140,7 +140,7 @@ TEST(StudyRunner, AnUnreachableTargetFailsItsPreparationAndItsCasesOnly) {
   ASSERT_EQ(nodes.rows.size(), 6u);  // two preparations (targets 0 and 0.3), two cases each
   int done = 0, failed = 0;
   for (const auto& row : nodes.rows) {
-    const bool unreachable = row[0].find("0.3") != std::string::npos;
+    const bool unreachable = row[0].find("target_void_ratio0.3") != std::string::npos;
     EXPECT_EQ(row[2], unreachable ? "failed" : "done") << row[0];
     (unreachable ? failed : done) += 1;
     if (unreachable && row[1] == "preparation") {

@@ -67,7 +67,12 @@ TEST(StudyFile, PaperStudyIsTheReferenceMatrixInFileOrder) {
     EXPECT_EQ(d.density, c < 20 ? DensityClass::loose : DensityClass::medium_dense);
     EXPECT_EQ(d.confining_pressure, pressures[c / 5 % 4]);
     EXPECT_EQ(d.bond_strength, bond_strengths[c % 5]);
-    EXPECT_EQ(d.generation_friction, c < 20 ? 0.3 : 0.1);  // docs/model.md#protocol, generation
+    // docs/preparation.md: the paper's targets, and the targeted knobs of the density
+    EXPECT_EQ(d.generation_friction, c < 20 ? 0.23 : 0.1);
+    EXPECT_EQ(d.gas_velocity, c < 20 ? 1e-6 : 0.0);
+    EXPECT_EQ(d.target_void_ratio, c < 20 ? 0.698 : 0.617);
+    EXPECT_EQ(d.target_bonds, c < 20 ? 7526 : 12225);
+    EXPECT_EQ(d.bonded_sliding_limit, BondedSlidingLimit::paper);
     EXPECT_EQ(d.shear_friction, 0.3);                       // docs/model.md#protocol, bonding
     EXPECT_EQ(d.fidelity.particle_count, 5206);             // docs/model.md#particles-and-material, paper fidelity
     EXPECT_EQ(d.fidelity.shear_strain_rate, 1e-4);          // docs/model.md#protocol, shear
@@ -344,7 +349,8 @@ TEST(StudyFile, UnreadableFileIsAnError) {
 // The axis keys are the case-file layout: studies/example-case.toml spells out every key.
 TEST(StudyFile, CaseParameterKeysAreTheKeysOfACaseFile) {
   const toml::table example = toml::parse_file((kStudies / "example-case.toml").string());
-  std::set<std::string> layout{"confining_pressure"};  // the example gives the pressure in kPa
+  // The example gives the pressure in kPa, and leaves the generation friction to its density.
+  std::set<std::string> layout{"confining_pressure", "protocol.generation_friction"};
   std::vector<std::pair<std::string, std::string>> example_values;  // key, value as TOML
   for (const auto& [key, node] : example) {
     if (const toml::table* table = node.as_table()) {
