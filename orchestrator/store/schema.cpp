@@ -168,6 +168,7 @@ SELECT m.study, n.label AS case_name, c.key, c.density, c.confining_pressure_pa,
        n.wall_seconds AS wall_s, n.output_path, n.parameters_json
 FROM study_nodes m JOIN nodes n ON n.key = m.key JOIN cases c ON c.key = m.key
 LEFT JOIN case_summaries s ON s.key = m.key;
+)sql";
 
 // Version 2: what the preparation found (docs/database.md), added to a version-1 database.
 constexpr const char* kSchemaVersion2Columns = R"sql(
