@@ -46,14 +46,14 @@ seed = 3
 [base.fidelity]
 preset = "draft"
 particle_count = 160
-final_axial_strain = 0.05
+final_axial_strain = 0.08
 first_compression_min_steps = 1000
-first_compression_max_steps = 20000
+first_compression_max_steps = 200000
 equilibration_steps = 500
 [base.protocol]
 shear_record_strain = 0.0005
 [matrix]
-density = ["loose"]
+density = ["loose", "medium_dense"]
 confining_pressure_kpa = [100, 500]
 bond_strength = [10, 20]
 )";
