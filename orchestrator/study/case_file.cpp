@@ -746,7 +746,7 @@ PaperTargets paper_targets(DensityClass density) {
 
 PreparationDefaults preparation_defaults(DensityClass density) {
   // Measured at 5206 spheres (docs/preparation.md#measurements).
-  return density == DensityClass::loose ? PreparationDefaults{0.23, 1e-6, 0.004} : PreparationDefaults{0.1, 0.0, 0.003};
+  return density == DensityClass::loose ? PreparationDefaults{0.22, 1e-6, 0.004} : PreparationDefaults{0.1, 0.0, 0.003};
 }
 
 double minimum_cell_edge(const CaseDescription& description) {

@@ -68,7 +68,7 @@ TEST(StudyFile, PaperStudyIsTheReferenceMatrixInFileOrder) {
     EXPECT_EQ(d.confining_pressure, pressures[c / 5 % 4]);
     EXPECT_EQ(d.bond_strength, bond_strengths[c % 5]);
     // docs/preparation.md: the paper's targets, and the targeted knobs of the density
-    EXPECT_EQ(d.generation_friction, c < 20 ? 0.23 : 0.1);
+    EXPECT_EQ(d.generation_friction, c < 20 ? 0.22 : 0.1);
     EXPECT_EQ(d.gas_velocity, c < 20 ? 1e-6 : 0.0);
     EXPECT_EQ(d.target_void_ratio, c < 20 ? 0.698 : 0.617);
     EXPECT_EQ(d.target_bonds, c < 20 ? 7526 : 12225);
