@@ -79,6 +79,8 @@ set_tests_properties(fault.FullDiskSignalsAndMalformedStudies PROPERTIES TIMEOUT
 
 # Nothing tracked refers to material outside the repository: a user's clone has nothing beside it.
 add_test(NAME project.SelfContained COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/project/self_contained_test.sh ${PROJECT_SOURCE_DIR})
+# Every C++ file formatted as .clang-format says.
+add_test(NAME project.Formatted COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/project/formatting_test.sh ${PROJECT_SOURCE_DIR})
 # The README's two commands: the first builds only triax, the second everything; .ci/run runs it.
 add_test(NAME project.ReadmeCommands COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/project/readme_commands_test.sh ${PROJECT_SOURCE_DIR})
 

@@ -40,17 +40,17 @@ constexpr const char* to_string(BondedSlidingLimit limit) {
 
 struct BondedHertzMindlin {
   struct Params {
-    double effective_modulus;        ///< E*, Pa
-    double effective_shear_modulus;  ///< G*, Pa
-    double friction;                 ///< Coulomb coefficient μ, dimensionless
-    double damping;                  ///< β of docs/model.md#damping, dimensionless
-    double bond_strength;            ///< work of adhesion Γ, J/m² (> 0 for bonds to form)
+    double effective_modulus;                                   ///< E*, Pa
+    double effective_shear_modulus;                             ///< G*, Pa
+    double friction;                                            ///< Coulomb coefficient μ, dimensionless
+    double damping;                                             ///< β of docs/model.md#damping, dimensionless
+    double bond_strength;                                       ///< work of adhesion Γ, J/m² (> 0 for bonds to form)
     BondedSlidingLimit sliding = BondedSlidingLimit::adhesive;  ///< the cap of a bonded pair's Ft
 
     static Params from(const Material& material, double friction, double damping, double bond_strength,
                        BondedSlidingLimit sliding = BondedSlidingLimit::adhesive) {
-      return {material.effective_modulus(), material.effective_shear_modulus(), friction, damping, bond_strength,
-              sliding};
+      return {
+          material.effective_modulus(), material.effective_shear_modulus(), friction, damping, bond_strength, sliding};
     }
   };
 
@@ -160,7 +160,8 @@ struct BondedHertzMindlin {
   /// and the critical force Fnc: μ max(Fn, 0) (paper) or the adhesive cap μ (Fn + 2 Fnc).
   template <class Real>
   [[nodiscard]] Real sliding_limit(const JkrNormal::Contact<Real>& bond) const {
-    if (params.sliding == BondedSlidingLimit::paper) return Real(params.friction) * maximum(bond.normal_force, Real(0.0));
+    if (params.sliding == BondedSlidingLimit::paper)
+      return Real(params.friction) * maximum(bond.normal_force, Real(0.0));
     return Real(params.friction) * (bond.normal_force + Real(2.0) * bond.critical_force);
   }
 

@@ -8,24 +8,24 @@
 namespace triax {
 
 struct ContactKinematics {
-  double overlap;            ///< α = Ri + Rj − |l|, m (> 0 when pressed)
-  Vec3 normal;               ///< unit vector from i to the nearest image of j
-  Vec3 relative_velocity;    ///< of j's surface relative to i's at the contact point, m/s (ContactGeometry)
-  double effective_radius;   ///< R*, m
-  double effective_mass;     ///< m*, kg
+  double overlap;           ///< α = Ri + Rj − |l|, m (> 0 when pressed)
+  Vec3 normal;              ///< unit vector from i to the nearest image of j
+  Vec3 relative_velocity;   ///< of j's surface relative to i's at the contact point, m/s (ContactGeometry)
+  double effective_radius;  ///< R*, m
+  double effective_mass;    ///< m*, kg
 };
 
 /// The geometry of one contact (Real = double) or of a SIMD batch of contacts (Real = LaneReal):
 /// the one argument a law's evaluation takes besides its pair state and the time step.
 template <class Real>
 struct ContactGeometry {
-  Real overlap;                    ///< α = Ri + Rj − |l|, m (> 0 when pressed)
-  Vec3Of<Real> normal;             ///< unit vector from i to the nearest image of j
+  Real overlap;         ///< α = Ri + Rj − |l|, m (> 0 when pressed)
+  Vec3Of<Real> normal;  ///< unit vector from i to the nearest image of j
   /// (vj − vi)_fluct + D·l, plus the spins' velocity at the contact point when the scene
   /// rotates (docs/model.md eq. contact-velocity), m/s
   Vec3Of<Real> relative_velocity;
-  Real effective_radius;           ///< R*, m
-  Real effective_mass;             ///< m*, kg
+  Real effective_radius;  ///< R*, m
+  Real effective_mass;    ///< m*, kg
 };
 
 /// The geometry of one contact, as a law's evaluation takes it.
@@ -39,8 +39,8 @@ inline ContactGeometry<double> geometry_of(const ContactKinematics& contact) {
 
 /// The elastic part of a contact force (what enters the stress tensor), on particle i.
 struct ElasticForce {
-  double normal;      ///< Fn, N, positive repulsive (acts on i along −n)
-  Vec3 tangential;    ///< Ft on i, N, in the contact plane
+  double normal;    ///< Fn, N, positive repulsive (acts on i along −n)
+  Vec3 tangential;  ///< Ft on i, N, in the contact plane
 };
 
 /// What a law's evaluation returns: the force for the dynamics, and the elastic normal part for

@@ -49,7 +49,8 @@ class JkrBond {
 
   /// The relations of a pair bonded with `break_overlap` α_break = −α_c/3 (m, as bond() stored
   /// it): a_c = sqrt(α_c R*) instead of a cube root, for the force loop.
-  static JkrBond of_bond(double effective_modulus, double effective_radius, double bond_strength, double break_overlap) {
+  static JkrBond of_bond(double effective_modulus, double effective_radius, double bond_strength,
+                         double break_overlap) {
     JkrBond relations;
     relations.critical_force_ = 1.5 * std::numbers::pi * bond_strength * effective_radius;
     relations.overlap_scale_ = -3.0 * break_overlap;

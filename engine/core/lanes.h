@@ -33,13 +33,21 @@ struct Vec3Of {
   Real x, y, z;
 };
 template <class Real>
-inline Vec3Of<Real> operator+(const Vec3Of<Real>& a, const Vec3Of<Real>& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline Vec3Of<Real> operator+(const Vec3Of<Real>& a, const Vec3Of<Real>& b) {
+  return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
 template <class Real>
-inline Vec3Of<Real> operator-(const Vec3Of<Real>& a, const Vec3Of<Real>& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline Vec3Of<Real> operator-(const Vec3Of<Real>& a, const Vec3Of<Real>& b) {
+  return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
 template <class Real>
-inline Vec3Of<Real> operator*(const Vec3Of<Real>& a, const Real& s) { return {a.x * s, a.y * s, a.z * s}; }
+inline Vec3Of<Real> operator*(const Vec3Of<Real>& a, const Real& s) {
+  return {a.x * s, a.y * s, a.z * s};
+}
 template <class Real>
-inline Real dot(const Vec3Of<Real>& a, const Vec3Of<Real>& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline Real dot(const Vec3Of<Real>& a, const Vec3Of<Real>& b) {
+  return a.x * b.x + a.y * b.y + a.z * b.z;
+}
 template <class Real>
 inline Vec3Of<Real> cross(const Vec3Of<Real>& a, const Vec3Of<Real>& b) {
   return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};

@@ -90,10 +90,9 @@ template <Rotation R, class Law>
     const LaneReal half_overlap = LaneReal(0.5) * contact.overlap;
     arm_i = gather_records(pos, first, 3) - half_overlap;
     arm_j = gather_records(pos, second, 3) - half_overlap;
-    const Vec3Of<LaneReal> spins{
-        gather_records(spin, first, 0) * arm_i + gather_records(spin, second, 0) * arm_j,
-        gather_records(spin, first, 1) * arm_i + gather_records(spin, second, 1) * arm_j,
-        gather_records(spin, first, 2) * arm_i + gather_records(spin, second, 2) * arm_j};
+    const Vec3Of<LaneReal> spins{gather_records(spin, first, 0) * arm_i + gather_records(spin, second, 0) * arm_j,
+                                 gather_records(spin, first, 1) * arm_i + gather_records(spin, second, 1) * arm_j,
+                                 gather_records(spin, first, 2) * arm_i + gather_records(spin, second, 2) * arm_j};
     contact.relative_velocity = contact.relative_velocity - cross(spins, contact.normal);
   }
   contact.effective_radius = contiguous(in.effective_radius);
@@ -124,9 +123,9 @@ template <Rotation R, class Law>
     // = arm_j n × F on j. The arms sum to |l|, so the pair adds no angular momentum.
     const Vec3Of<LaneReal> moment = cross(normal, Vec3Of<LaneReal>{fx, fy, fz});
     double* torques = reinterpret_cast<double*>(in.pair_torque + 2 * p0);
-    store_strided<6>(torques, 6, count,
-                     {moment.x * arm_i, moment.y * arm_i, moment.z * arm_i, moment.x * arm_j, moment.y * arm_j,
-                      moment.z * arm_j});
+    store_strided<6>(
+        torques, 6, count,
+        {moment.x * arm_i, moment.y * arm_i, moment.z * arm_i, moment.x * arm_j, moment.y * arm_j, moment.z * arm_j});
   }
 }
 

@@ -434,7 +434,8 @@ class Simulation {
     parallel_blocks(batches, [&](std::size_t begin, std::size_t end, BlockSums& sums) {
       LaneSums lanes;
       for (std::size_t b = begin; b < end; ++b)
-        evaluate_batch<R>(b * kLanes, static_cast<int>(std::min<std::size_t>(kLanes, pairs - b * kLanes)), law, in, lanes);
+        evaluate_batch<R>(b * kLanes, static_cast<int>(std::min<std::size_t>(kLanes, pairs - b * kLanes)), law, in,
+                          lanes);
       for (int d = 0; d < 3; ++d) {
         sums.stress[d] = stdx::reduce(lanes.stress[d]);
         sums.stiffness[d] = stdx::reduce(lanes.stiffness[d]);
@@ -495,8 +496,8 @@ class Simulation {
                 v.velocity += f * (inverse_mass[i] * step);
                 if constexpr (kRotates) {
                   SpinInertia& w = spin[i];
-                  w.angular_velocity += gather_torque(i, incidence_begin, incidence, pair_torque) *
-                                        (w.inverse_inertia * step);
+                  w.angular_velocity +=
+                      gather_torque(i, incidence_begin, incidence, pair_torque) * (w.inverse_inertia * step);
                 }
                 PositionRadius& x = pos[i];
                 x.x += v.velocity.x * to_scaled.x;
@@ -551,7 +552,6 @@ class Simulation {
       for (std::uint32_t u = 0; u < kGatherWidth; ++u) t += pair_torque[incidence[k + u]];
     return t;
   }
-
 
   void rebuild_list() {
     cell_.require_thickness(interaction_range());

@@ -43,7 +43,7 @@ struct SimulationState {
   std::vector<Vec3> velocity;         ///< fluctuating, m/s
   /// ω, rad/s, of a scene whose rotations are free; empty for one whose rotations are locked.
   std::vector<Vec3> angular_velocity;
-  std::vector<Vec3> force;            ///< net force of the last step, N
+  std::vector<Vec3> force;  ///< net force of the last step, N
   std::vector<std::uint32_t> original_index;
   std::vector<Vec3> reference_position;  ///< scaled positions at the last rebuild
   std::vector<std::uint32_t> row_begin;  ///< neighbour list rows

@@ -694,8 +694,8 @@ void CaseOutput::set_parameter_unit(std::string_view name, std::string_view unit
   detail::CaseFile& f = file();
   hdf5::Lock lock;
   hdf5::Handle units = hdf5::link_exists(f.ctx, f.parameters.get(), "units")
-                     ? hdf5::open_group(f.ctx, f.parameters.get(), "units")
-                     : hdf5::create_group(f.ctx, f.parameters.get(), "units");
+                           ? hdf5::open_group(f.ctx, f.parameters.get(), "units")
+                           : hdf5::create_group(f.ctx, f.parameters.get(), "units");
   hdf5::write_ascii_attribute(f.ctx, units.get(), std::string(name), unit);
 }
 

@@ -25,8 +25,9 @@ herr_t keep_innermost_error(unsigned depth, const H5E_error2_t* error, void* rea
     const std::size_t begin = at + system_message.size();
     const std::size_t end = description.find('\'', begin);
     const std::size_t errno_at = description.find("errno = ");
-    const std::string number =
-        errno_at == std::string::npos ? "" : description.substr(errno_at + 8, description.find(',', errno_at) - errno_at - 8);
+    const std::string number = errno_at == std::string::npos
+                                   ? ""
+                                   : description.substr(errno_at + 8, description.find(',', errno_at) - errno_at - 8);
     description = fmt::format("{}{}", description.substr(begin, end == std::string::npos ? end : end - begin),
                               number.empty() ? "" : fmt::format(" (errno {})", number));
   }
@@ -300,7 +301,8 @@ double read_double_attribute(const Context& ctx, hid_t object, const std::string
 std::vector<double> read_double_array_attribute(const Context& ctx, hid_t object, const std::string& name) {
   Handle attribute = open_attribute(ctx, object, name);
   std::vector<double> values(attribute_element_count(ctx, attribute.get(), name));
-  ctx.check(H5Aread(attribute.get(), H5T_NATIVE_DOUBLE, values.data()), fmt::format("cannot read attribute '{}'", name));
+  ctx.check(H5Aread(attribute.get(), H5T_NATIVE_DOUBLE, values.data()),
+            fmt::format("cannot read attribute '{}'", name));
   return values;
 }
 
@@ -411,7 +413,8 @@ std::vector<double> read_double_values(const Context& ctx, hid_t dataset) {
   for (const hsize_t d : dimensions(ctx, dataset)) count *= d;
   std::vector<double> values(count);
   if (!values.empty())
-    ctx.check(H5Dread(dataset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()), "cannot read a dataset");
+    ctx.check(H5Dread(dataset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()),
+              "cannot read a dataset");
   return values;
 }
 

@@ -2,10 +2,10 @@
 
 #include <algorithm>
 #include <array>
-#include <cmath>
 #include <cctype>
-#include <fstream>
+#include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <map>
 #include <optional>
 #include <sstream>
@@ -147,14 +147,14 @@ Packing read_packing_csv(const std::filesystem::path& path) {
       for (std::size_t k = 0; k < fields.size(); ++k) column[fields[k]] = k;
       for (const char* name : {"x", "y", "z", "radius"})
         if (!column.count(name))
-          throw PackingFileError(fmt::format("{}:{}: header must name columns x,y,z,radius (got '{}')",
-                                             path.string(), line_number, line));
+          throw PackingFileError(
+              fmt::format("{}:{}: header must name columns x,y,z,radius (got '{}')", path.string(), line_number, line));
       have_header = true;
       continue;
     }
     if (fields.size() < column.size())
-      throw PackingFileError(fmt::format("{}:{}: expected {} fields, got {}", path.string(), line_number,
-                                         column.size(), fields.size()));
+      throw PackingFileError(
+          fmt::format("{}:{}: expected {} fields, got {}", path.string(), line_number, column.size(), fields.size()));
     auto get = [&](const char* name) { return parse_number(fields[column.at(name)], path, line_number); };
     p.positions.push_back({get("x"), get("y"), get("z")});
     p.radii.push_back(get("radius"));
@@ -201,8 +201,8 @@ Packing read_packing_lammps(const std::filesystem::path& path) {
       header >> count;
       const double value = parse_number(count, path, line_number);
       if (!(value >= 1.0) || value != std::floor(value))
-        throw PackingFileError(fmt::format("{}:{}: atom count '{}' must be a positive integer", path.string(),
-                                           line_number, count));
+        throw PackingFileError(
+            fmt::format("{}:{}: atom count '{}' must be a positive integer", path.string(), line_number, count));
       atoms = static_cast<std::size_t>(value);
     } else if (text.find("xlo xhi") != std::string::npos || text.find("ylo yhi") != std::string::npos ||
                text.find("zlo zhi") != std::string::npos) {
@@ -213,8 +213,8 @@ Packing read_packing_lammps(const std::filesystem::path& path) {
       hi[k] = numbers[1];
     } else if (text == "Atoms" || text.rfind("Atoms", 0) == 0) {
       if (line.find('#') != std::string::npos && line.find("sphere") == std::string::npos)
-        throw PackingFileError(fmt::format("{}:{}: only atom_style sphere is supported ('{}')", path.string(),
-                                           line_number, line));
+        throw PackingFileError(
+            fmt::format("{}:{}: only atom_style sphere is supported ('{}')", path.string(), line_number, line));
       while (read.size() < atoms && std::getline(in, line)) {
         ++line_number;
         const std::string row = strip(line);
@@ -269,8 +269,8 @@ void write_packing_csv(const Packing& packing, const std::filesystem::path& path
 void write_packing_lammps(const Packing& packing, double density, const std::filesystem::path& path) {
   auto out = fmt::output_file(path.string());
   out.print("LAMMPS data file written by triax\n\n{} atoms\n1 atom types\n\n", packing.size());
-  out.print("0 {:.17g} xlo xhi\n0 {:.17g} ylo yhi\n0 {:.17g} zlo zhi\n\nAtoms # sphere\n\n",
-            packing.cell_edges.x, packing.cell_edges.y, packing.cell_edges.z);
+  out.print("0 {:.17g} xlo xhi\n0 {:.17g} ylo yhi\n0 {:.17g} zlo zhi\n\nAtoms # sphere\n\n", packing.cell_edges.x,
+            packing.cell_edges.y, packing.cell_edges.z);
   for (std::size_t i = 0; i < packing.size(); ++i) {
     const Vec3& x = packing.positions[i];
     out.print("{} 1 {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", i + 1, 2.0 * packing.radii[i], density, x.x, x.y, x.z);

@@ -65,21 +65,23 @@ std::string particle_series_xdmf(const XdmfParticleSeries& series) {
     const double time = series.time_values.size() == series.steps.size() ? series.time_values[row] : series.times[row];
     if (cell) {
       // The snapshot as a spatial collection: the cell (8 corners inline, one hexahedron), then the particles.
-      const double lx = series.box_edges[3 * row], ly = series.box_edges[3 * row + 1], lz = series.box_edges[3 * row + 2];
-      fmt::format_to(std::back_inserter(out),
-                     "      <Grid Name=\"snapshot_{0}\" GridType=\"Collection\" CollectionType=\"Spatial\">\n"
-                     "        <Time Value=\"{1:.17g}\"/>\n"
-                     "        <Grid Name=\"cell\" GridType=\"Uniform\">\n"
-                     "          <Topology TopologyType=\"Hexahedron\" NumberOfElements=\"1\">\n"
-                     "            <DataItem Dimensions=\"1 8\" NumberType=\"Int\" Format=\"XML\">0 1 2 3 4 5 6 7</DataItem>\n"
-                     "          </Topology>\n"
-                     "          <Geometry GeometryType=\"XYZ\">\n"
-                     "            <DataItem Dimensions=\"8 3\" NumberType=\"Float\" Precision=\"8\" Format=\"XML\">"
-                     "0 0 0 {2:.17g} 0 0 {2:.17g} {3:.17g} 0 0 {3:.17g} 0 "
-                     "0 0 {4:.17g} {2:.17g} 0 {4:.17g} {2:.17g} {3:.17g} {4:.17g} 0 {3:.17g} {4:.17g}</DataItem>\n"
-                     "          </Geometry>\n"
-                     "        </Grid>\n",
-                     row, time, lx, ly, lz);
+      const double lx = series.box_edges[3 * row], ly = series.box_edges[3 * row + 1],
+                   lz = series.box_edges[3 * row + 2];
+      fmt::format_to(
+          std::back_inserter(out),
+          "      <Grid Name=\"snapshot_{0}\" GridType=\"Collection\" CollectionType=\"Spatial\">\n"
+          "        <Time Value=\"{1:.17g}\"/>\n"
+          "        <Grid Name=\"cell\" GridType=\"Uniform\">\n"
+          "          <Topology TopologyType=\"Hexahedron\" NumberOfElements=\"1\">\n"
+          "            <DataItem Dimensions=\"1 8\" NumberType=\"Int\" Format=\"XML\">0 1 2 3 4 5 6 7</DataItem>\n"
+          "          </Topology>\n"
+          "          <Geometry GeometryType=\"XYZ\">\n"
+          "            <DataItem Dimensions=\"8 3\" NumberType=\"Float\" Precision=\"8\" Format=\"XML\">"
+          "0 0 0 {2:.17g} 0 0 {2:.17g} {3:.17g} 0 0 {3:.17g} 0 "
+          "0 0 {4:.17g} {2:.17g} 0 {4:.17g} {2:.17g} {3:.17g} {4:.17g} 0 {3:.17g} {4:.17g}</DataItem>\n"
+          "          </Geometry>\n"
+          "        </Grid>\n",
+          row, time, lx, ly, lz);
     }
     fmt::format_to(std::back_inserter(out),
                    "      <Grid Name=\"snapshot_{}_step_{}\" GridType=\"Uniform\">\n"

@@ -8,8 +8,14 @@
 namespace triax {
 
 ParticleSizeDistribution ParticleSizeDistribution::reference() {
-  return {{{0.15e-3, 614}, {0.18e-3, 911}, {0.20e-3, 783}, {0.22e-3, 811},
-           {0.25e-3, 1027}, {0.275e-3, 583}, {0.30e-3, 318}, {0.355e-3, 159}}};
+  return {{{0.15e-3, 614},
+           {0.18e-3, 911},
+           {0.20e-3, 783},
+           {0.22e-3, 811},
+           {0.25e-3, 1027},
+           {0.275e-3, 583},
+           {0.30e-3, 318},
+           {0.355e-3, 159}}};
 }
 
 std::int64_t ParticleSizeDistribution::total_count() const {
@@ -25,13 +31,15 @@ std::vector<std::int64_t> ParticleSizeDistribution::scaled_counts(std::int64_t p
   std::vector<std::pair<double, std::size_t>> remainders;
   std::int64_t assigned = 0;
   for (std::size_t k = 0; k < classes.size(); ++k) {
-    const double exact = static_cast<double>(classes[k].count) * static_cast<double>(particles) / static_cast<double>(total);
+    const double exact =
+        static_cast<double>(classes[k].count) * static_cast<double>(particles) / static_cast<double>(total);
     counts[k] = static_cast<std::int64_t>(std::floor(exact));
     assigned += counts[k];
     remainders.push_back({exact - std::floor(exact), k});
   }
   // Largest remainders first; ties by class order so the result is deterministic.
-  std::stable_sort(remainders.begin(), remainders.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::stable_sort(remainders.begin(), remainders.end(),
+                   [](const auto& a, const auto& b) { return a.first > b.first; });
   for (std::size_t r = 0; assigned < particles; ++r, ++assigned) ++counts[remainders[r % remainders.size()].second];
   return counts;
 }
@@ -56,7 +64,8 @@ double ParticleSizeDistribution::mean_diameter() const {
 
 double ParticleSizeDistribution::solid_volume() const {
   double v = 0.0;
-  for (const auto& c : classes) v += std::numbers::pi / 6.0 * c.diameter * c.diameter * c.diameter * static_cast<double>(c.count);
+  for (const auto& c : classes)
+    v += std::numbers::pi / 6.0 * c.diameter * c.diameter * c.diameter * static_cast<double>(c.count);
   return v;
 }
 

@@ -6,8 +6,8 @@
 namespace triax {
 
 struct SizeClass {
-  double diameter;      ///< m
-  std::int64_t count;   ///< spheres of this diameter in the reference sample
+  double diameter;     ///< m
+  std::int64_t count;  ///< spheres of this diameter in the reference sample
 };
 
 struct ParticleSizeDistribution {

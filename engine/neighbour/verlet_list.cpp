@@ -75,8 +75,8 @@ inline bool within_range(const Vec3& si, const Vec3& sj, double range, const Vec
 
 }  // namespace
 
-void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double>& radii,
-                       const Vec3& edges, double range_padding) {
+void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double>& radii, const Vec3& edges,
+                       double range_padding) {
   const std::size_t n = scaled.size();
   const double max_radius = n ? *std::max_element(radii.begin(), radii.end()) : 0.0;
   const double bin_size = 2.0 * max_radius + range_padding;
@@ -192,8 +192,7 @@ void VerletList::match(const VerletList& previous, std::vector<std::int64_t>& fr
   });
 }
 
-std::vector<std::uint32_t> spatial_order(const std::vector<Vec3>& scaled, const Vec3& edges,
-                                         double bin_size) {
+std::vector<std::uint32_t> spatial_order(const std::vector<Vec3>& scaled, const Vec3& edges, double bin_size) {
   const BinGrid grid = bin_particles(scaled, edges, bin_size);
   return grid.members;
 }

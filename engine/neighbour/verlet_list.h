@@ -43,9 +43,7 @@ class VerletList {
   void build_from(const VerletList& candidates, const std::vector<Vec3>& scaled, const std::vector<double>& radii,
                   const Vec3& edges, double range_padding);
   [[nodiscard]] std::size_t pair_count() const { return second_.size(); }
-  [[nodiscard]] std::size_t particle_count() const {
-    return row_begin_.empty() ? 0 : row_begin_.size() - 1;
-  }
+  [[nodiscard]] std::size_t particle_count() const { return row_begin_.empty() ? 0 : row_begin_.size() - 1; }
   /// Pairs whose first particle is i: [row_begin(i), row_begin(i + 1)).
   [[nodiscard]] std::uint32_t row_begin(std::size_t i) const { return row_begin_[i]; }
   [[nodiscard]] std::uint32_t second(std::size_t pair) const { return second_[pair]; }
@@ -88,7 +86,6 @@ class VerletList {
 
 /// Orders particles so that spatial neighbours are close in memory: by cell-list bin, bins in
 /// row-major order. Returns the permutation new → old.
-std::vector<std::uint32_t> spatial_order(const std::vector<Vec3>& scaled, const Vec3& edges,
-                                         double bin_size);
+std::vector<std::uint32_t> spatial_order(const std::vector<Vec3>& scaled, const Vec3& edges, double bin_size);
 
 }  // namespace triax

@@ -17,25 +17,25 @@ namespace triax {
 
 struct Observables {
   Eigen::Matrix3d stress = Eigen::Matrix3d::Zero();  ///< σ, Pa, compression positive
-  double mean_stress = 0.0;              ///< p = tr σ / 3, Pa
-  double deviator_stress = 0.0;          ///< q = σzz − (σxx + σyy)/2, Pa (axial z)
-  double void_ratio = 0.0;               ///< e = V/Vs − 1
-  double volume = 0.0;                   ///< cell volume V, m³
+  double mean_stress = 0.0;                          ///< p = tr σ / 3, Pa
+  double deviator_stress = 0.0;                      ///< q = σzz − (σxx + σyy)/2, Pa (axial z)
+  double void_ratio = 0.0;                           ///< e = V/Vs − 1
+  double volume = 0.0;                               ///< cell volume V, m³
   /// Contacts C: the pairs that carry a force — touching (α > 0), or bonded and held in tension
   /// (α_break < α ≤ 0, still a JKR contact area), docs/model.md#periodic-cell-and-stress.
   std::int64_t contacts = 0;
-  std::int64_t bonded_contacts = 0;      ///< contacts holding an intact bond (every intact bond)
-  std::int64_t unbonded_contacts = 0;    ///< touching pairs without a bond (Hertz or broken)
-  std::int64_t tensile_bonded_contacts = 0;  ///< bonded contacts with α ≤ 0 (in tension)
-  std::int64_t bonds_intact = 0;         ///< intact bonds, touching or in tension
-  std::int64_t particles_without_contact = 0;  ///< N0
-  std::int64_t particles_with_one_contact = 0; ///< N1
-  double coordination = 0.0;             ///< Z = 2C/N
-  double mechanical_coordination = 0.0;  ///< Zm = (2C − N1)/(N − N0 − N1)
-  double kinetic_energy = 0.0;           ///< Σ ½ m |v_fluct|², J
-  double unbalanced_force_ratio = 0.0;   ///< mean |Σ elastic forces on a particle| / mean |contact force|
-  double mean_contact_force = 0.0;       ///< N
-  double inertial_number = 0.0;          ///< I = ε̇max d_mean sqrt(ρ/p)
+  std::int64_t bonded_contacts = 0;             ///< contacts holding an intact bond (every intact bond)
+  std::int64_t unbonded_contacts = 0;           ///< touching pairs without a bond (Hertz or broken)
+  std::int64_t tensile_bonded_contacts = 0;     ///< bonded contacts with α ≤ 0 (in tension)
+  std::int64_t bonds_intact = 0;                ///< intact bonds, touching or in tension
+  std::int64_t particles_without_contact = 0;   ///< N0
+  std::int64_t particles_with_one_contact = 0;  ///< N1
+  double coordination = 0.0;                    ///< Z = 2C/N
+  double mechanical_coordination = 0.0;         ///< Zm = (2C − N1)/(N − N0 − N1)
+  double kinetic_energy = 0.0;                  ///< Σ ½ m |v_fluct|², J
+  double unbalanced_force_ratio = 0.0;          ///< mean |Σ elastic forces on a particle| / mean |contact force|
+  double mean_contact_force = 0.0;              ///< N
+  double inertial_number = 0.0;                 ///< I = ε̇max d_mean sqrt(ρ/p)
 };
 
 /// Computes every observable of the current state. Serial and in a fixed order: deterministic.
@@ -93,17 +93,17 @@ Observables observe(const Simulation<Law, R>& sim, const Material& material) {
   const double active = static_cast<double>(n) - static_cast<double>(out.particles_without_contact) -
                         static_cast<double>(out.particles_with_one_contact);
   out.mechanical_coordination =
-      active > 0 ? (2.0 * static_cast<double>(out.contacts) - static_cast<double>(out.particles_with_one_contact)) / active
-                 : 0.0;
+      active > 0
+          ? (2.0 * static_cast<double>(out.contacts) - static_cast<double>(out.particles_with_one_contact)) / active
+          : 0.0;
   out.mean_contact_force = force_count ? force_sum / static_cast<double>(force_count) : 0.0;
   out.unbalanced_force_ratio =
       out.mean_contact_force > 0.0 ? (unbalanced_sum / static_cast<double>(n)) / out.mean_contact_force : 0.0;
   const Vec3& rates = sim.cell().true_strain_rates();
   const double rate = std::max({std::abs(rates.x), std::abs(rates.y), std::abs(rates.z)});
   const double mean_diameter = n ? diameter_sum / static_cast<double>(n) : 0.0;
-  out.inertial_number = out.mean_stress > 0.0
-                            ? rate * mean_diameter * std::sqrt(material.density / out.mean_stress)
-                            : 0.0;
+  out.inertial_number =
+      out.mean_stress > 0.0 ? rate * mean_diameter * std::sqrt(material.density / out.mean_stress) : 0.0;
   return out;
 }
 

@@ -11,15 +11,11 @@
 
 namespace triax {
 
-const char* to_string(DensityClass density) {
-  return density == DensityClass::loose ? "loose" : "medium_dense";
-}
+const char* to_string(DensityClass density) { return density == DensityClass::loose ? "loose" : "medium_dense"; }
 
 const char* to_string(ShearStop stop) { return stop == ShearStop::final_strain ? "final_strain" : "after_peak"; }
 
-double CaseDescription::damping_beta() const {
-  return damping_fraction / (2.0 * std::numbers::pi * damping_frequency);
-}
+double CaseDescription::damping_beta() const { return damping_fraction / (2.0 * std::numbers::pi * damping_frequency); }
 
 double CaseDescription::generation_cell_edge() const {
   const auto counts = psd.scaled_counts(fidelity.particle_count);

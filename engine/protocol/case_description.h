@@ -28,16 +28,16 @@ const char* to_string(ShearStop stop);
 
 /// The knobs that trade accuracy for speed (docs/model.md#speed-and-accuracy).
 struct Fidelity {
-  std::string preset = "paper";              ///< name of the preset the knobs came from
-  std::int64_t particle_count = 5206;         ///< spheres in the cell
-  double time_step_factor = 0.2;              ///< c in Δt = c · Δt_R, dimensionless
-  double shear_strain_rate = 1e-4;            ///< axial true strain rate of the shear, 1/s
-  double final_axial_strain = 0.46;           ///< true axial strain where the shear stops
+  std::string preset = "paper";        ///< name of the preset the knobs came from
+  std::int64_t particle_count = 5206;  ///< spheres in the cell
+  double time_step_factor = 0.2;       ///< c in Δt = c · Δt_R, dimensionless
+  double shear_strain_rate = 1e-4;     ///< axial true strain rate of the shear, 1/s
+  double final_axial_strain = 0.46;    ///< true axial strain where the shear stops
   /// Preparation (stages 2–5): the servo's strain-rate cap comes from this inertial number.
-  double preparation_inertial_number = 1e-2;  ///< dimensionless
-  std::int64_t first_compression_min_steps = 20000;   ///< stage 2 runs at least this many steps
-  std::int64_t first_compression_max_steps = 1000000; ///< and stops here if never steady
-  std::int64_t equilibration_steps = 5000;    ///< steps of the steadiness window of each stage
+  double preparation_inertial_number = 1e-2;           ///< dimensionless
+  std::int64_t first_compression_min_steps = 20000;    ///< stage 2 runs at least this many steps
+  std::int64_t first_compression_max_steps = 1000000;  ///< and stops here if never steady
+  std::int64_t equilibration_steps = 5000;             ///< steps of the steadiness window of each stage
   /// Where the shear ends; after_peak gives the peak but no critical state. Only after_peak enters
   /// the canonical text, so the keys of cases that run to the final strain are those of before.
   ShearStop shear_stop = ShearStop::final_strain;
@@ -49,20 +49,20 @@ inline constexpr double kDefaultShearRecordStrain = 1e-3;
 inline constexpr double kMinimumShearRows = 100;
 
 struct CaseDescription {
-  std::string name;                       ///< label (not part of the physics key)
+  std::string name;  ///< label (not part of the physics key)
   Material material;
   ParticleSizeDistribution psd = ParticleSizeDistribution::reference();
   DensityClass density = DensityClass::loose;
-  double generation_friction = 0.3;       ///< μ in stages 1–3 (0.3 loose, 0.1 medium dense)
-  double shear_friction = 0.3;            ///< μ from stage 4 on
-  double bond_strength = 0.0;             ///< Γ, J/m² (0 = uncemented)
-  double confining_pressure = 300e3;      ///< σc, Pa
-  std::uint64_t seed = 1;                 ///< generation RNG seed
-  double initial_solid_fraction = 0.45;   ///< of the generated gas
-  double first_pressure = 10e3;           ///< stage 2 target mean stress, Pa
-  double bonding_pressure = 80e3;         ///< stage 3–4 target mean stress, Pa
-  double damping_fraction = 0.05;         ///< docs/model.md#damping
-  double damping_frequency = 0.5;         ///< docs/model.md#damping, 1/s
+  double generation_friction = 0.3;      ///< μ in stages 1–3 (0.3 loose, 0.1 medium dense)
+  double shear_friction = 0.3;           ///< μ from stage 4 on
+  double bond_strength = 0.0;            ///< Γ, J/m² (0 = uncemented)
+  double confining_pressure = 300e3;     ///< σc, Pa
+  std::uint64_t seed = 1;                ///< generation RNG seed
+  double initial_solid_fraction = 0.45;  ///< of the generated gas
+  double first_pressure = 10e3;          ///< stage 2 target mean stress, Pa
+  double bonding_pressure = 80e3;        ///< stage 3–4 target mean stress, Pa
+  double damping_fraction = 0.05;        ///< docs/model.md#damping
+  double damping_frequency = 0.5;        ///< docs/model.md#damping, 1/s
   /// Spheres rotate in every stage before the shear, which drops their spins and keeps rotations
   /// locked (docs/model.md#rotation). Only `true` enters the key texts.
   bool preparation_rotation = false;
@@ -79,8 +79,8 @@ struct CaseDescription {
   /// The Coulomb cap of a bonded pair's tangential force (docs/model.md#tangential-force).
   BondedSlidingLimit bonded_sliding_limit = BondedSlidingLimit::paper;
   Fidelity fidelity;
-  std::vector<double> snapshot_strains;   ///< axial strains of shear where particles are saved
-  std::int64_t record_interval = 0;       ///< steps between rows of the isotropic stages (0 = every 1000 steps)
+  std::vector<double> snapshot_strains;  ///< axial strains of shear where particles are saved
+  std::int64_t record_interval = 0;      ///< steps between rows of the isotropic stages (0 = every 1000 steps)
   /// Axial true strain between rows of the shear: the resolution of its curves, its peak and its
   /// critical-state window (docs/analysis.md). Part of the case's key.
   double shear_record_strain = kDefaultShearRecordStrain;

@@ -46,8 +46,9 @@ Packing generate_gas(const CaseDescription& description) {
   const std::size_t n = packing.radii.size();
   if (n == 0) throw std::invalid_argument("generation: no particles");
   if (2.0 * max_radius(packing) * 2.0 > edge)
-    throw std::invalid_argument(fmt::format("generation: cell edge {:.4g} m is too small for spheres of diameter {:.4g} m",
-                                            edge, 2.0 * max_radius(packing)));
+    throw std::invalid_argument(
+        fmt::format("generation: cell edge {:.4g} m is too small for spheres of diameter {:.4g} m", edge,
+                    2.0 * max_radius(packing)));
 
   // A fixed, portable generator: std::mt19937_64's output is specified by the standard; the
   // conversion to [0, 1) is done here (not by a distribution) so every library gives the same bits.
@@ -68,9 +69,10 @@ Packing generate_gas(const CaseDescription& description) {
   VerletList list;
   for (int sweep = 0;; ++sweep) {
     if (sweep > 20000)
-      throw std::runtime_error(fmt::format("generation: could not separate the spheres at solid fraction {} "
-                                           "(try a lower initial_solid_fraction)",
-                                           description.initial_solid_fraction));
+      throw std::runtime_error(
+          fmt::format("generation: could not separate the spheres at solid fraction {} "
+                      "(try a lower initial_solid_fraction)",
+                      description.initial_solid_fraction));
     list.build(scaled, packing.radii, edges, 2.0 * kClearance * max_radius(packing));
     std::vector<Vec3> shift(n, Vec3{});
     double worst = 0.0;
@@ -78,9 +80,9 @@ Packing generate_gas(const CaseDescription& description) {
       for (std::uint32_t p = list.row_begin(i); p < list.row_begin(i + 1); ++p) {
         const std::uint32_t j = list.second(p);
         const ImageShift& s = list.shift(p);
-        const Vec3 l = hadamard(Vec3{scaled[j].x - scaled[i].x + s.x, scaled[j].y - scaled[i].y + s.y,
-                                     scaled[j].z - scaled[i].z + s.z},
-                                edges);
+        const Vec3 l = hadamard(
+            Vec3{scaled[j].x - scaled[i].x + s.x, scaled[j].y - scaled[i].y + s.y, scaled[j].z - scaled[i].z + s.z},
+            edges);
         const double distance = norm(l);
         const double overlap = (packing.radii[i] + packing.radii[j]) * (1.0 + kClearance) - distance;
         if (overlap <= 0.0) continue;

@@ -45,10 +45,11 @@ std::string target_miss(const CaseDescription& d, const PreparationResult& r) {
         r.void_ratio, d.bonding_pressure / 1e3, d.trim_void_ratio(), d.target_void_ratio, d.target_void_ratio_offset,
         kVoidRatioTolerance);
     if (r.void_ratio < d.trim_void_ratio())
-      miss += fmt::format(": the sample prepared at generation friction {:g} and gas velocity {:g} m/s is denser than "
-                          "the aim before any trim, and the trim only densifies (raise protocol.generation_friction "
-                          "or protocol.gas_velocity)",
-                          r.generation_friction, r.gas_velocity);
+      miss += fmt::format(
+          ": the sample prepared at generation friction {:g} and gas velocity {:g} m/s is denser than "
+          "the aim before any trim, and the trim only densifies (raise protocol.generation_friction "
+          "or protocol.gas_velocity)",
+          r.generation_friction, r.gas_velocity);
   }
   if (misses_bonds(d, r)) {
     if (!miss.empty()) miss += "; and ";

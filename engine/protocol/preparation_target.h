@@ -21,9 +21,9 @@ inline constexpr double kTrimFrictionFloor = 1e-3;
 /// back to the generation friction and the sample re-equilibrated.
 struct TrimPlan {
   bool active = false;
-  double void_ratio = 0.0;           ///< e*, the aim, dimensionless
-  std::int64_t interval_steps = 0;   ///< steps between friction updates
-  std::int64_t max_steps = 0;        ///< steps the trim may take in all before the target is out of reach
+  double void_ratio = 0.0;          ///< e*, the aim, dimensionless
+  std::int64_t interval_steps = 0;  ///< steps between friction updates
+  std::int64_t max_steps = 0;       ///< steps the trim may take in all before the target is out of reach
 };
 
 /// The trim of `description`: active when it has a void-ratio target.

@@ -27,9 +27,9 @@ struct AxisControl {
 };
 
 struct ServoSettings {
-  double gain = 0.05;              ///< fraction of the affine correction applied per step, dimensionless
-  double integral_time = 0.0;      ///< integral time Ti, s (0 = proportional only)
-  double max_strain_rate = 1e-3;   ///< cap on |ε̇| of a stress-controlled axis, 1/s
+  double gain = 0.05;             ///< fraction of the affine correction applied per step, dimensionless
+  double integral_time = 0.0;     ///< integral time Ti, s (0 = proportional only)
+  double max_strain_rate = 1e-3;  ///< cap on |ε̇| of a stress-controlled axis, 1/s
 };
 
 class CellServo {

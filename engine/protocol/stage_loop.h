@@ -33,21 +33,21 @@ const char* stage_name(StageId stage);
 /// One row of the time series of a case (docs/model.md#protocol, shear).
 struct SeriesRow {
   std::int64_t step = 0;
-  double time = 0.0;                  ///< s
-  int stage = 0;                      ///< StageId
-  double axial_strain = 0.0;          ///< εa = −ln(Lz/Lz0) from the start of shear
-  double volumetric_strain = 0.0;     ///< εv = −ln(V/V0) from the start of shear
+  double time = 0.0;                                   ///< s
+  int stage = 0;                                       ///< StageId
+  double axial_strain = 0.0;                           ///< εa = −ln(Lz/Lz0) from the start of shear
+  double volumetric_strain = 0.0;                      ///< εv = −ln(V/V0) from the start of shear
   double sigma_x = 0.0, sigma_y = 0.0, sigma_z = 0.0;  ///< Pa
-  double mean_stress = 0.0;           ///< p, Pa
-  double deviator_stress = 0.0;       ///< q, Pa
+  double mean_stress = 0.0;                            ///< p, Pa
+  double deviator_stress = 0.0;                        ///< q, Pa
   double void_ratio = 0.0;
   std::int64_t bonds_intact = 0;
-  std::int64_t bonded_contacts = 0;   ///< touching pairs with an intact bond
+  std::int64_t bonded_contacts = 0;  ///< touching pairs with an intact bond
   std::int64_t contacts = 0;
-  double coordination = 0.0;          ///< Z
+  double coordination = 0.0;             ///< Z
   double mechanical_coordination = 0.0;  ///< Zm
   double inertial_number = 0.0;
-  double kinetic_energy = 0.0;        ///< J
+  double kinetic_energy = 0.0;  ///< J
   double unbalanced_force_ratio = 0.0;
 };
 
@@ -64,13 +64,13 @@ struct Progress {
 struct StopRule {
   /// fixed_steps: exactly max_steps steps holding the servo's targets (a step of the friction trim).
   enum class Kind { steady_at_pressure, axial_strain, fixed_steps } kind = Kind::steady_at_pressure;
-  double target_pressure = 0.0;      ///< Pa, for steady_at_pressure
+  double target_pressure = 0.0;                  ///< Pa, for steady_at_pressure
   double minimum_mechanical_coordination = 0.0;  ///< Zm the steady state must exceed...
   /// ...unless Zm has stopped changing: (max − min)/mean of Zm over this many steps at most
   /// coordination_tolerance (0 = Zm must exceed the minimum), docs/preparation.md#stage-2.
   std::int64_t coordination_window_steps = 0;
   double coordination_tolerance = 0.01;  ///< relative
-  std::int64_t window_steps = 5000;  ///< steadiness window
+  std::int64_t window_steps = 5000;      ///< steadiness window
   std::int64_t min_steps = 0;
   std::int64_t max_steps = 1000000;  ///< failure when reached without the condition
   double final_axial_strain = 0.0;   ///< for axial_strain
@@ -78,9 +78,9 @@ struct StopRule {
   /// at the latest at final_axial_strain.
   bool stop_after_peak = false;
   PeakConfirmation peak_confirmation = kPeakConfirmation;
-  double pressure_tolerance = 0.01;  ///< relative, every axis
+  double pressure_tolerance = 0.01;    ///< relative, every axis
   double void_ratio_tolerance = 2e-4;  ///< absolute change of e over the window
-  double contact_tolerance = 0.01;   ///< relative change of the contact count over the window
+  double contact_tolerance = 0.01;     ///< relative change of the contact count over the window
   /// At max_steps, accept a state that holds the pressure but is not yet steady (with a warning)
   /// instead of failing; the stage fails only when the pressure is not held.
   bool accept_at_budget = true;
@@ -155,14 +155,14 @@ struct StageCursor {
 inline constexpr double kQuasiStaticInertialNumber = 1e-3;
 
 struct StageHooks {
-  std::function<void(const SeriesRow&)> record;       ///< each recorded row
-  std::function<void(const Progress&)> progress;      ///< after each record
+  std::function<void(const SeriesRow&)> record;        ///< each recorded row
+  std::function<void(const Progress&)> progress;       ///< after each record
   std::function<void(const StageCursor&)> checkpoint;  ///< asked every checkpoint_interval steps
   /// Polled at every record, after the step's record: true = checkpoint now, then throw RunStopped
   /// (e.g. on SIGTERM at a cluster job's time limit).
   std::function<bool()> stop_requested;
   std::function<void(const BondBreak&)> bond_break;  ///< each bond that breaks, with its axial strain
-  std::function<void(const std::string&)> warning;  ///< something the user should know
+  std::function<void(const std::string&)> warning;   ///< something the user should know
   /// Polled at every record: the threads the scene may use now (e.g. more at a sweep's tail).
   std::function<int()> thread_budget;
   /// Particle snapshots during an axial-strain stage, at these strains (ascending).
@@ -195,7 +195,8 @@ void step_with_servo(Simulation<Law, R>& sim, CellServo& servo, const StrainOrig
 
 /// The row of the current state; a non-finite stress is a failure.
 template <class Law, Rotation R>
-SeriesRow checked_row(const Simulation<Law, R>& sim, const Material& material, StageId stage, const StrainOrigin& origin) {
+SeriesRow checked_row(const Simulation<Law, R>& sim, const Material& material, StageId stage,
+                      const StrainOrigin& origin) {
   SeriesRow row = make_row(sim, material, stage, origin);
   if (!std::isfinite(row.mean_stress)) throw StageFailure(fmt::format("non-finite stress at step {}", row.step));
   return row;
@@ -255,9 +256,10 @@ inline std::string budget_warning(StageId stage, const StopRule& rule, const Ste
   return fmt::format("{}: budget of {} steps reached at {:.6g} Pa before a steady state ({}{}{})", stage_name(stage),
                      rule.max_steps, rule.target_pressure, found.steady_volume ? "" : "void ratio still changing; ",
                      found.steady_contacts ? "" : "contact count still changing; ",
-                     found.coordinated ? ""
-                                       : fmt::format("Zm = {:.3f} not above {:.3g} and still changing",
-                                                     row.mechanical_coordination, rule.minimum_mechanical_coordination));
+                     found.coordinated
+                         ? ""
+                         : fmt::format("Zm = {:.3f} not above {:.3g} and still changing", row.mechanical_coordination,
+                                       rule.minimum_mechanical_coordination));
 }
 
 /// After a step of an axial_strain stage: snapshots, the row (when due), and whether the stage
@@ -362,8 +364,7 @@ void checkpoint_or_stop(const Simulation<Law, R>& sim, StageId stage, const Stag
 /// Returns the steps the stage took.
 template <class Law, Rotation R>
 std::int64_t run_stage(Simulation<Law, R>& sim, CellServo& servo, const Material& material, StageId stage,
-                       const StopRule& rule, const StrainOrigin& origin, const StageHooks& hooks,
-                       StageCursor& cursor) {
+                       const StopRule& rule, const StrainOrigin& origin, const StageHooks& hooks, StageCursor& cursor) {
   using namespace stage_detail;
   while (true) {
     step_with_servo(sim, servo, origin, hooks);

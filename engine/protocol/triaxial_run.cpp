@@ -57,8 +57,8 @@ HertzMindlin law_of(const CaseDescription& d, double friction, const HertzMindli
   return HertzMindlin{HertzMindlin::Params::from(d.material, friction, d.damping_beta())};
 }
 BondedHertzMindlin law_of(const CaseDescription& d, double friction, const BondedHertzMindlin*) {
-  return BondedHertzMindlin{
-      BondedHertzMindlin::Params::from(d.material, friction, d.damping_beta(), d.bond_strength, d.bonded_sliding_limit)};
+  return BondedHertzMindlin{BondedHertzMindlin::Params::from(d.material, friction, d.damping_beta(), d.bond_strength,
+                                                             d.bonded_sliding_limit)};
 }
 
 /// Everything the stages of one run share.
@@ -308,8 +308,7 @@ Scene open_scene(Run& run, const SimulationConfig& config) {
     if (reader.get_value<RunProgress>("progress").bonded_scene) {
       auto state = load<BondedHertzMindlin::History>(reader, run, d.case_canonical_text(), options.checkpoint_path);
       return make_scene<BondedHertzMindlin>(
-          rotates_at(run), state, law_of(d, d.shear_friction, static_cast<const BondedHertzMindlin*>(nullptr)),
-          config);
+          rotates_at(run), state, law_of(d, d.shear_friction, static_cast<const BondedHertzMindlin*>(nullptr)), config);
     }
     auto state = load<HertzMindlin::History>(reader, run, d.case_canonical_text(), options.checkpoint_path);
     return make_scene<HertzMindlin>(rotates_at(run), state,
@@ -443,9 +442,7 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
   }
   // A preparation-only run stops at the first row after the prepared sample, while the scene is
   // not yet bonded.
-  const auto stop_here = [&](bool prepared) {
-    return prepared && options.stop_after_preparation && is_hertz(scene);
-  };
+  const auto stop_here = [&](bool prepared) { return prepared && options.stop_after_preparation && is_hertz(scene); };
   bool prepared = false;
   for (const StagePlan& row : plan_stages(d)) {
     const bool done = static_cast<int>(row.stage) < run.progress.stage;

@@ -49,8 +49,8 @@ std::optional<OptionReader> read_command_line(const Arguments& args, const Comma
   const std::size_t count = options->positionals().size();
   if (count < line.min_positionals || count > line.max_positionals)
     throw UsageError(!line.wrong_positionals.empty() ? line.wrong_positionals
-                     : count > 0                     ? fmt::format("unexpected argument '{}'", options->positionals().back())
-                                                     : std::string("missing arguments"),
+                     : count > 0 ? fmt::format("unexpected argument '{}'", options->positionals().back())
+                                 : std::string("missing arguments"),
                      line.usage);
   return options;
 }

@@ -1,8 +1,8 @@
 #pragma once
 // A small option reader for the subcommands: `--name value`, `--flag`, positionals.
+#include <cstddef>
 #include <filesystem>
 #include <map>
-#include <cstddef>
 #include <optional>
 #include <set>
 #include <string>

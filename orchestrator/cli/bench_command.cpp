@@ -11,8 +11,8 @@
 
 #include <fmt/format.h>
 
-#include "engine/contact/hertz_mindlin.h"
 #include "engine/contact/bonded_hertz_mindlin.h"
+#include "engine/contact/hertz_mindlin.h"
 #include "engine/dynamics/simulation.h"
 #include "engine/io/packing_io.h"
 #include "engine/observables/observables.h"
@@ -24,12 +24,13 @@ namespace triax::cli {
 namespace {
 
 std::filesystem::path default_scene() {
-  for (const std::filesystem::path& candidate :
-       {std::filesystem::path("bench/jammed-5206.csv"), std::filesystem::path(TRIAX_SOURCE_DIR) / "bench/jammed-5206.csv"})
+  for (const std::filesystem::path& candidate : {std::filesystem::path("bench/jammed-5206.csv"),
+                                                 std::filesystem::path(TRIAX_SOURCE_DIR) / "bench/jammed-5206.csv"})
     if (std::filesystem::exists(candidate)) return candidate;
-  throw UsageError(fmt::format("no --scene given and the reference scene bench/jammed-5206.csv is neither in the current "
-                               "folder nor in the source tree ({})",
-                               TRIAX_SOURCE_DIR));
+  throw UsageError(
+      fmt::format("no --scene given and the reference scene bench/jammed-5206.csv is neither in the current "
+                  "folder nor in the source tree ({})",
+                  TRIAX_SOURCE_DIR));
 }
 
 /// K×K×K copies of `packing` side by side in a cell K times larger on every edge: the same
@@ -95,8 +96,8 @@ BenchResult time_steps(Simulation<Law, R>& scene, const Material& material, long
 /// The scene under the peers' loading; with Γ > 0 every touching pair is bonded first; its
 /// spheres rotate with R = Rotation::free.
 template <Rotation R>
-BenchResult time_scene(const Packing& packing, const Material& material, long long steps, int threads,
-                       double time_step, double skin, double candidate_skin, double gamma) {
+BenchResult time_scene(const Packing& packing, const Material& material, long long steps, int threads, double time_step,
+                       double skin, double candidate_skin, double gamma) {
   SimulationConfig config;
   config.time_step = time_step;
   config.skin = skin;
@@ -141,11 +142,12 @@ int bench_command(const Arguments& args) {
   const std::optional<OptionReader> read = read_command_line(args, kBenchLine);
   if (!read) return 0;
   const OptionReader& options = *read;
-  const std::filesystem::path scene_path = options.value("scene") ? std::filesystem::path(*options.value("scene")) : default_scene();
+  const std::filesystem::path scene_path =
+      options.value("scene") ? std::filesystem::path(*options.value("scene")) : default_scene();
   const long long steps = options.integer("steps", 20000);
   const int threads = static_cast<int>(options.integer("threads", std::max(1u, std::thread::hardware_concurrency())));
   const double time_step = options.number("time-step", 0.015);
-  const double gamma = options.number("gamma", 0.0);   // J/m²: bond every touching pair first
+  const double gamma = options.number("gamma", 0.0);  // J/m²: bond every touching pair first
   if (gamma < 0.0) throw UsageError("--gamma must be ≥ 0 J/m²");
   if (steps < 1) throw UsageError("--steps must be at least 1");
   if (threads < 1) throw UsageError("--threads must be at least 1");
@@ -166,7 +168,8 @@ int bench_command(const Arguments& args) {
   const BenchResult one = time_scene(rotation, packing, material, steps, 1, time_step, skin, candidate_skin, gamma);
   fmt::print("threads 1 ns_per_particle_step {:.2f}\n", one.ns_per_particle_step);
   if (threads > 1) {
-    const BenchResult all = time_scene(rotation, packing, material, steps, threads, time_step, skin, candidate_skin, gamma);
+    const BenchResult all =
+        time_scene(rotation, packing, material, steps, threads, time_step, skin, candidate_skin, gamma);
     fmt::print("threads {} ns_per_particle_step {:.2f}\n", threads, all.ns_per_particle_step);
     fmt::print("speed-up {:.2f}\n", one.ns_per_particle_step / all.ns_per_particle_step);
   }
@@ -174,9 +177,10 @@ int bench_command(const Arguments& args) {
              one.end.deviator_stress, one.end.contacts, one.end.coordination, one.rebuilds);
   // One scene lives at a time, so the peak is the largest scene plus what was there before it.
   if (const std::optional<double> peak = peak_resident_bytes(); peak && resident_before)
-    fmt::print("peak resident memory (VmHWM) {:.1f} MiB; {:.1f} MiB before the scene was built: {:.0f} bytes per particle\n",
-               *peak / 1048576.0, *resident_before / 1048576.0,
-               (*peak - *resident_before) / static_cast<double>(packing.size()));
+    fmt::print(
+        "peak resident memory (VmHWM) {:.1f} MiB; {:.1f} MiB before the scene was built: {:.0f} bytes per particle\n",
+        *peak / 1048576.0, *resident_before / 1048576.0,
+        (*peak - *resident_before) / static_cast<double>(packing.size()));
   return 0;
 }
 

@@ -26,10 +26,9 @@ BuildInfo build_info() {
 
 std::string version_text() {
   const BuildInfo info = build_info();
-  return fmt::format(
-      "triax {}\ncommit: {}\nmodel: {}\nbuild type: {}\ncpu target: {}\ninstruction sets: {}\n", info.version,
-      info.commit, info.model_version, info.build_type, info.target,
-      info.instruction_sets.empty() ? "baseline x86-64 only" : info.instruction_sets);
+  return fmt::format("triax {}\ncommit: {}\nmodel: {}\nbuild type: {}\ncpu target: {}\ninstruction sets: {}\n",
+                     info.version, info.commit, info.model_version, info.build_type, info.target,
+                     info.instruction_sets.empty() ? "baseline x86-64 only" : info.instruction_sets);
 }
 
 }  // namespace triax::cli

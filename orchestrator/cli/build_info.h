@@ -5,11 +5,11 @@
 namespace triax::cli {
 
 struct BuildInfo {
-  std::string version;        ///< the project's version (CMake's project(VERSION))
-  std::string commit;         ///< git commit of the sources at build time ("<hash>[-dirty]"), or "unknown"
-  std::string model_version;  ///< kModelVersion: the physics the results belong to
-  std::string build_type;     ///< CMAKE_BUILD_TYPE
-  std::string target;         ///< "native (-march=native)" or "portable (…)": which CPUs it runs on
+  std::string version;           ///< the project's version (CMake's project(VERSION))
+  std::string commit;            ///< git commit of the sources at build time ("<hash>[-dirty]"), or "unknown"
+  std::string model_version;     ///< kModelVersion: the physics the results belong to
+  std::string build_type;        ///< CMAKE_BUILD_TYPE
+  std::string target;            ///< "native (-march=native)" or "portable (…)": which CPUs it runs on
   std::string instruction_sets;  ///< the extensions it needs, space-separated ("" for baseline x86-64)
 };
 

@@ -1,7 +1,7 @@
 // `triax calibrate DB`: the bond strength Γ to simulate a laboratory sample with, from its peak
 // state and the study's stored c'(Γ) (docs/model.md#analysis, docs/analysis.md).
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -76,7 +76,10 @@ const CommandLine kCalibrateLine{
     "  --csv: columns sample,density,sigma3_pa,q_pa (example: studies/example-lab-peaks.csv).\n"
     "  --out: also write the results as CSV (sample,density,sigma3_pa,q_pa,phi_deg,c_prime_pa,gamma_j_m2,\n"
     "         gamma_standard_error_j_m2,form,extrapolated,remark; empty Γ when none was found).\n",
-    {"density", "sigma3", "q", "csv", "study", "out"}, {}, 1, 1,
+    {"density", "sigma3", "q", "csv", "study", "out"},
+    {},
+    1,
+    1,
     "expected a database and either --density/--sigma3/--q or --csv"};
 
 }  // namespace
@@ -86,7 +89,8 @@ int calibrate_command(const Arguments& args) {
   if (!read) return 0;
   const OptionReader& options = *read;
   const bool single = options.value("density") || options.value("sigma3") || options.value("q");
-  if (single == options.value("csv").has_value()) throw UsageError(kCalibrateLine.wrong_positionals, kCalibrateLine.usage);
+  if (single == options.value("csv").has_value())
+    throw UsageError(kCalibrateLine.wrong_positionals, kCalibrateLine.usage);
   const std::filesystem::path db = options.positionals()[0];
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {}", db.string()));
   std::vector<LabPeak> peaks;
@@ -101,23 +105,25 @@ int calibrate_command(const Arguments& args) {
   fmt::print("{:<16} {:<13} {:>10} {:>10} {:>8} {:>11} {:>10} {:>8}  {}\n", "sample", "density", "sigma3_kPa", "q_kPa",
              "phi_deg", "c_prime_kPa", "gamma_J_m2", "+-", "form / remark");
   int failures = 0;
-  std::string table = "sample,density,sigma3_pa,q_pa,phi_deg,c_prime_pa,gamma_j_m2,gamma_standard_error_j_m2,form,"
-                      "extrapolated,remark\n";
+  std::string table =
+      "sample,density,sigma3_pa,q_pa,phi_deg,c_prime_pa,gamma_j_m2,gamma_standard_error_j_m2,form,"
+      "extrapolated,remark\n";
   for (const LabPeak& peak : peaks) {
     try {
       const fitting::CohesionModel model = fitting::read_cohesion_model(store, peak.density, options.value("study"));
       const double c_prime = fitting::cohesion_of_lab_peak(peak.sigma3_pa, peak.q_pa, model.phi_deg);
       const fitting::Calibration calibration = fitting::invert_correlation(model.cohesion, c_prime);
-      table += fmt::format("{},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{},\n", csv_field(peak.name),
-                           csv_field(peak.density), peak.sigma3_pa, peak.q_pa, model.phi_deg, c_prime, calibration.gamma,
-                           std::isfinite(calibration.gamma_standard_error)
-                               ? fmt::format("{:.17g}", calibration.gamma_standard_error)
-                               : "",
-                           to_string(model.cohesion.form), calibration.extrapolated ? 1 : 0);
-      fmt::print("{:<16} {:<13} {:>10.1f} {:>10.1f} {:>8.2f} {:>11.2f} {:>10.3f} {:>8}  {}{}\n", peak.name, peak.density,
-                 peak.sigma3_pa / 1e3, peak.q_pa / 1e3, model.phi_deg, c_prime / 1e3, calibration.gamma,
-                 std::isfinite(calibration.gamma_standard_error) ? fmt::format("{:.3f}", calibration.gamma_standard_error)
-                                                                 : "unknown",
+      table += fmt::format(
+          "{},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{},\n", csv_field(peak.name), csv_field(peak.density),
+          peak.sigma3_pa, peak.q_pa, model.phi_deg, c_prime, calibration.gamma,
+          std::isfinite(calibration.gamma_standard_error) ? fmt::format("{:.17g}", calibration.gamma_standard_error)
+                                                          : "",
+          to_string(model.cohesion.form), calibration.extrapolated ? 1 : 0);
+      fmt::print("{:<16} {:<13} {:>10.1f} {:>10.1f} {:>8.2f} {:>11.2f} {:>10.3f} {:>8}  {}{}\n", peak.name,
+                 peak.density, peak.sigma3_pa / 1e3, peak.q_pa / 1e3, model.phi_deg, c_prime / 1e3, calibration.gamma,
+                 std::isfinite(calibration.gamma_standard_error)
+                     ? fmt::format("{:.3f}", calibration.gamma_standard_error)
+                     : "unknown",
                  to_string(model.cohesion.form), calibration.extrapolated ? ", extrapolated beyond the fitted Γ" : "");
     } catch (const fitting::FitError& e) {
       ++failures;

@@ -67,8 +67,9 @@ std::map<std::string, cluster::JobState> states_of_submissions(const std::filesy
     for (const SubmittedJob& job : cluster::read_jobs(folder)) ids.push_back(job.job_id);
   auto states = cluster::job_states(ids);
   if (!states)
-    throw UsageError("Slurm's controller does not answer (squeue fails), so whether the study's jobs still run "
-                     "cannot be told; try again when it answers");
+    throw UsageError(
+        "Slurm's controller does not answer (squeue fails), so whether the study's jobs still run "
+        "cannot be told; try again when it answers");
   return std::move(*states);
 }
 
@@ -111,10 +112,11 @@ void refuse_while_jobs_run(const std::filesystem::path& cluster_dir, const std::
     if (!listed.empty()) list += fmt::format("\n  submission {} ({})", folder.filename().string(), listed);
   }
   if (list.empty()) return;
-  throw UsageError(fmt::format("{} still has jobs in Slurm's queue:{}\nWait for them to end (triax study status {}) "
-                               "or cancel them (scancel), then {}: the study's cases must not run twice at once, "
-                               "nor its database be written from two machines.",
-                               db.string(), list, db.string(), doing));
+  throw UsageError(
+      fmt::format("{} still has jobs in Slurm's queue:{}\nWait for them to end (triax study status {}) "
+                  "or cancel them (scancel), then {}: the study's cases must not run twice at once, "
+                  "nor its database be written from two machines.",
+                  db.string(), list, db.string(), doing));
 }
 
 /// Nodes of the study to run: cases neither done, nor failed (unless retried), nor held by a live
@@ -154,8 +156,10 @@ std::set<std::string> nodes_to_run(const StageGraph& graph, const std::map<std::
         run.insert(dependency);
       }
     }
-    if (startable) run.insert(node->key);
-    else blocked.push_back(fmt::format("{} ({})", node->label, why));
+    if (startable)
+      run.insert(node->key);
+    else
+      blocked.push_back(fmt::format("{} ({})", node->label, why));
   }
   return run;
 }
@@ -189,13 +193,20 @@ const CommandLine kSubmitLine{
     "  --time T           time limit of each job, Slurm's notation, e.g. 2:00:00 (default: the partition's)\n"
     "  --dry-run          print the plan and the batch scripts; write and submit nothing\n",
     {"tasks", "cpus-per-task", "partition", "time", "db", "results", "checkpoint-interval"},
-    {"slurm", "dry-run", "retry-failed"}, 1, 1, "expected one study file"};
+    {"slurm", "dry-run", "retry-failed"},
+    1,
+    1,
+    "expected one study file"};
 
 const CommandLine kTaskLine{
     "usage: triax study task SUBMISSION_FOLDER --part prepare|cases [--index I] [--threads N]\n"
     "  One job of a cluster submission, as its batch script runs it (docs/cluster.md): the share of\n"
     "  plan.tsv named by --part and --index, on a TBB pool of N threads, into its own shard database.\n",
-    {"part", "index", "threads"}, {}, 1, 1, "expected a submission folder"};
+    {"part", "index", "threads"},
+    {},
+    1,
+    1,
+    "expected a submission folder"};
 
 const CommandLine kMergeLine{
     "usage: triax study merge FILE|DB [--db PATH] [--results DIR] [--fit]\n"
@@ -203,7 +214,11 @@ const CommandLine kMergeLine{
     "  key (docs/cluster.md): running it again changes nothing. Shards of tasks still in Slurm's queue\n"
     "  are left for a later merge. --fit: then run the analysis (`triax fit`) once every case is done,\n"
     "  if the merge brought anything new or the study has no fits yet.\n",
-    {"db", "results"}, {"fit"}, 1, 1, "expected a study file or its database"};
+    {"db", "results"},
+    {"fit"},
+    1,
+    1,
+    "expected a study file or its database"};
 
 }  // namespace
 
@@ -228,8 +243,8 @@ SubmitRequest read_submit_request(const OptionReader& options) {
   request.study_file = options.positionals()[0];
   request.tasks = options.integer("tasks", 0);
   if (request.tasks < 0 || request.tasks > 100000)
-    throw UsageError(fmt::format("--tasks = {}: give 1 to 100000 array tasks (or leave it out: one per case, at most 64)",
-                                 request.tasks));
+    throw UsageError(fmt::format(
+        "--tasks = {}: give 1 to 100000 array tasks (or leave it out: one per case, at most 64)", request.tasks));
   request.cpus_per_task = options.integer("cpus-per-task", 1);
   if (request.cpus_per_task < 1 || request.cpus_per_task > 1024)
     throw UsageError(fmt::format("--cpus-per-task = {}: give 1 to 1024 cores", request.cpus_per_task));
@@ -263,12 +278,14 @@ std::map<std::string, NodeStatus> status_to_plan_from(const SubmitRequest& reque
     for (const NodeRecord& node : store.nodes(study.name)) status[node.key] = node.status;
   } else if (std::filesystem::exists(place.db)) {
     for (const NodeRecord& node : ResultsStore::open_read_only(place.db).nodes(study.name)) {
-      const bool expired = node.status == NodeStatus::running && node.lease_expires && *node.lease_expires <= unix_now();
+      const bool expired =
+          node.status == NodeStatus::running && node.lease_expires && *node.lease_expires <= unix_now();
       status[node.key] = expired ? NodeStatus::pending : node.status;  // as reset_interrupted would
     }
     if (!cluster::submission_folders(place.cluster_dir).empty())
-      fmt::print("(dry run: the shards of earlier submissions are not merged, so their finished nodes count as "
-                 "missing here)\n");
+      fmt::print(
+          "(dry run: the shards of earlier submissions are not merged, so their finished nodes count as "
+          "missing here)\n");
   }
   return status;
 }
@@ -300,7 +317,8 @@ struct PlannedSubmission {
 PlannedSubmission plan_submission(const SubmitRequest& request, const StudyDefinition& study, const StageGraph& graph,
                                   const StudyPlace& place, const std::set<std::string>& to_run) {
   PlannedSubmission planned;
-  for (const std::string& key : to_run) planned.cases_to_run += graph.find(key)->kind == NodeKind::triaxial_case ? 1 : 0;
+  for (const std::string& key : to_run)
+    planned.cases_to_run += graph.find(key)->kind == NodeKind::triaxial_case ? 1 : 0;
   const int tasks = request.tasks > 0
                         ? static_cast<int>(request.tasks)
                         : static_cast<int>(std::min<std::size_t>(std::max<std::size_t>(planned.cases_to_run, 1), 64));
@@ -332,10 +350,11 @@ void print_plan(const PlannedSubmission& planned, const StudyDefinition& study, 
   table.columns = {"share", "nodes", "estimated_core_s"};
   for (std::size_t t = 0; t < plan.preparations.size(); ++t)
     table.rows.push_back({cluster::share_name(cluster::Part::prepare, static_cast<int>(t)),
-                          std::to_string(plan.preparations[t].size()), fmt::format("{:.3g}", plan.preparation_core_seconds[t])});
+                          std::to_string(plan.preparations[t].size()),
+                          fmt::format("{:.3g}", plan.preparation_core_seconds[t])});
   for (std::size_t t = 0; t < plan.cases.size(); ++t)
-    table.rows.push_back({cluster::share_name(cluster::Part::cases, static_cast<int>(t)), std::to_string(plan.cases[t].size()),
-                          fmt::format("{:.3g}", plan.case_core_seconds[t])});
+    table.rows.push_back({cluster::share_name(cluster::Part::cases, static_cast<int>(t)),
+                          std::to_string(plan.cases[t].size()), fmt::format("{:.3g}", plan.case_core_seconds[t])});
   fmt::print("study {}: {} preparations and {} of {} cases to run, as submission {}\n", study.name,
              nodes_to_run - planned.cases_to_run, planned.cases_to_run, case_count, planned.folder.string());
   print_table(table, false);
@@ -343,12 +362,14 @@ void print_plan(const PlannedSubmission& planned, const StudyDefinition& study, 
 
 void print_dry_run(const PlannedSubmission& planned) {
   const SubmissionPlan& plan = planned.plan;
-  if (!plan.preparations.empty()) fmt::print("\n---- prepare.sbatch (sbatch prepare.sbatch)\n{}", planned.scripts.prepare);
+  if (!plan.preparations.empty())
+    fmt::print("\n---- prepare.sbatch (sbatch prepare.sbatch)\n{}", planned.scripts.prepare);
   if (!plan.cases.empty())
     fmt::print("\n---- cases.sbatch (sbatch{} cases.sbatch)\n{}",
                plan.preparations.empty() ? "" : " --dependency=afterok:<prepare> --kill-on-invalid-dep=yes",
                planned.scripts.cases);
-  fmt::print("\n---- merge.sbatch (sbatch --dependency=afterany:<the jobs above> merge.sbatch)\n{}", planned.scripts.merge);
+  fmt::print("\n---- merge.sbatch (sbatch --dependency=afterany:<the jobs above> merge.sbatch)\n{}",
+             planned.scripts.merge);
   fmt::print("\n(dry run: nothing written, nothing submitted)\n");
 }
 
@@ -402,7 +423,8 @@ std::vector<std::string> submit_jobs(const PlannedSubmission& planned) {
     cluster::scancel(submitted);
     throw std::runtime_error(fmt::format(
         "{}\n{}", e.what(),
-        submitted.empty() ? "nothing was submitted" : fmt::format("cancelled the jobs already submitted ({})", fmt::join(submitted, ", "))));
+        submitted.empty() ? "nothing was submitted"
+                          : fmt::format("cancelled the jobs already submitted ({})", fmt::join(submitted, ", "))));
   }
   return submitted;
 }
@@ -468,8 +490,8 @@ int study_task(const Arguments& args) {
   const std::vector<std::vector<std::string>>& shares = part == cluster::Part::prepare ? plan.preparations : plan.cases;
   const long long index = options.integer("index", -1);
   if (index < 0 || index >= static_cast<long long>(shares.size()))
-    throw UsageError(fmt::format("--index = {}: the {} job of this submission has array tasks 0 to {}", index, part_name,
-                                 static_cast<long long>(shares.size()) - 1));
+    throw UsageError(fmt::format("--index = {}: the {} job of this submission has array tasks 0 to {}", index,
+                                 part_name, static_cast<long long>(shares.size()) - 1));
   StudyRunOptions run;
   run.share = shares[static_cast<std::size_t>(index)];
   const std::string share = cluster::share_name(part, static_cast<int>(index));
@@ -500,8 +522,10 @@ int study_task(const Arguments& args) {
     return 1;
   }
   if (report.stopped) {
-    fmt::print(stderr, "{}: stopped by a signal; the cases it was running are checkpointed, and submitting the "
-                       "study again continues them\n", share);
+    fmt::print(stderr,
+               "{}: stopped by a signal; the cases it was running are checkpointed, and submitting the "
+               "study again continues them\n",
+               share);
     return 128 + SIGTERM;
   }
   return report.failed > 0 || report.left > 0 ? 1 : 0;
@@ -528,7 +552,8 @@ int study_merge(const Arguments& args) {
     } catch (const std::runtime_error&) {
     }
   }
-  if (study.empty()) throw UsageError(fmt::format("no readable plan.tsv in the submissions of {}", cluster_dir.string()));
+  if (study.empty())
+    throw UsageError(fmt::format("no readable plan.tsv in the submissions of {}", cluster_dir.string()));
   refuse_while_merging(cluster_dir, db);
   const auto started = std::chrono::steady_clock::now();
   cluster::MergeReport merged;
@@ -548,10 +573,11 @@ int study_merge(const Arguments& args) {
     has_fits = store.query(fmt::format("SELECT 1 FROM fits WHERE study = '{}' LIMIT 1", quoted)).rows.size() == 1;
   }
   print_merge(merged, cluster_dir);
-  fmt::print("study {}: {} of {} cases done, {} failed; this merge brought {} done and {} failed nodes "
-             "({} shards in {:.3f} s)\n",
-             study, done, cases, failed, merged.total.done, merged.total.failed, merged.shards.size(),
-             std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
+  fmt::print(
+      "study {}: {} of {} cases done, {} failed; this merge brought {} done and {} failed nodes "
+      "({} shards in {:.3f} s)\n",
+      study, done, cases, failed, merged.total.done, merged.total.failed, merged.shards.size(),
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
   std::int64_t unreadable = 0;  // finished shards that could not be folded: say so in the exit code
   for (const cluster::ShardOutcome& shard : merged.shards)
     if (!shard.folded && shard.why.find("still running") == std::string::npos) ++unreadable;
@@ -580,7 +606,7 @@ namespace {
 /// "PENDING (Dependency)", "RUNNING", …
 std::string state_text(const cluster::JobState& state) {
   return state.state == "PENDING" && !state.reason.empty() ? fmt::format("{} ({})", state.state, state.reason)
-                                                            : state.state;
+                                                           : state.state;
 }
 
 }  // namespace
@@ -610,13 +636,15 @@ void print_cluster_status(const std::filesystem::path& db) {
     if (found != states.end()) {
       state = state_text(found->second);
     } else if (progress) {
-      state = progress->state == "running" ? "ended without its final report (killed?)" : "ended (" + progress->state + ")";
+      state =
+          progress->state == "running" ? "ended without its final report (killed?)" : "ended (" + progress->state + ")";
     } else if (answered) {
       state = "not known to Slurm any more";
     }
     std::vector<std::string> row{id, share, state, "", "", "", "", "", ""};
     if (progress) {
-      if (progress->started_unix > 0) row[3] = duration_text(std::max(0.0, progress->started_unix - job.submitted_unix));
+      if (progress->started_unix > 0)
+        row[3] = duration_text(std::max(0.0, progress->started_unix - job.submitted_unix));
       row[4] = progress->host;
       row[5] = std::to_string(progress->nodes);
       row[6] = std::to_string(progress->done);
@@ -632,8 +660,8 @@ void print_cluster_status(const std::filesystem::path& db) {
         add_row(job, fmt::format("{}_{}", job.job_id, t), cluster::share_name(part, t));
     } else {
       const auto found = states.find(job.job_id);
-      table.rows.push_back({job.job_id, "merge", found != states.end() ? state_text(found->second) : "ended", "", "", "",
-                            "", "", ""});
+      table.rows.push_back(
+          {job.job_id, "merge", found != states.end() ? state_text(found->second) : "ended", "", "", "", "", "", ""});
     }
   }
   print_table(table, false);

@@ -26,7 +26,8 @@ namespace triax::cli {
 namespace {
 
 constexpr std::string_view usage =
-    "usage: triax contact-curve --radius1 M --radius2 M [material and bond options] PATH [--out FILE] [--plot FILE.png]\n"
+    "usage: triax contact-curve --radius1 M --radius2 M [material and bond options] PATH [--out FILE] [--plot "
+    "FILE.png]\n"
     "  Drives one pair of spheres along a prescribed path through the contact law of the simulation\n"
     "  (Hertz–Mindlin–Thornton, modified JKR bond when bonded; normal along x, tangential motion along y,\n"
     "  time step 1 s) and writes CSV:\n"
@@ -65,9 +66,12 @@ struct CurveRow {
 
 std::string_view state_name(BondState state) {
   switch (state) {
-    case BondState::hertz: return "hertz";
-    case BondState::bonded: return "bonded";
-    case BondState::broken: return "broken";
+    case BondState::hertz:
+      return "hertz";
+    case BondState::bonded:
+      return "bonded";
+    case BondState::broken:
+      return "broken";
   }
   return "?";
 }
@@ -128,9 +132,10 @@ std::vector<PathPoint> read_path(const std::string& file) {
         header_allowed = false;
         continue;
       }
-      throw UsageError(fmt::format("--path {}:{}: expected two finite numbers (overlap_m, tangential_displacement_m), "
-                                   "got '{}'",
-                                   file, line_number, line));
+      throw UsageError(
+          fmt::format("--path {}:{}: expected two finite numbers (overlap_m, tangential_displacement_m), "
+                      "got '{}'",
+                      file, line_number, line));
     }
     header_allowed = false;
     path.push_back({*overlap, *displacement});
@@ -214,8 +219,8 @@ int contact_curve_command(const Arguments& args) {
   Material material;
   material.young_modulus =
       checked_number(options, "young-modulus", material.young_modulus, positive, "> 0 (Young's modulus, Pa)");
-  material.poisson_ratio = checked_number(options, "poisson-ratio", material.poisson_ratio,
-                                          [](double x) { return x > -1.0 && x < 0.5; }, "in (-1, 0.5)");
+  material.poisson_ratio = checked_number(
+      options, "poisson-ratio", material.poisson_ratio, [](double x) { return x > -1.0 && x < 0.5; }, "in (-1, 0.5)");
   const double friction = checked_number(options, "friction", 0.3, non_negative, ">= 0 (Coulomb coefficient)");
   const double bond_strength = checked_number(options, "gamma", 0.0, non_negative, ">= 0 (work of adhesion, J/m²)");
   const bool start_bonded = options.flag("bonded");
@@ -225,8 +230,8 @@ int contact_curve_command(const Arguments& args) {
   // Overlaps beyond these are not a pair of spheres any more: the centres would cross, or one
   // sphere would be pressed past the other's centre.
   const double min_overlap = -(radius1 + radius2), max_overlap = std::min(radius1, radius2);
-  const std::string overlap_range = fmt::format("in [{:g}, {:g}] m (-(radius1 + radius2) to min(radius1, radius2))",
-                                                min_overlap, max_overlap);
+  const std::string overlap_range =
+      fmt::format("in [{:g}, {:g}] m (-(radius1 + radius2) to min(radius1, radius2))", min_overlap, max_overlap);
   const auto in_overlap_range = [&](double x) { return x >= min_overlap && x <= max_overlap; };
 
   std::vector<PathPoint> path;
@@ -249,9 +254,10 @@ int contact_curve_command(const Arguments& args) {
     path = overlap_ramp(from, to, points);
   }
   if (start_bonded && !(path.front().overlap > 0.0))
-    throw UsageError(fmt::format("--bonded: the path must start touching (overlap > 0) to form the bond, "
-                                 "its first overlap is {} m",
-                                 path.front().overlap));
+    throw UsageError(
+        fmt::format("--bonded: the path must start touching (overlap > 0) to form the bond, "
+                    "its first overlap is {} m",
+                    path.front().overlap));
 
   const double damping = CaseDescription{}.damping_beta();  // β of the cases, s (not in the elastic output)
   const BondedHertzMindlin law{BondedHertzMindlin::Params::from(material, friction, damping, bond_strength)};
@@ -262,9 +268,10 @@ int contact_curve_command(const Arguments& args) {
   // Radii or overlaps beyond double precision (1e300 m): an error, never a row of inf or nan.
   for (const CurveRow& row : rows)
     if (!std::isfinite(row.normal_force) || !std::isfinite(row.tangential_force))
-      throw UsageError(fmt::format("the contact force at overlap {} m is not finite (normal {}, tangential {}): the "
-                                   "radii, moduli or overlaps are beyond what double precision represents",
-                                   row.point.overlap, row.normal_force, row.tangential_force));
+      throw UsageError(
+          fmt::format("the contact force at overlap {} m is not finite (normal {}, tangential {}): the "
+                      "radii, moduli or overlaps are beyond what double precision represents",
+                      row.point.overlap, row.normal_force, row.tangential_force));
   const std::optional<std::string> out = options.value("out");
   const std::optional<std::string> png = options.value("plot");
   const std::string csv = csv_text(rows);

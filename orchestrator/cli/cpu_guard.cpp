@@ -19,7 +19,10 @@ struct Checked {
 
 #if defined(__x86_64__) || defined(__i386__)
 // __builtin_cpu_supports takes a string literal: one small function per extension.
-#define TRIAX_CHECKED(feature) {feature, [] { return __builtin_cpu_supports(feature) != 0; }}
+#define TRIAX_CHECKED(feature)                                   \
+  {                                                              \
+    feature, [] { return __builtin_cpu_supports(feature) != 0; } \
+  }
 const Checked kChecked[] = {
     TRIAX_CHECKED("sse3"),        TRIAX_CHECKED("ssse3"),        TRIAX_CHECKED("sse4.1"),
     TRIAX_CHECKED("sse4.2"),      TRIAX_CHECKED("sse4a"),        TRIAX_CHECKED("popcnt"),

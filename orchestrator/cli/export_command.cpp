@@ -65,8 +65,8 @@ Packing packing_of_snapshot(const std::filesystem::path& path, long long row, do
   const hdf5::Context ctx(path.string());
   hdf5::Handle file = ctx.check(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, "cannot open the file");
   if (!hdf5::link_exists(ctx, file.get(), "particles/all/position"))
-    throw UsageError(fmt::format("{} has no particle snapshots (set protocol.snapshot_strains in the case)",
-                                 path.string()));
+    throw UsageError(
+        fmt::format("{} has no particle snapshots (set protocol.snapshot_strains in the case)", path.string()));
   const auto read = [&](const std::string& name) {
     hdf5::Handle dataset = hdf5::open_dataset(ctx, file.get(), name);
     return std::make_pair(hdf5::read_double_values(ctx, dataset.get()), hdf5::dimensions(ctx, dataset.get()));

@@ -20,7 +20,11 @@ const CommandLine kFitLine{
     "  Fits Mohr–Coulomb envelopes, c' with φ fixed, c'(Γ), critical state lines and λ(Γ), e1(Γ)\n"
     "  over the finished cases of each study in DB and stores them in its fits and correlations\n"
     "  tables (replacing earlier ones). Definitions and queries: docs/analysis.md.\n",
-    {"study"}, {"quiet"}, 1, 1, "expected one results database"};
+    {"study"},
+    {"quiet"},
+    1,
+    1,
+    "expected one results database"};
 
 }  // namespace
 
@@ -53,21 +57,24 @@ int fit_command(const Arguments& args) {
     }
     const fitting::StudyAnalysis analysis = fitting::analyse_cases(cases);
     fitting::store_analysis(store, study, analysis);
-    const std::vector<fitting::TradeRow> trade_rows = trade ? fitting::fidelity_trade(trade_cases)
-                                                            : std::vector<fitting::TradeRow>{};
+    const std::vector<fitting::TradeRow> trade_rows =
+        trade ? fitting::fidelity_trade(trade_cases) : std::vector<fitting::TradeRow>{};
     store.replace_fits(study, fitting::kFidelityTrade, fitting::trade_fit_records(trade_rows));
-    fmt::print("study {}: {} finished cases{}\n", study, trade ? trade_cases.size() : cases.size(),
-               trade ? fmt::format(" ({} at paper fidelity fitted; all presets in the fidelity trade)", cases.size())
-                     : "");
+    fmt::print(
+        "study {}: {} finished cases{}\n", study, trade ? trade_cases.size() : cases.size(),
+        trade ? fmt::format(" ({} at paper fidelity fitted; all presets in the fidelity trade)", cases.size()) : "");
     for (const std::string& note : analysis.notes) fmt::print("  note: {}\n", note);
     if (trade) {
-      fmt::print("\nfidelity trade (RMS error against paper fidelity on the same seed; yardstick: seed scatter at "
-                 "paper fidelity; docs/fidelity.md):\n");
+      fmt::print(
+          "\nfidelity trade (RMS error against paper fidelity on the same seed; yardstick: seed scatter at "
+          "paper fidelity; docs/fidelity.md):\n");
       QueryResult table;
-      table.columns = {"preset", "spheres", "core_s_per_test", "quantity", "error_rms", "paper_seed_scatter", "matched"};
+      table.columns = {"preset", "spheres", "core_s_per_test", "quantity", "error_rms", "paper_seed_scatter",
+                       "matched"};
       for (const fitting::TradeRow& row : trade_rows)
-        table.rows.push_back({row.preset, fmt::format("{:.0f}", row.particles), fmt::format("{:.1f}", row.core_seconds_per_case),
-                              row.quantity, fmt::format("{:.4g}", row.error_rms), fmt::format("{:.4g}", row.seed_scatter_rms),
+        table.rows.push_back({row.preset, fmt::format("{:.0f}", row.particles),
+                              fmt::format("{:.1f}", row.core_seconds_per_case), row.quantity,
+                              fmt::format("{:.4g}", row.error_rms), fmt::format("{:.4g}", row.seed_scatter_rms),
                               std::to_string(row.matched)});
       print_table(table, false);
     }
@@ -78,12 +85,13 @@ int fit_command(const Arguments& args) {
     const auto formatted = [](const char* column, const char* format) {
       return fmt::format("CASE WHEN {0} IS NULL THEN '' ELSE printf('{1}', {0}) END", column, format);
     };
-    print_table(store.query(fmt::format("SELECT fit_kind, density, bond_strength AS gamma_j_m2, parameter, {} AS value, "
-                                        "{} AS standard_error, {} AS r_squared, n FROM fits {} "
-                                        "ORDER BY fit_kind, density, bond_strength, parameter",
-                                        formatted("value", "%.6g"), formatted("standard_error", "%.3g"),
-                                        formatted("r_squared", "%.4f"), fits_where)),
-                false);
+    print_table(
+        store.query(fmt::format("SELECT fit_kind, density, bond_strength AS gamma_j_m2, parameter, {} AS value, "
+                                "{} AS standard_error, {} AS r_squared, n FROM fits {} "
+                                "ORDER BY fit_kind, density, bond_strength, parameter",
+                                formatted("value", "%.6g"), formatted("standard_error", "%.3g"),
+                                formatted("r_squared", "%.4f"), fits_where)),
+        false);
     fmt::print("\ncorrelations (chosen = lowest AICc; third = c of the quadratic):\n");
     print_table(store.query(fmt::format(
                     "SELECT kind, density, form, chosen, {} AS a, {} AS b, {} AS third, {} AS k_or_gamma0, "

@@ -21,7 +21,11 @@ namespace {
 const CommandLine kInspectLine{
     "usage: triax inspect PACKING [--json] [--young-modulus PA] [--poisson-ratio NU]\n"
     "  PACKING: a CSV (x,y,z,radius with '# cell Lx Ly Lz') or LAMMPS data file (atom_style sphere)\n",
-    {"young-modulus", "poisson-ratio"}, {"json"}, 1, 1, "expected one packing file"};
+    {"young-modulus", "poisson-ratio"},
+    {"json"},
+    1,
+    1,
+    "expected one packing file"};
 
 }  // namespace
 
@@ -41,13 +45,14 @@ int inspect_command(const Arguments& args) {
   const Observables o = observe(scene, material);
   const auto& s = o.stress;
   // A result that is not a number is an error, never printed as one (nor as invalid JSON).
-  for (const double value : {s(0, 0), s(0, 1), s(0, 2), s(1, 0), s(1, 1), s(1, 2), s(2, 0), s(2, 1), s(2, 2),
-                             o.mean_stress, o.deviator_stress, o.void_ratio, o.coordination, o.mechanical_coordination,
-                             o.unbalanced_force_ratio})
+  for (const double value :
+       {s(0, 0), s(0, 1), s(0, 2), s(1, 0), s(1, 1), s(1, 2), s(2, 0), s(2, 1), s(2, 2), o.mean_stress,
+        o.deviator_stress, o.void_ratio, o.coordination, o.mechanical_coordination, o.unbalanced_force_ratio})
     if (!std::isfinite(value))
-      throw std::runtime_error(fmt::format("{}: the static state is not finite (a stress of {}): overlaps or radii "
-                                           "beyond the range of double precision",
-                                           options.positionals()[0], value));
+      throw std::runtime_error(
+          fmt::format("{}: the static state is not finite (a stress of {}): overlaps or radii "
+                      "beyond the range of double precision",
+                      options.positionals()[0], value));
   if (options.flag("json")) {
     json::Writer out;
     out.begin_object()

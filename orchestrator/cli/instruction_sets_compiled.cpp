@@ -98,7 +98,8 @@ const char* const kCompiledInstructionSets[] = {
     nullptr,
 };
 
-const std::size_t kCompiledInstructionSetCount = sizeof(kCompiledInstructionSets) / sizeof(kCompiledInstructionSets[0]) - 1;
+const std::size_t kCompiledInstructionSetCount =
+    sizeof(kCompiledInstructionSets) / sizeof(kCompiledInstructionSets[0]) - 1;
 const char* const kCompiledTarget = TRIAX_COMPILED_TARGET;
 
 }  // namespace triax::cli

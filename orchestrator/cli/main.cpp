@@ -14,8 +14,9 @@ namespace {
 
 /// Every command of the table, "study" with each of its commands, as `triax --help` lists them.
 void print_help(std::FILE* to) {
-  fmt::print(to, "triax — DEM triaxial tests of cemented granular materials\n\n"
-                 "usage: triax COMMAND [ARGS]\n       triax --version | --help\n\ncommands:\n");
+  fmt::print(to,
+             "triax — DEM triaxial tests of cemented granular materials\n\n"
+             "usage: triax COMMAND [ARGS]\n       triax --version | --help\n\ncommands:\n");
   for (const auto& c : triax::cli::commands()) {
     if (c.name != "study") {
       fmt::print(to, "  {:<16} {}\n", c.name, c.summary);
@@ -32,8 +33,10 @@ int run_command(const triax::cli::Command& c, const std::string& name, const tri
     return c.run(args);
   } catch (const triax::cli::UsageError& e) {
     fmt::print(stderr, "triax {}: {}\n", name, e.what());
-    if (!e.usage().empty()) fmt::print(stderr, "\n{}", e.usage());
-    else fmt::print(stderr, "(`triax {} --help` describes the command)\n", name);
+    if (!e.usage().empty())
+      fmt::print(stderr, "\n{}", e.usage());
+    else
+      fmt::print(stderr, "(`triax {} --help` describes the command)\n", name);
     return 2;
   } catch (const triax::CaseFileError& e) {  // its message names the file, key, value and range
     fmt::print(stderr, "{}\n", e.what());

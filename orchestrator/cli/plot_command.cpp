@@ -9,8 +9,8 @@
 
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
-#include "orchestrator/store/results_store.h"
 #include "orchestrator/cli/plotting_scripts.h"
+#include "orchestrator/store/results_store.h"
 
 namespace triax::cli {
 namespace {
@@ -35,7 +35,8 @@ std::vector<std::string> draw_figures(const OptionReader& options, const std::fi
   arguments.insert(arguments.end(), shared.begin(), shared.end());
   if (options.value("sigma-c")) {
     const double sigma_c_kpa = options.number("sigma-c", 0.0);
-    if (!(sigma_c_kpa > 0.0)) throw UsageError(fmt::format("--sigma-c = {}: must be > 0 (kPa)", *options.value("sigma-c")));
+    if (!(sigma_c_kpa > 0.0))
+      throw UsageError(fmt::format("--sigma-c = {}: must be > 0 (kPa)", *options.value("sigma-c")));
     arguments.insert(arguments.end(), {"--sigma-c", fmt::format("{:.17g}", sigma_c_kpa * 1e3)});
   }
   if (options.value("gamma")) {
@@ -77,32 +78,41 @@ int plot_command(const Arguments& args) {
                   "  laboratory points, critical state lines, λ(Γ) and e1(Γ), the contact law. Run `triax fit DB`\n"
                   "  first for the fitted lines. DIR/figures.json lists them with captions.\n{}",
                   kFigureOptions),
-      kFigureValueOptions, {}, 1, 1, "expected one results database"};
+      kFigureValueOptions,
+      {},
+      1,
+      1,
+      "expected one results database"};
   const std::optional<OptionReader> read = read_command_line(args, line);
   if (!read) return 0;
   const OptionReader& options = *read;
   const std::filesystem::path db = existing_database(options);
-  const std::filesystem::path folder = options.value("out") ? std::filesystem::path(*options.value("out"))
-                                                            : beside(db, "-figures");
+  const std::filesystem::path folder =
+      options.value("out") ? std::filesystem::path(*options.value("out")) : beside(db, "-figures");
   (void)draw_figures(options, db, folder);
   return 0;
 }
 
 int report_command(const Arguments& args) {
   static const CommandLine line{
-      fmt::format("usage: triax report DB [--out FILE.html] [--study NAME] [--sigma-c KPA] [--gamma J_M2] [--lab FILE.csv]\n"
-                  "  Writes one self-contained HTML file (default: DB's name + '-report.html' beside it): the figures\n"
-                  "  of `triax plot` embedded, the tables of fits and correlations, the laboratory calibration, and\n"
-                  "  every case's parameters, results and provenance. The figures are also kept as PNG and SVG in\n"
-                  "  the report's name + '-figures'.\n{}",
-                  kFigureOptions),
-      kFigureValueOptions, {}, 1, 1, "expected one results database"};
+      fmt::format(
+          "usage: triax report DB [--out FILE.html] [--study NAME] [--sigma-c KPA] [--gamma J_M2] [--lab FILE.csv]\n"
+          "  Writes one self-contained HTML file (default: DB's name + '-report.html' beside it): the figures\n"
+          "  of `triax plot` embedded, the tables of fits and correlations, the laboratory calibration, and\n"
+          "  every case's parameters, results and provenance. The figures are also kept as PNG and SVG in\n"
+          "  the report's name + '-figures'.\n{}",
+          kFigureOptions),
+      kFigureValueOptions,
+      {},
+      1,
+      1,
+      "expected one results database"};
   const std::optional<OptionReader> read = read_command_line(args, line);
   if (!read) return 0;
   const OptionReader& options = *read;
   const std::filesystem::path db = existing_database(options);
-  const std::filesystem::path html = options.value("out") ? std::filesystem::path(*options.value("out"))
-                                                          : beside(db, "-report.html");
+  const std::filesystem::path html =
+      options.value("out") ? std::filesystem::path(*options.value("out")) : beside(db, "-report.html");
   const std::filesystem::path folder = beside(html, "-figures");
   std::vector<std::string> arguments = {db.string(), "--figures", folder.string(), "--out", html.string()};
   const std::vector<std::string> shared = draw_figures(options, db, folder);

@@ -27,9 +27,10 @@ std::filesystem::path plotting_script(std::string_view name) {
 void run_plotting_script(std::string_view name, const std::vector<std::string>& arguments, std::string_view what) {
   const std::string python = "/usr/bin/python3";
   if (!std::filesystem::exists(python))
-    throw UsageError(fmt::format("{} is missing: install python3-matplotlib, python3-h5py and python3-numpy "
-                                 "(scripts/install-deps.sh)",
-                                 python));
+    throw UsageError(
+        fmt::format("{} is missing: install python3-matplotlib, python3-h5py and python3-numpy "
+                    "(scripts/install-deps.sh)",
+                    python));
   std::vector<std::string> argv_strings = {python, plotting_script(name).string()};
   argv_strings.insert(argv_strings.end(), arguments.begin(), arguments.end());
   std::vector<char*> argv;

@@ -1,18 +1,18 @@
 // `triax run CASE.toml [--out DIR]`: one triaxial test end to end, written to one HDF5 file.
+#include <unistd.h>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
 #include <thread>
-#include <unistd.h>
 
 #include <fmt/format.h>
 
-#include "orchestrator/scheduling/case_recording.h"
 #include "engine/protocol/triaxial_run.h"
 #include "orchestrator/cli/arguments.h"
 #include "orchestrator/cli/command.h"
 #include "orchestrator/format/duration_text.h"
+#include "orchestrator/scheduling/case_recording.h"
 #include "orchestrator/study/case_file.h"
 
 namespace triax::cli {
@@ -24,7 +24,11 @@ const CommandLine kRunLine{
     "  The run checkpoints to DIR/<name>.checkpoint (every stage end and every STEPS steps, default\n"
     "  50000); run the same command again after an interruption and it continues where it stopped,\n"
     "  with the same bits. --restart discards an earlier run of the case. Case files: docs/case-file.md.\n",
-    {"out", "threads", "checkpoint-interval"}, {"overwrite", "restart", "quiet"}, 1, 1, "expected one case file"};
+    {"out", "threads", "checkpoint-interval"},
+    {"overwrite", "restart", "quiet"},
+    1,
+    1,
+    "expected one case file"};
 
 }  // namespace
 
@@ -45,8 +49,8 @@ int run_command(const Arguments& args) {
   const bool restart = options.flag("restart") || options.flag("overwrite");
   if (restart) std::filesystem::remove(checkpoint_path);
   if (!restart && !std::filesystem::exists(checkpoint_path) && std::filesystem::exists(h5_path))
-    throw UsageError(fmt::format("{} exists from an earlier finished run; pass --restart to run the case again",
-                                 h5_path.string()));
+    throw UsageError(
+        fmt::format("{} exists from an earlier finished run; pass --restart to run the case again", h5_path.string()));
   bool resuming = false;  // a damaged checkpoint or file: the case starts again (and says why)
   CaseOutput output = open_case_output_to_continue(
       h5_path, checkpoint_path, d, {{"name", name}},
@@ -83,10 +87,12 @@ int run_command(const Arguments& args) {
       const double remaining = (p.final_axial_strain - p.axial_strain) / d.fidelity.shear_strain_rate / d.time_step();
       eta = duration_text(remaining / std::max(rate, 1e-9));
     } else {
-      const double budget = static_cast<double>(std::max<std::int64_t>(0, d.fidelity.first_compression_max_steps - p.stage_steps));
+      const double budget =
+          static_cast<double>(std::max<std::int64_t>(0, d.fidelity.first_compression_max_steps - p.stage_steps));
       eta = "≤ " + duration_text((budget + shear_steps) / std::max(rate, 1e-9));
     }
-    fmt::print(stderr, "{}{:<26} εa {:6.3f}  q {:9.4g} Pa  p {:9.4g} Pa  e {:.4f}  bonds {:6}  {:8.0f} steps/s  ETA {}{}",
+    fmt::print(stderr,
+               "{}{:<26} εa {:6.3f}  q {:9.4g} Pa  p {:9.4g} Pa  e {:.4f}  bonds {:6}  {:8.0f} steps/s  ETA {}{}",
                terminal ? "\r" : "", stage_name(p.stage), r.axial_strain, r.deviator_stress, r.mean_stress,
                r.void_ratio, r.bonds_intact, rate, eta, terminal ? "\033[K" : "\n");
   };
@@ -107,13 +113,15 @@ int run_command(const Arguments& args) {
   fmt::print("  peak q                        {:.6g} kPa at εa = {:.4f}\n", s.peak_deviator_stress / 1e3,
              s.peak_axial_strain);
   if (s.reached_final_strain)
-    fmt::print("  critical state (last 10%)     p' {:.6g} kPa, q {:.6g} kPa, e {:.4f}  (dq/dεa {:.3g} kPa, de/dεa {:.3g})\n",
-               s.critical_mean_stress / 1e3, s.critical_deviator_stress / 1e3, s.critical_void_ratio,
-               s.critical_q_slope / 1e3, s.critical_e_slope);
+    fmt::print(
+        "  critical state (last 10%)     p' {:.6g} kPa, q {:.6g} kPa, e {:.4f}  (dq/dεa {:.3g} kPa, de/dεa {:.3g})\n",
+        s.critical_mean_stress / 1e3, s.critical_deviator_stress / 1e3, s.critical_void_ratio, s.critical_q_slope / 1e3,
+        s.critical_e_slope);
   else
-    fmt::print("  critical state                none: the shear stopped after its peak at εa = {:.4f} "
-               "(fidelity.shear_stop = \"{}\", docs/early-stop.md)\n",
-               s.shear_end_strain, to_string(d.fidelity.shear_stop));
+    fmt::print(
+        "  critical state                none: the shear stopped after its peak at εa = {:.4f} "
+        "(fidelity.shear_stop = \"{}\", docs/early-stop.md)\n",
+        s.shear_end_strain, to_string(d.fidelity.shear_stop));
   fmt::print("  steps {} ({} in the shear), wall time per stage (s):", s.total_steps, s.shear_steps);
   for (std::size_t k = 0; k < s.stage_seconds.size(); ++k) fmt::print(" {}={:.1f}", k + 1, s.stage_seconds[k]);
   fmt::print("\n  output {}\n", h5_path.string());

@@ -25,8 +25,8 @@
 
 #include <fmt/format.h>
 
-#include "engine/contact/hertz_mindlin.h"
 #include "engine/contact/bonded_hertz_mindlin.h"
+#include "engine/contact/hertz_mindlin.h"
 #include "engine/dynamics/simulation.h"
 #include "engine/io/checkpoint_file.h"
 #include "engine/io/checkpoint_state.h"
@@ -47,12 +47,12 @@ struct ScanOptions {
   double bond_strength = 100.0;      ///< Γ, J/m²
   std::uint64_t seed = 1;
   DensityClass density = DensityClass::medium_dense;
-  double prepared_strain = 0.2;      ///< axial strain of the shear the prepared state has behind it
-  double preparation_factor = 0.2;   ///< c of the preparation
-  std::vector<double> factors;       ///< c to scan, ascending; the first is the reference
-  double strain = 0.01;              ///< axial strain of each shear probe
-  double strain_rate = 1e-4;         ///< 1/s
-  double energy_time = 100.0;        ///< length of the oscillation, in Rayleigh times
+  double prepared_strain = 0.2;     ///< axial strain of the shear the prepared state has behind it
+  double preparation_factor = 0.2;  ///< c of the preparation
+  std::vector<double> factors;      ///< c to scan, ascending; the first is the reference
+  double strain = 0.01;             ///< axial strain of each shear probe
+  double strain_rate = 1e-4;        ///< 1/s
+  double energy_time = 100.0;       ///< length of the oscillation, in Rayleigh times
   int threads = 1;
 };
 
@@ -117,9 +117,9 @@ struct ShearProbe {
   std::optional<std::string> blow_up;  ///< the diagnostic, when the run blew up
   std::int64_t steps = 0;
   Watch watch;
-  std::vector<double> axial_stress;    ///< σz at strains k·strain/kStrainPoints, Pa
-  std::vector<double> deviator;        ///< q at the same strains, Pa
-  double lateral_error = 0.0;          ///< largest |σx,y − σc|/σc over the second half
+  std::vector<double> axial_stress;  ///< σz at strains k·strain/kStrainPoints, Pa
+  std::vector<double> deviator;      ///< q at the same strains, Pa
+  double lateral_error = 0.0;        ///< largest |σx,y − σc|/σc over the second half
 };
 
 /// The protocol's shear (docs/model.md#protocol, shear) from `state` with Δt = c·Δt_R.
@@ -132,10 +132,10 @@ ShearProbe shear_probe(const SimulationState<typename Law::History>& state, cons
   config.threads = o.threads;
   Simulation<Law> sim(state, make_law<Law>(d, d.shear_friction, d.damping_beta()), config);
   ServoSettings settings;
-  settings.max_strain_rate = std::max(strain_rate_for_inertial_number(d.fidelity.preparation_inertial_number,
-                                                                      d.confining_pressure, d.material.density,
-                                                                      d.psd.mean_diameter()),
-                                      10.0 * o.strain_rate);
+  settings.max_strain_rate =
+      std::max(strain_rate_for_inertial_number(d.fidelity.preparation_inertial_number, d.confining_pressure,
+                                               d.material.density, d.psd.mean_diameter()),
+               10.0 * o.strain_rate);
   settings.integral_time = kIntegralSteps * config.time_step;
   CellServo servo({AxisControl::stress(d.confining_pressure), AxisControl::stress(d.confining_pressure),
                    AxisControl::strain_rate(o.strain_rate)},
@@ -156,7 +156,8 @@ ShearProbe shear_probe(const SimulationState<typename Law::History>& state, cons
       const Vec3& stress = sim.contact_stress();
       if (strain >= 0.5 * o.strain)
         for (int k = 0; k < 2; ++k)
-          out.lateral_error = std::max(out.lateral_error, std::abs(stress[k] - d.confining_pressure) / d.confining_pressure);
+          out.lateral_error =
+              std::max(out.lateral_error, std::abs(stress[k] - d.confining_pressure) / d.confining_pressure);
       if (strain >= o.strain * next_point / kStrainPoints) {
         out.axial_stress.push_back(stress.z);
         out.deviator.push_back(stress.z - 0.5 * (stress.x + stress.y));
@@ -219,8 +220,8 @@ SimulationState<HertzMindlin::History> frictionless_at_rest(const SimulationStat
 
 struct EnergyProbe {
   std::optional<std::string> blow_up;
-  double worst_error = 0.0;    ///< largest |E(t) − E(0)|, J
-  double most_kinetic = 0.0;   ///< largest kinetic energy of the run, J
+  double worst_error = 0.0;   ///< largest |E(t) − E(0)|, J
+  double most_kinetic = 0.0;  ///< largest kinetic energy of the run, J
   std::int64_t steps = 0;
 };
 
@@ -276,9 +277,10 @@ std::vector<double> parse_factors(const std::string& text) {
 template <class Law>
 int scan(const SimulationState<typename Law::History>& prepared, const CaseDescription& d, const ScanOptions& o) {
   const double reference_factor = o.factors.front();
-  fmt::print("\nshear probe: Δεa = {:g} at {:g} 1/s under the shear servo (σx = σy = σc), damping and friction on;\n"
-             "  drift = largest deviation from c = {:g} at {} equal strain steps\n",
-             o.strain, o.strain_rate, reference_factor, kStrainPoints);
+  fmt::print(
+      "\nshear probe: Δεa = {:g} at {:g} 1/s under the shear servo (σx = σy = σc), damping and friction on;\n"
+      "  drift = largest deviation from c = {:g} at {} equal strain steps\n",
+      o.strain, o.strain_rate, reference_factor, kStrainPoints);
   fmt::print("{:>6} {:>8} {:>9} {:>11} {:>11} {:>10} {:>12} {:>10}  {}\n", "c", "steps", "Δt (s)", "max α/ΣR",
              "max v'Δt/R", "σz drift", "q drift/σc", "σx,y err", "outcome");
   std::vector<ShearProbe> probes;
@@ -304,9 +306,10 @@ int scan(const SimulationState<typename Law::History>& prepared, const CaseDescr
   }
   if (o.energy_time > 0.0) {
     const auto released = frictionless_at_rest(prepared);
-    fmt::print("\nenergy probe: the packing at σc made frictionless and unbonded, released at rest in a fixed cell\n"
-               "  without damping for {:g} Rayleigh times; error = max |E(t) − E(0)| / max kinetic energy\n",
-               o.energy_time);
+    fmt::print(
+        "\nenergy probe: the packing at σc made frictionless and unbonded, released at rest in a fixed cell\n"
+        "  without damping for {:g} Rayleigh times; error = max |E(t) − E(0)| / max kinetic energy\n",
+        o.energy_time);
     fmt::print("{:>6} {:>8} {:>12} {:>12}  {}\n", "c", "steps", "max KE (J)", "energy err", "outcome");
     for (double c : o.factors) {
       const EnergyProbe e = energy_probe(released, d, o, c);
@@ -324,15 +327,15 @@ int scan(const SimulationState<typename Law::History>& prepared, const CaseDescr
 
 int stability_command(const Arguments& args) {
   static const CommandLine line{
-        "usage: triax stability [--particles N] [--sigma PA] [--gamma J/M2] [--factors C1,C2,...] [--strain S]\n"
-        "                       [--rate 1/S] [--energy-time RAYLEIGH_TIMES] [--threads T] [--seed S]\n"
-        "                       [--density loose|medium_dense] [--prepared-strain S] [--preparation-factor C]\n"
-        "  Scans the time-step factor c (Δt = c·Δt_R) on the stiffest scene: N spheres (default 300, medium dense)\n"
-        "  prepared by the protocol to σc (default 10 MPa) with bonds of Γ (default 100 J/m²) and sheared at\n"
-        "  --rate to --prepared-strain (default 0.2, where overlaps are largest). For each c: a shear probe\n"
-        "  (the protocol's physics; blow-up or not, drift of σz and q from the smallest c) and an energy probe\n"
-        "  (the packing frictionless and unbonded, released without damping in a fixed cell; energy error).\n"
-        "  docs/stability.md.\n",
+      "usage: triax stability [--particles N] [--sigma PA] [--gamma J/M2] [--factors C1,C2,...] [--strain S]\n"
+      "                       [--rate 1/S] [--energy-time RAYLEIGH_TIMES] [--threads T] [--seed S]\n"
+      "                       [--density loose|medium_dense] [--prepared-strain S] [--preparation-factor C]\n"
+      "  Scans the time-step factor c (Δt = c·Δt_R) on the stiffest scene: N spheres (default 300, medium dense)\n"
+      "  prepared by the protocol to σc (default 10 MPa) with bonds of Γ (default 100 J/m²) and sheared at\n"
+      "  --rate to --prepared-strain (default 0.2, where overlaps are largest). For each c: a shear probe\n"
+      "  (the protocol's physics; blow-up or not, drift of σz and q from the smallest c) and an energy probe\n"
+      "  (the packing frictionless and unbonded, released without damping in a fixed cell; energy error).\n"
+      "  docs/stability.md.\n",
       {"particles", "sigma", "gamma", "seed", "factors", "strain", "rate", "energy-time", "threads",
        "preparation-factor", "density", "prepared-strain"}};
   const std::optional<OptionReader> read = read_command_line(args, line);
@@ -372,10 +375,11 @@ int stability_command(const Arguments& args) {
   RunOptions run;
   run.threads = o.threads;
   run.checkpoint_path = checkpoint;
-  fmt::print("preparing {} {} spheres to σc = {:g} Pa with Γ = {:g} J/m², sheared to εa = {:g} (protocol, draft "
-             "knobs, c = {:g})...\n",
-             o.particles, to_string(o.density), o.confining_pressure, o.bond_strength, o.prepared_strain,
-             o.preparation_factor);
+  fmt::print(
+      "preparing {} {} spheres to σc = {:g} Pa with Γ = {:g} J/m², sheared to εa = {:g} (protocol, draft "
+      "knobs, c = {:g})...\n",
+      o.particles, to_string(o.density), o.confining_pressure, o.bond_strength, o.prepared_strain,
+      o.preparation_factor);
   std::fflush(stdout);
   std::vector<SeriesRow> rows;
   CaseSummary summary;
@@ -388,10 +392,11 @@ int stability_command(const Arguments& args) {
   const CheckpointReader reader(checkpoint);
   std::filesystem::remove(checkpoint);
   const SeriesRow& last = rows.back();
-  fmt::print("prepared: {} steps, e = {:.4f}, p = {:.4g} Pa, q = {:.4g} Pa, contacts {}, bonds created {} / intact {}, "
-             "Δt_R = {:.4g} s\n",
-             summary.total_steps, last.void_ratio, last.mean_stress, last.deviator_stress, last.contacts,
-             summary.bonds_created, last.bonds_intact, d.material.rayleigh_time(0.5 * d.psd.min_diameter()));
+  fmt::print(
+      "prepared: {} steps, e = {:.4f}, p = {:.4g} Pa, q = {:.4g} Pa, contacts {}, bonds created {} / intact {}, "
+      "Δt_R = {:.4g} s\n",
+      summary.total_steps, last.void_ratio, last.mean_stress, last.deviator_stress, last.contacts,
+      summary.bonds_created, last.bonds_intact, d.material.rayleigh_time(0.5 * d.psd.min_diameter()));
   if (o.bond_strength > 0.0)
     return scan<BondedHertzMindlin>(get_state<BondedHertzMindlin::History>(reader, "scene"), d, o);
   return scan<HertzMindlin>(get_state<HertzMindlin::History>(reader, "scene"), d, o);

@@ -16,9 +16,9 @@
 #include "orchestrator/cli/table.h"
 #include "orchestrator/scheduling/cost_estimate.h"
 #include "orchestrator/scheduling/study_runner.h"
-#include "orchestrator/study/stage_graph.h"
 #include "orchestrator/store/results_store.h"
 #include "orchestrator/study/case_file.h"
+#include "orchestrator/study/stage_graph.h"
 #include "orchestrator/study/study_file.h"
 
 namespace triax::cli {
@@ -34,13 +34,15 @@ std::filesystem::path study_database(const std::string& file_or_db, const Option
 std::function<void(const std::string& line, bool transient)> progress_reporter(std::chrono::seconds log_interval) {
   const bool terminal = isatty(fileno(stderr)) != 0;
   const std::chrono::seconds interval = terminal ? std::chrono::seconds(1) : log_interval;
-  return [terminal, interval, last = std::chrono::steady_clock::now() - std::chrono::hours(1)](
-             const std::string& line, bool transient) mutable {
+  return [terminal, interval, last = std::chrono::steady_clock::now() - std::chrono::hours(1)](const std::string& line,
+                                                                                               bool transient) mutable {
     const auto now = std::chrono::steady_clock::now();
     if (transient && now - last < interval) return;
     if (transient) last = now;
-    if (terminal) fmt::print(stderr, "\r\033[K{}{}", line, transient ? "" : "\n");
-    else fmt::print(stderr, "{}\n", line);
+    if (terminal)
+      fmt::print(stderr, "\r\033[K{}{}", line, transient ? "" : "\n");
+    else
+      fmt::print(stderr, "{}\n", line);
   };
 }
 
@@ -73,29 +75,50 @@ const CommandLine kStudyRunLine{
     "  their checkpoint, failed ones run again only with --retry-failed. A node being run is held\n"
     "  under a lease (default 30 s, renewed while it runs); after a crash its node is taken up again\n"
     "  once the lease has expired. Study files: docs/study-file.md.\n",
-    {"threads", "db", "results", "checkpoint-interval", "lease"}, {"retry-failed"}, 1, 1, "expected one study file"};
+    {"threads", "db", "results", "checkpoint-interval", "lease"},
+    {"retry-failed"},
+    1,
+    1,
+    "expected one study file"};
 
 const CommandLine kStudyStatusLine{
     "usage: triax study status FILE|DB [--db PATH] [--results DIR] [--csv]\n"
     "  A table of the study's nodes: state, attempts, wall time, failure; for a study run on a\n"
     "  cluster, also its latest submission's jobs, their Slurm states and the shards' progress.\n",
-    {"db", "results"}, {"csv"}, 1, 1, "expected a study file or a database"};
+    {"db", "results"},
+    {"csv"},
+    1,
+    1,
+    "expected a study file or a database"};
 
 const CommandLine kStudyEstimateLine{
     "usage: triax study estimate FILE [--threads N] [--db PATH] [--results DIR] [--csv]\n"
     "  Before running: each node's steps and core time, the study's wall time on N threads (nodes\n"
     "  already done in the database cost nothing), and the expected error of its fidelity presets\n"
     "  against paper fidelity (docs/cost-estimate.md).\n",
-    {"threads", "db", "results"}, {"csv"}, 1, 1, "expected one study file"};
+    {"threads", "db", "results"},
+    {"csv"},
+    1,
+    1,
+    "expected one study file"};
 
-const CommandLine kStudyExportLine{"usage: triax study export DB DIR\n  Writes every table of the database as DIR/<table>.csv.\n",
-                                   {}, {}, 2, 2, "expected a database and a folder"};
+const CommandLine kStudyExportLine{
+    "usage: triax study export DB DIR\n  Writes every table of the database as DIR/<table>.csv.\n",
+    {},
+    {},
+    2,
+    2,
+    "expected a database and a folder"};
 
 const CommandLine kQueryLine{
     "usage: triax query DB \"SQL\" [--csv]\n"
     "  Runs one SQL statement on a read-only connection and prints a table (or CSV).\n"
     "  The tables are described in docs/database.md.\n",
-    {}, {"csv"}, 2, 2, "expected a database and one SQL statement"};
+    {},
+    {"csv"},
+    2,
+    2,
+    "expected a database and one SQL statement"};
 
 /// `triax study --help`: the study commands of the table.
 std::string study_usage() {
@@ -146,8 +169,8 @@ int study_run(const Arguments& args) {
                                                     study_database(run.study_path.string(), options), threads);
     fmt::print(stderr, "estimated {} on {} threads for {} nodes to run (between {} and {}; triax study estimate)\n",
                duration_text(estimate.wall_seconds.typical), threads,
-               estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), duration_text(estimate.wall_seconds.low),
-               duration_text(estimate.wall_seconds.high));
+               estimate.nodes.size() - static_cast<std::size_t>(estimate.cached),
+               duration_text(estimate.wall_seconds.low), duration_text(estimate.wall_seconds.high));
   } catch (const std::exception&) {
   }
   const StudyRunReport report = run_study(run);
@@ -155,19 +178,23 @@ int study_run(const Arguments& args) {
   fmt::print("study {}: {} nodes, {} done before, {} completed now, {} failed, {} left\n",
              run.study_path.stem().string(), report.nodes, report.already_done, report.completed, report.failed,
              report.left);
-  fmt::print("wall {:.1f} s on {} threads; preparations {:.1f} core·s, cases {:.1f} core·s; CPU {:.1f} s "
-             "({:.0f}% of the cores' time); busy until the last node started: {:.0f}%\n",
-             report.wall_seconds, report.threads, report.preparation_core_seconds, report.case_core_seconds,
-             report.cpu_seconds, 100.0 * report.cpu_seconds / std::max(1e-9, report.wall_seconds * report.threads),
-             100.0 * report.busy_until_last_start);
+  fmt::print(
+      "wall {:.1f} s on {} threads; preparations {:.1f} core·s, cases {:.1f} core·s; CPU {:.1f} s "
+      "({:.0f}% of the cores' time); busy until the last node started: {:.0f}%\n",
+      report.wall_seconds, report.threads, report.preparation_core_seconds, report.case_core_seconds,
+      report.cpu_seconds, 100.0 * report.cpu_seconds / std::max(1e-9, report.wall_seconds * report.threads),
+      100.0 * report.busy_until_last_start);
   if (!report.stop_reason.empty()) {
-    fmt::print(stderr, "the run stopped: {}\nOnce that is fixed, run the same command again: it continues where this "
-                       "run stopped.\n", report.stop_reason);
+    fmt::print(stderr,
+               "the run stopped: {}\nOnce that is fixed, run the same command again: it continues where this "
+               "run stopped.\n",
+               report.stop_reason);
     return 1;
   }
   if (report.stopped) {
-    fmt::print(stderr, "stopped by a signal: the cases that were running are checkpointed; run the same command "
-                       "again to continue them.\n");
+    fmt::print(stderr,
+               "stopped by a signal: the cases that were running are checkpointed; run the same command "
+               "again to continue them.\n");
     return 128 + SIGINT;
   }
   return report.failed > 0 ? 1 : 0;
@@ -181,7 +208,8 @@ int study_status(const Arguments& args) {
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {} (run the study first)", db.string()));
   const ResultsStore store = ResultsStore::open_read_only(db);
   const QueryResult result = store.query(
-      "SELECT s.study, n.label, n.kind, n.status, n.attempts, CASE WHEN n.wall_seconds IS NULL THEN '' ELSE printf('%.1f', n.wall_seconds) END AS wall_s, n.started_at, "
+      "SELECT s.study, n.label, n.kind, n.status, n.attempts, CASE WHEN n.wall_seconds IS NULL THEN '' ELSE "
+      "printf('%.1f', n.wall_seconds) END AS wall_s, n.started_at, "
       "n.finished_at, n.failure FROM nodes n JOIN study_nodes s ON s.key = n.key "
       "ORDER BY s.study, s.position");
   if (!options.flag("csv")) print_cluster_status(db);
@@ -196,7 +224,8 @@ int study_status(const Arguments& args) {
       "JOIN case_warnings w ON w.key = n.key AND (w.study IS NULL OR w.study = s.study) "
       "ORDER BY s.study, s.position, w.source DESC, w.affects");
   if (warnings.rows.empty()) return 0;
-  fmt::print("\nwarnings ({} rows; refused: not used by the fits; docs/analysis.md, Validity):\n", warnings.rows.size());
+  fmt::print("\nwarnings ({} rows; refused: not used by the fits; docs/analysis.md, Validity):\n",
+             warnings.rows.size());
   print_table(warnings, false);
   return 0;
 }
@@ -206,26 +235,30 @@ namespace {
 /// The measured error of each fidelity preset the study uses, against paper fidelity.
 void print_fidelity_error_bands(const StageGraph& graph) {
   std::set<std::string> presets;
-  for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case)) presets.insert(node->description->fidelity.preset);
+  for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case))
+    presets.insert(node->description->fidelity.preset);
   const FidelityErrorBand* scatter = paper_seed_scatter();
   for (const std::string& preset : presets) {
     if (preset == "paper") {
       if (scatter)
-        fmt::print("fidelity paper: seed-to-seed scatter (RMS) of peak q {:.1f}%, εa at peak {:.3f}, critical e {:.4f}, "
-                   "φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}\n",
-                   100.0 * scatter->peak_q_relative, scatter->peak_strain, scatter->critical_void_ratio,
-                   scatter->phi_deg, scatter->c_prime_kpa, scatter->lambda);
+        fmt::print(
+            "fidelity paper: seed-to-seed scatter (RMS) of peak q {:.1f}%, εa at peak {:.3f}, critical e {:.4f}, "
+            "φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}\n",
+            100.0 * scatter->peak_q_relative, scatter->peak_strain, scatter->critical_void_ratio, scatter->phi_deg,
+            scatter->c_prime_kpa, scatter->lambda);
       continue;
     }
     if (const FidelityErrorBand* band = measured_error_band(preset)) {
-      fmt::print("fidelity {}: expected error against paper fidelity (RMS) of peak q {:.0f}%, εa at peak {:.3f}, "
-                 "critical e {:.4f}, φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}\n",
-                 preset, 100.0 * band->peak_q_relative, band->peak_strain, band->critical_void_ratio, band->phi_deg,
-                 band->c_prime_kpa, band->lambda);
+      fmt::print(
+          "fidelity {}: expected error against paper fidelity (RMS) of peak q {:.0f}%, εa at peak {:.3f}, "
+          "critical e {:.4f}, φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}\n",
+          preset, 100.0 * band->peak_q_relative, band->peak_strain, band->critical_void_ratio, band->phi_deg,
+          band->c_prime_kpa, band->lambda);
     } else {
-      fmt::print("fidelity {}: its error against paper fidelity has not been measured (a preset's knobs overridden "
-                 "by the study count as that preset)\n",
-                 preset);
+      fmt::print(
+          "fidelity {}: its error against paper fidelity has not been measured (a preset's knobs overridden "
+          "by the study count as that preset)\n",
+          preset);
     }
   }
 }
@@ -247,19 +280,19 @@ int study_estimate(const Arguments& args) {
   QueryResult table;
   table.columns = {"node", "kind", "spheres", "steps", "core_s", "range_core_s", "cached"};
   for (const NodeEstimate& node : estimate.nodes)
-    table.rows.push_back({node.label, node.kind == NodeKind::preparation ? "preparation" : "case",
-                          std::to_string(node.particles), fmt::format("{:.3g}", node.steps.typical),
-                          fmt::format("{:.0f}", node.core_seconds.typical),
-                          fmt::format("{:.0f}–{:.0f}", node.core_seconds.low, node.core_seconds.high),
-                          node.cached ? "yes" : ""});
+    table.rows.push_back(
+        {node.label, node.kind == NodeKind::preparation ? "preparation" : "case", std::to_string(node.particles),
+         fmt::format("{:.3g}", node.steps.typical), fmt::format("{:.0f}", node.core_seconds.typical),
+         fmt::format("{:.0f}–{:.0f}", node.core_seconds.low, node.core_seconds.high), node.cached ? "yes" : ""});
   print_table(table, options.flag("csv"));
   if (options.flag("csv")) return 0;
-  fmt::print("\nstudy {}: {} nodes to run ({} cached in {}); on {} threads about {} (between {} and {}),\n"
-             "{:.0f} core·s. Shear steps are exact; the servo-controlled stages stop between a floor and a budget.\n"
-             "Cost model and its check against a measured run: docs/cost-estimate.md.\n",
-             study.name, estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), estimate.cached,
-             db.string(), threads, duration_text(estimate.wall_seconds.typical), duration_text(estimate.wall_seconds.low),
-             duration_text(estimate.wall_seconds.high), estimate.core_seconds.typical);
+  fmt::print(
+      "\nstudy {}: {} nodes to run ({} cached in {}); on {} threads about {} (between {} and {}),\n"
+      "{:.0f} core·s. Shear steps are exact; the servo-controlled stages stop between a floor and a budget.\n"
+      "Cost model and its check against a measured run: docs/cost-estimate.md.\n",
+      study.name, estimate.nodes.size() - static_cast<std::size_t>(estimate.cached), estimate.cached, db.string(),
+      threads, duration_text(estimate.wall_seconds.typical), duration_text(estimate.wall_seconds.low),
+      duration_text(estimate.wall_seconds.high), estimate.core_seconds.typical);
   print_fidelity_error_bands(graph);
   return 0;
 }

@@ -39,13 +39,15 @@ void print_table(const QueryResult& result, bool csv) {
   std::vector<std::size_t> widths(result.columns.size(), 0);
   for (std::size_t c = 0; c < result.columns.size(); ++c) widths[c] = width(result.columns[c]);
   for (const auto& row : result.rows)
-    for (std::size_t c = 0; c < row.size() && c < widths.size(); ++c) widths[c] = std::max(widths[c], std::min<std::size_t>(width(row[c]), 60));
+    for (std::size_t c = 0; c < row.size() && c < widths.size(); ++c)
+      widths[c] = std::max(widths[c], std::min<std::size_t>(width(row[c]), 60));
   const auto line = [&](const std::vector<std::string>& cells) {
     std::string out;
     for (std::size_t c = 0; c < cells.size(); ++c) {
       std::string cell = cells[c];
       if (width(cell) > 60) cell = cell.substr(0, 57) + "...";
-      out += cell + std::string(widths[c] > width(cell) ? widths[c] - width(cell) : 0, ' ') + (c + 1 < cells.size() ? "  " : "");
+      out += cell + std::string(widths[c] > width(cell) ? widths[c] - width(cell) : 0, ' ') +
+             (c + 1 < cells.size() ? "  " : "");
     }
     fmt::print("{}\n", out);
   };

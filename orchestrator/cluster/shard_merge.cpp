@@ -54,7 +54,8 @@ std::filesystem::path copy_shard(const std::filesystem::path& shard, const std::
 std::string settle_copy(const std::filesystem::path& copy) {
   sqlite::Connection connection(copy, sqlite::Connection::Mode::read_write_create, 5.0);
   const std::string check = connection.scalar_text("PRAGMA quick_check").value_or("");
-  if (check != "ok") return fmt::format("its copy fails SQLite's check ({}); merge again once its task has ended", check);
+  if (check != "ok")
+    return fmt::format("its copy fails SQLite's check ({}); merge again once its task has ended", check);
   return {};
 }
 
@@ -69,7 +70,8 @@ MergeReport merge_shards(ResultsStore& study, const std::filesystem::path& clust
       if (entry.path().extension() == ".sqlite") shards.push_back(entry.path());
     // The preparations before the cases that start from them, then by name.
     std::sort(shards.begin(), shards.end(), [](const std::filesystem::path& a, const std::filesystem::path& b) {
-      const bool a_prepares = a.stem().string().rfind("prepare", 0) == 0, b_prepares = b.stem().string().rfind("prepare", 0) == 0;
+      const bool a_prepares = a.stem().string().rfind("prepare", 0) == 0,
+                 b_prepares = b.stem().string().rfind("prepare", 0) == 0;
       return a_prepares != b_prepares ? a_prepares : a < b;
     });
     for (const std::filesystem::path& shard : shards) {

@@ -8,8 +8,8 @@
 
 #include <array>
 #include <cerrno>
-#include <cstring>
 #include <cstdlib>
+#include <cstring>
 #include <sstream>
 #include <stdexcept>
 
@@ -24,8 +24,10 @@ namespace {
 std::vector<std::string> split(const std::string& text, char separator) {
   std::vector<std::string> parts(1);
   for (char c : text) {
-    if (c == separator) parts.emplace_back();
-    else parts.back() += c;
+    if (c == separator)
+      parts.emplace_back();
+    else
+      parts.back() += c;
   }
   return parts;
 }
@@ -127,10 +129,11 @@ std::string missing_slurm_commands() {
   for (const char* program : {"sbatch", "squeue", "scancel"})
     if (!find_on_path(program)) missing.emplace_back(program);
   if (missing.empty()) return {};
-  return fmt::format("Slurm's client commands are not on PATH ({} missing): run this on a cluster's login node, "
-                     "or install them (Debian: apt-get install slurm-client); `--dry-run` prints the job scripts "
-                     "without Slurm, and `triax study run` runs the study on this machine",
-                     joined(missing, ", "));
+  return fmt::format(
+      "Slurm's client commands are not on PATH ({} missing): run this on a cluster's login node, "
+      "or install them (Debian: apt-get install slurm-client); `--dry-run` prints the job scripts "
+      "without Slurm, and `triax study run` runs the study on this machine",
+      joined(missing, ", "));
 }
 
 std::string sbatch(const std::filesystem::path& script, const std::vector<std::string>& options) {
@@ -198,7 +201,8 @@ std::optional<std::map<std::string, JobState>> job_states(const std::vector<std:
                                       fields["ArrayTaskId"].find_first_not_of("0123456789") == std::string::npos
                                   ? fields["ArrayJobId"] + "_" + fields["ArrayTaskId"]
                                   : fields["JobId"];
-      if (!states.count(key)) states[key] = {fields["JobState"], fields["Reason"] == "None" ? "" : fields["Reason"], "scontrol"};
+      if (!states.count(key))
+        states[key] = {fields["JobState"], fields["Reason"] == "None" ? "" : fields["Reason"], "scontrol"};
     }
   }
   return states;

@@ -21,10 +21,12 @@ std::vector<std::string> fields_of(const std::string& line) {
   return fields;
 }
 
-std::string sbatch_header(const std::string& job_name, const std::filesystem::path& log, const SlurmSettings& settings) {
-  std::string text = fmt::format("#SBATCH --job-name={}\n#SBATCH --cpus-per-task={}\n#SBATCH --output={}\n"
-                                 "#SBATCH --chdir={}\n",
-                                 job_name, settings.cpus_per_task, log.string(), settings.working_dir.string());
+std::string sbatch_header(const std::string& job_name, const std::filesystem::path& log,
+                          const SlurmSettings& settings) {
+  std::string text = fmt::format(
+      "#SBATCH --job-name={}\n#SBATCH --cpus-per-task={}\n#SBATCH --output={}\n"
+      "#SBATCH --chdir={}\n",
+      job_name, settings.cpus_per_task, log.string(), settings.working_dir.string());
   if (!settings.partition.empty()) text += fmt::format("#SBATCH --partition={}\n", settings.partition);
   if (!settings.time_limit.empty()) text += fmt::format("#SBATCH --time={}\n", settings.time_limit);
   return text;
@@ -51,7 +53,8 @@ SubmissionPlan plan_shares(const StageGraph& graph, const std::set<std::string>&
   }
   const auto deal = [&](std::vector<std::string> keys, std::vector<std::vector<std::string>>& shares,
                         std::vector<double>& work) {
-    std::stable_sort(keys.begin(), keys.end(), [&](const std::string& a, const std::string& b) { return cost[a] > cost[b]; });
+    std::stable_sort(keys.begin(), keys.end(),
+                     [&](const std::string& a, const std::string& b) { return cost[a] > cost[b]; });
     const auto count = static_cast<std::size_t>(std::max(0, std::min(tasks, static_cast<int>(keys.size()))));
     shares.assign(count, {});
     work.assign(count, 0.0);
@@ -61,7 +64,8 @@ SubmissionPlan plan_shares(const StageGraph& graph, const std::set<std::string>&
       work[least] += cost[key];
     }
     for (std::vector<std::string>& share : shares)
-      std::sort(share.begin(), share.end(), [&](const std::string& a, const std::string& b) { return position[a] < position[b]; });
+      std::sort(share.begin(), share.end(),
+                [&](const std::string& a, const std::string& b) { return position[a] < position[b]; });
   };
   SubmissionPlan plan;
   deal(preparations, plan.preparations, plan.preparation_core_seconds);
@@ -114,12 +118,18 @@ SubmissionPlan read_plan(const std::filesystem::path& path) {
       const std::vector<std::string> f = fields_of(line);
       if (f.size() < 2) throw bad("expected name<TAB>value");
       const std::string& name = f[0];
-      if (name == "study") plan.study = f[1];
-      else if (name == "study_file") plan.study_file = f[1];
-      else if (name == "database") plan.database = f[1];
-      else if (name == "results_dir") plan.results_dir = f[1];
-      else if (name == "threads") plan.threads = std::stoi(f[1]);
-      else if (name == "checkpoint_interval") plan.checkpoint_interval = std::stoll(f[1]);
+      if (name == "study")
+        plan.study = f[1];
+      else if (name == "study_file")
+        plan.study_file = f[1];
+      else if (name == "database")
+        plan.database = f[1];
+      else if (name == "results_dir")
+        plan.results_dir = f[1];
+      else if (name == "threads")
+        plan.threads = std::stoi(f[1]);
+      else if (name == "checkpoint_interval")
+        plan.checkpoint_interval = std::stoll(f[1]);
       else if (name == "prepare_tasks") {
         plan.preparations.assign(static_cast<std::size_t>(std::stoul(f[1])), {});
         plan.preparation_core_seconds.assign(plan.preparations.size(), 0.0);
@@ -144,8 +154,8 @@ SubmissionPlan read_plan(const std::filesystem::path& path) {
     throw bad("number out of range");
   }
   if (plan.study.empty() || plan.study_file.empty() || plan.database.empty() || plan.results_dir.empty())
-    throw std::runtime_error(fmt::format("{}: incomplete plan (study, study_file, database and results_dir are needed)",
-                                         path.string()));
+    throw std::runtime_error(
+        fmt::format("{}: incomplete plan (study, study_file, database and results_dir are needed)", path.string()));
   return plan;
 }
 
@@ -153,15 +163,15 @@ JobScripts job_scripts(const SubmissionPlan& plan, const SlurmSettings& settings
   const std::filesystem::path logs = settings.folder / "logs";
   const std::string triax = shell_quoted(settings.triax.string());
   const std::string folder = shell_quoted(settings.folder.string());
-  const std::string preface = fmt::format(
-      "#!/bin/bash\n# triax study {}, submission {} (docs/cluster.md).\n", plan.study,
-      settings.folder.filename().string());
+  const std::string preface = fmt::format("#!/bin/bash\n# triax study {}, submission {} (docs/cluster.md).\n",
+                                          plan.study, settings.folder.filename().string());
   JobScripts scripts;
-  scripts.prepare = preface + "# Array task i makes preparation share i of plan.tsv on its own TBB pool, into its own shard.\n" +
-                    sbatch_header(fmt::format("triax-{}-prepare", plan.study), logs / "prepare-%A_%a.log", settings) +
-                    fmt::format("#SBATCH --array=0-{}\n", plan.preparations.empty() ? 0 : plan.preparations.size() - 1) +
-                    fmt::format("exec {} study task {} --part prepare --index \"$SLURM_ARRAY_TASK_ID\" --threads {}\n",
-                                triax, folder, settings.cpus_per_task);
+  scripts.prepare =
+      preface + "# Array task i makes preparation share i of plan.tsv on its own TBB pool, into its own shard.\n" +
+      sbatch_header(fmt::format("triax-{}-prepare", plan.study), logs / "prepare-%A_%a.log", settings) +
+      fmt::format("#SBATCH --array=0-{}\n", plan.preparations.empty() ? 0 : plan.preparations.size() - 1) +
+      fmt::format("exec {} study task {} --part prepare --index \"$SLURM_ARRAY_TASK_ID\" --threads {}\n", triax, folder,
+                  settings.cpus_per_task);
   scripts.cases = preface + "# Array task i runs case share i of plan.tsv on its own TBB pool, into its own shard.\n" +
                   sbatch_header(fmt::format("triax-{}-cases", plan.study), logs / "cases-%A_%a.log", settings) +
                   fmt::format("#SBATCH --array=0-{}\n", plan.cases.empty() ? 0 : plan.cases.size() - 1) +

@@ -21,7 +21,8 @@ double median(std::vector<double> values) {
 double row_strain(const CaseEvidence& e) {
   if (e.record_strain > 0.0) return e.record_strain;
   std::vector<double> steps;
-  for (std::size_t k = 1; k < e.curve.size(); ++k) steps.push_back(e.curve[k].axial_strain - e.curve[k - 1].axial_strain);
+  for (std::size_t k = 1; k < e.curve.size(); ++k)
+    steps.push_back(e.curve[k].axial_strain - e.curve[k - 1].axial_strain);
   return steps.empty() ? nan : median(steps);
 }
 
@@ -63,9 +64,10 @@ void judge_critical_state(const CaseEvidence& e, double spike_at, std::vector<Ca
   const bool known_end = std::isfinite(end) && std::isfinite(e.final_axial_strain) && e.final_axial_strain > 0.0;
   if (!std::isfinite(e.critical_q_pa) || (known_end && end < e.final_axial_strain - 1e-12)) {
     out.push_back({"critical_state", "stopped_early", true,
-                   known_end ? fmt::format("the shear ended at εa = {:.3f}, before its final strain {:g}: no end window",
-                                           end, e.final_axial_strain)
-                             : std::string("no critical state recorded (the shear stopped before its final strain)")});
+                   known_end
+                       ? fmt::format("the shear ended at εa = {:.3f}, before its final strain {:g}: no end window", end,
+                                     e.final_axial_strain)
+                       : std::string("no critical state recorded (the shear stopped before its final strain)")});
     return;
   }
   if (std::isfinite(spike_at)) {

@@ -20,9 +20,9 @@ constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 using Cell = std::tuple<std::string, double, double>;  // density, σc (Pa), Γ (J/m²)
 
 struct Derived {
-  std::map<std::string, double> phi_deg;                          ///< by density
-  std::map<std::pair<std::string, double>, double> c_prime_pa;    ///< by (density, Γ)
-  std::map<double, double> lambda;                                ///< pooled, by Γ
+  std::map<std::string, double> phi_deg;                        ///< by density
+  std::map<std::pair<std::string, double>, double> c_prime_pa;  ///< by (density, Γ)
+  std::map<double, double> lambda;                              ///< pooled, by Γ
 };
 
 Derived derive(const std::vector<CaseResult>& cases) {
@@ -31,7 +31,8 @@ Derived derive(const std::vector<CaseResult>& cases) {
   for (const FitRecord& fit : analysis.fits.at(kMohrCoulombFixedPhi)) {
     if (!fit.value) continue;
     if (fit.parameter == "phi_deg" && !fit.bond_strength) out.phi_deg[fit.density] = *fit.value;
-    if (fit.parameter == "c_prime_pa" && fit.bond_strength) out.c_prime_pa[{fit.density, *fit.bond_strength}] = *fit.value;
+    if (fit.parameter == "c_prime_pa" && fit.bond_strength)
+      out.c_prime_pa[{fit.density, *fit.bond_strength}] = *fit.value;
   }
   for (const FitRecord& fit : analysis.fits.at(kCriticalStateLine))
     if (fit.value && fit.parameter == "lambda" && fit.density == "pooled" && fit.bond_strength)
@@ -76,11 +77,19 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
       "(SELECT count(*) FROM nodes x WHERE x.depends_on = n.depends_on AND x.status = 'done') "
       "FROM study_nodes m JOIN nodes n ON n.key = m.key JOIN cases c ON c.key = m.key "
       "JOIN case_summaries s ON s.key = m.key LEFT JOIN nodes p ON p.key = n.depends_on "
-      "WHERE m.study = " + quoted_sql(study) + " ORDER BY m.position");
+      "WHERE m.study = " +
+      quoted_sql(study) + " ORDER BY m.position");
   std::vector<TradeCase> cases;
   for (const auto& r : result.rows) {
     TradeCase c;
-    c.result = {r[0], r[1], number_or_nan(r[2]), number_or_nan(r[3]), number_or_nan(r[4]), number_or_nan(r[5]), number_or_nan(r[6]), number_or_nan(r[7])};
+    c.result = {r[0],
+                r[1],
+                number_or_nan(r[2]),
+                number_or_nan(r[3]),
+                number_or_nan(r[4]),
+                number_or_nan(r[5]),
+                number_or_nan(r[6]),
+                number_or_nan(r[7])};
     c.preset = r[8];
     c.seed = std::strtoll(r[9].c_str(), nullptr, 10);
     c.particles = std::strtoll(r[10].c_str(), nullptr, 10);
@@ -117,7 +126,7 @@ std::vector<TradeRow> fidelity_trade(const std::vector<TradeCase>& cases) {
     }
 
   const std::vector<std::string> quantities = {"peak_q_relative", "peak_axial_strain", "critical_void_ratio",
-                                               "phi_deg", "c_prime_pa", "lambda"};
+                                               "phi_deg",         "c_prime_pa",        "lambda"};
   // The yardstick: seed scatter at paper fidelity.
   std::map<std::string, Rms> scatter;
   if (groups.count("paper")) {
@@ -152,8 +161,9 @@ std::vector<TradeRow> fidelity_trade(const std::vector<TradeCase>& cases) {
 
   std::vector<std::string> presets;
   for (const auto& [preset, seeds] : groups) presets.push_back(preset);
-  std::sort(presets.begin(), presets.end(),
-            [](const std::string& a, const std::string& b) { return preset_rank(a) < preset_rank(b) || (preset_rank(a) == preset_rank(b) && a < b); });
+  std::sort(presets.begin(), presets.end(), [](const std::string& a, const std::string& b) {
+    return preset_rank(a) < preset_rank(b) || (preset_rank(a) == preset_rank(b) && a < b);
+  });
   std::vector<TradeRow> rows;
   for (const std::string& preset : presets) {
     double core = 0.0, particles = 0.0;
@@ -179,7 +189,8 @@ std::vector<TradeRow> fidelity_trade(const std::vector<TradeCase>& cases) {
         for (const auto& [density, v] : mine.phi_deg)
           if (reference->second.phi_deg.count(density)) error["phi_deg"].add(v - reference->second.phi_deg.at(density));
         for (const auto& [key, v] : mine.c_prime_pa)
-          if (reference->second.c_prime_pa.count(key)) error["c_prime_pa"].add(v - reference->second.c_prime_pa.at(key));
+          if (reference->second.c_prime_pa.count(key))
+            error["c_prime_pa"].add(v - reference->second.c_prime_pa.at(key));
         for (const auto& [gamma, v] : mine.lambda)
           if (reference->second.lambda.count(gamma)) error["lambda"].add(v - reference->second.lambda.at(gamma));
       }

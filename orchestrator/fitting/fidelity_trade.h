@@ -15,12 +15,12 @@ namespace triax::fitting {
 /// A finished case with what the trade compares it by.
 struct TradeCase {
   CaseResult result;
-  std::string preset;            ///< fidelity preset name
+  std::string preset;  ///< fidelity preset name
   std::int64_t seed = 0;
   std::int64_t particles = 0;
-  double peak_q_pa = 0.0;        ///< NaN when NULL
+  double peak_q_pa = 0.0;  ///< NaN when NULL
   double peak_axial_strain = 0.0;
-  double core_seconds = 0.0;     ///< its own wall time plus its share of its preparation's, s
+  double core_seconds = 0.0;  ///< its own wall time plus its share of its preparation's, s
 };
 
 std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::string& study);
@@ -30,11 +30,12 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
 struct TradeRow {
   std::string preset;
   std::string quantity;
-  double error_rms = 0.0;          ///< RMS over the matched tests (same density, σc, Γ, seed) of preset − paper; NaN if none
-  std::int64_t matched = 0;        ///< matched values behind error_rms
-  double seed_scatter_rms = 0.0;   ///< RMS over the cells of the sample standard deviation over seeds at paper fidelity; NaN if < 2 seeds
+  double error_rms = 0.0;  ///< RMS over the matched tests (same density, σc, Γ, seed) of preset − paper; NaN if none
+  std::int64_t matched = 0;  ///< matched values behind error_rms
+  double seed_scatter_rms =
+      0.0;  ///< RMS over the cells of the sample standard deviation over seeds at paper fidelity; NaN if < 2 seeds
   double core_seconds_per_case = 0.0;
-  double particles = 0.0;          ///< mean spheres per test of the preset
+  double particles = 0.0;  ///< mean spheres per test of the preset
 };
 
 /// True when `cases` hold paper fidelity and at least one other preset.

@@ -7,8 +7,8 @@
 #include <numbers>
 #include <set>
 
-#include <Eigen/Dense>
 #include <fmt/format.h>
+#include <Eigen/Dense>
 
 namespace triax::fitting {
 namespace {
@@ -19,7 +19,8 @@ constexpr double degrees_per_radian = 180.0 / std::numbers::pi;
 
 void require_finite(std::span<const double> values, const std::string& what) {
   for (const double v : values)
-    if (!std::isfinite(v)) throw FitError(fmt::format("{}: a value is NaN or infinite (a case without a result?)", what));
+    if (!std::isfinite(v))
+      throw FitError(fmt::format("{}: a value is NaN or infinite (a case without a result?)", what));
 }
 
 int distinct_count(std::span<const double> x) {
@@ -65,7 +66,8 @@ LineFit fit_line(std::span<const double> x, std::span<const double> y, const std
   if (x.size() < 2) throw FitError(fmt::format("{}: a line needs at least 2 points, got {}", what, x.size()));
   require_finite(x, what);
   require_finite(y, what);
-  if (distinct_count(x) < 2) throw FitError(fmt::format("{}: all {} points have the same x ({})", what, x.size(), x[0]));
+  if (distinct_count(x) < 2)
+    throw FitError(fmt::format("{}: all {} points have the same x ({})", what, x.size(), x[0]));
   const auto n = static_cast<Eigen::Index>(x.size());
   Eigen::MatrixXd design(n, 2);
   Eigen::VectorXd values(n);
@@ -100,12 +102,13 @@ MohrCoulombFit fit_mohr_coulomb(std::span<const PeakState> peaks) {
   }
   require_finite(sigma3, "Mohr–Coulomb fit");
   if (distinct_count(sigma3) < 2)
-    throw FitError(fmt::format("Mohr–Coulomb fit: needs peaks at 2 or more confining pressures, got {} distinct of {} peaks",
-                               distinct_count(sigma3), peaks.size()));
+    throw FitError(
+        fmt::format("Mohr–Coulomb fit: needs peaks at 2 or more confining pressures, got {} distinct of {} peaks",
+                    distinct_count(sigma3), peaks.size()));
   const LineFit line = fit_line(s, t, "Mohr–Coulomb fit of t on s");
   if (std::abs(line.slope) >= 1.0)
-    throw FitError(fmt::format("Mohr–Coulomb fit: slope sin φ = {:.4g} is not below 1: the peaks do not form an envelope",
-                               line.slope));
+    throw FitError(fmt::format(
+        "Mohr–Coulomb fit: slope sin φ = {:.4g} is not below 1: the peaks do not form an envelope", line.slope));
   // φ = asin(b), c = a / cos φ = a / √(1 − b²); delta method with the covariance of (a, b).
   const double cos_phi = std::sqrt(1.0 - line.slope * line.slope);
   const double dphi_db = 1.0 / cos_phi;
@@ -132,8 +135,7 @@ Average mean_with_standard_error(const std::vector<double>& values) {
   average.n = static_cast<int>(values.size());
   for (const double v : values) average.value += v;
   average.value /= average.n;
-  average.standard_error =
-      average.n > 1 ? std::sqrt(total_sum_of_squares(values) / (average.n - 1) / average.n) : nan;
+  average.standard_error = average.n > 1 ? std::sqrt(total_sum_of_squares(values) / (average.n - 1) / average.n) : nan;
   return average;
 }
 
@@ -170,10 +172,14 @@ Average mean_cohesion_with_fixed_friction(std::span<const PeakState> peaks, doub
 
 const char* to_string(CorrelationForm form) {
   switch (form) {
-    case CorrelationForm::linear: return "linear";
-    case CorrelationForm::quadratic: return "quadratic";
-    case CorrelationForm::power: return "power";
-    case CorrelationForm::exponential_saturation: return "exponential_saturation";
+    case CorrelationForm::linear:
+      return "linear";
+    case CorrelationForm::quadratic:
+      return "quadratic";
+    case CorrelationForm::power:
+      return "power";
+    case CorrelationForm::exponential_saturation:
+      return "exponential_saturation";
   }
   return "?";
 }
@@ -225,8 +231,10 @@ double best_nonlinear_parameter(CorrelationForm form, double low, double high, s
   double x1 = right - golden * (right - left), x2 = left + golden * (right - left);
   double f1 = sse_at(x1), f2 = sse_at(x2);
   for (int iteration = 0; iteration < 100; ++iteration) {
-    if (f1 < f2) right = x2, x2 = x1, f2 = f1, x1 = right - golden * (right - left), f1 = sse_at(x1);
-    else left = x1, x1 = x2, f1 = f2, x2 = left + golden * (right - left), f2 = sse_at(x2);
+    if (f1 < f2)
+      right = x2, x2 = x1, f2 = f1, x1 = right - golden * (right - left), f1 = sse_at(x1);
+    else
+      left = x1, x1 = x2, f1 = f2, x2 = left + golden * (right - left), f2 = sse_at(x2);
   }
   const double refined = (left + right) / 2.0;
   return sse_at(refined) <= best_sse ? std::exp(refined) : std::exp(log_low + best * step);
@@ -237,10 +245,14 @@ double best_nonlinear_parameter(CorrelationForm form, double low, double high, s
 double CorrelationFit::evaluate(double gamma) const {
   const auto& p = coefficients;
   switch (form) {
-    case CorrelationForm::linear: return p[0] + p[1] * gamma;
-    case CorrelationForm::quadratic: return p[0] + p[1] * gamma + p[2] * gamma * gamma;
-    case CorrelationForm::power: return p[0] + p[1] * power_of(gamma, p[2]);
-    case CorrelationForm::exponential_saturation: return p[0] + p[1] * (1.0 - std::exp(-gamma / p[2]));
+    case CorrelationForm::linear:
+      return p[0] + p[1] * gamma;
+    case CorrelationForm::quadratic:
+      return p[0] + p[1] * gamma + p[2] * gamma * gamma;
+    case CorrelationForm::power:
+      return p[0] + p[1] * power_of(gamma, p[2]);
+    case CorrelationForm::exponential_saturation:
+      return p[0] + p[1] * (1.0 - std::exp(-gamma / p[2]));
   }
   return nan;
 }
@@ -248,10 +260,14 @@ double CorrelationFit::evaluate(double gamma) const {
 double CorrelationFit::derivative(double gamma) const {
   const auto& p = coefficients;
   switch (form) {
-    case CorrelationForm::linear: return p[1];
-    case CorrelationForm::quadratic: return p[1] + 2.0 * p[2] * gamma;
-    case CorrelationForm::power: return gamma > 0.0 ? p[1] * p[2] * std::pow(gamma, p[2] - 1.0) : (p[2] == 1.0 ? p[1] : nan);
-    case CorrelationForm::exponential_saturation: return p[1] / p[2] * std::exp(-gamma / p[2]);
+    case CorrelationForm::linear:
+      return p[1];
+    case CorrelationForm::quadratic:
+      return p[1] + 2.0 * p[2] * gamma;
+    case CorrelationForm::power:
+      return gamma > 0.0 ? p[1] * p[2] * std::pow(gamma, p[2] - 1.0) : (p[2] == 1.0 ? p[1] : nan);
+    case CorrelationForm::exponential_saturation:
+      return p[1] / p[2] * std::exp(-gamma / p[2]);
   }
   return nan;
 }
@@ -370,15 +386,18 @@ Calibration invert_correlation(const CorrelationFit& fit, double c_prime_pa) {
   const double at_zero = fit.evaluate(0.0), at_end = fit.evaluate(end);
   const double low_value = std::min(at_zero, at_end), high_value = std::max(at_zero, at_end);
   if (c_prime_pa < low_value || c_prime_pa > high_value)
-    throw FitError(fmt::format("calibration: c' = {:.4g} Pa is outside what the {} c'(Γ) gives on its monotone range "
-                               "Γ = 0 … {:.3g} J/m² ({:.4g} … {:.4g} Pa)",
-                               c_prime_pa, to_string(fit.form), end, low_value, high_value));
+    throw FitError(
+        fmt::format("calibration: c' = {:.4g} Pa is outside what the {} c'(Γ) gives on its monotone range "
+                    "Γ = 0 … {:.3g} J/m² ({:.4g} … {:.4g} Pa)",
+                    c_prime_pa, to_string(fit.form), end, low_value, high_value));
   double left = 0.0, right = end;
   const double sign = at_end >= at_zero ? 1.0 : -1.0;
   for (int iteration = 0; iteration < 200 && right - left > 1e-12 * std::max(1.0, end); ++iteration) {
     const double middle = (left + right) / 2.0;
-    if (sign * (fit.evaluate(middle) - c_prime_pa) < 0.0) left = middle;
-    else right = middle;
+    if (sign * (fit.evaluate(middle) - c_prime_pa) < 0.0)
+      left = middle;
+    else
+      right = middle;
   }
   Calibration calibration;
   calibration.gamma = (left + right) / 2.0;
@@ -395,8 +414,7 @@ Calibration invert_correlation(const CorrelationFit& fit, double c_prime_pa) {
 CriticalStateLine fit_critical_state_line(std::span<const CriticalState> states) {
   std::vector<double> log_p, e;
   for (const CriticalState& state : states) {
-    if (!(state.p_pa > 0.0))
-      throw FitError(fmt::format("critical state line: p' = {} Pa is not positive", state.p_pa));
+    if (!(state.p_pa > 0.0)) throw FitError(fmt::format("critical state line: p' = {} Pa is not positive", state.p_pa));
     log_p.push_back(std::log(state.p_pa / 1e3));  // p' in kPa: e1 is e at 1 kPa
     e.push_back(state.void_ratio);
   }
@@ -417,15 +435,17 @@ PooledLineTest test_pooled_line(const CriticalStateLine& pooled, std::span<const
   int separate_n = 0;
   for (const CriticalStateLine& line : separate) separate_sse += line.sse, separate_n += line.n;
   if (separate_n != pooled.n)
-    throw FitError(fmt::format("pooled line test: the pooled fit has {} points, the separate ones {}", pooled.n, separate_n));
+    throw FitError(
+        fmt::format("pooled line test: the pooled fit has {} points, the separate ones {}", pooled.n, separate_n));
   PooledLineTest test;
   const int groups = static_cast<int>(separate.size());
   test.numerator_dof = 2 * (groups - 1);
   test.denominator_dof = pooled.n - 2 * groups;
   if (groups < 2 || test.denominator_dof < 1)
-    throw FitError(fmt::format("pooled line test: {} points in {} groups leave no degree of freedom "
-                               "(needs more than {} points)",
-                               pooled.n, groups, 2 * groups));
+    throw FitError(
+        fmt::format("pooled line test: {} points in {} groups leave no degree of freedom "
+                    "(needs more than {} points)",
+                    pooled.n, groups, 2 * groups));
   if (!(separate_sse > 0.0)) throw FitError("pooled line test: the separate lines are exact, F is undefined");
   test.f_statistic = ((pooled.sse - separate_sse) / test.numerator_dof) / (separate_sse / test.denominator_dof);
   test.p_value = f_distribution_survival(std::max(0.0, test.f_statistic), test.numerator_dof, test.denominator_dof);

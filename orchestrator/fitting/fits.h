@@ -28,7 +28,7 @@ struct LineFit {
   double slope_standard_error = 0.0;      ///< NaN when n = 2
   double covariance = 0.0;                ///< cov(intercept, slope); NaN when n = 2
   double r_squared = 0.0;
-  double sse = 0.0;                   ///< sum of squared residuals
+  double sse = 0.0;                          ///< sum of squared residuals
   double residual_standard_deviation = 0.0;  ///< √(SSE/(n − 2)); NaN when n = 2
   int n = 0;
 };
@@ -45,11 +45,11 @@ struct PeakState {
 };
 
 struct MohrCoulombFit {
-  double phi_deg = 0.0;                  ///< friction angle φ, degrees
-  double phi_standard_error_deg = 0.0;   ///< degrees; NaN when n = 2
-  double c_pa = 0.0;                     ///< cohesion c, Pa
-  double c_standard_error_pa = 0.0;      ///< Pa; NaN when n = 2
-  double r_squared = 0.0;                ///< of t on s
+  double phi_deg = 0.0;                 ///< friction angle φ, degrees
+  double phi_standard_error_deg = 0.0;  ///< degrees; NaN when n = 2
+  double c_pa = 0.0;                    ///< cohesion c, Pa
+  double c_standard_error_pa = 0.0;     ///< Pa; NaN when n = 2
+  double r_squared = 0.0;               ///< of t on s
   int n = 0;
 };
 
@@ -130,7 +130,7 @@ Calibration invert_correlation(const CorrelationFit& fit, double c_prime_pa);
 // ---- critical state lines ----------------------------------------------------------------------
 
 struct CriticalState {
-  double p_pa = 0.0;       ///< p' at the critical state, Pa
+  double p_pa = 0.0;        ///< p' at the critical state, Pa
   double void_ratio = 0.0;  ///< e
 };
 

@@ -1,8 +1,8 @@
 #include "orchestrator/fitting/study_analysis.h"
 
 #include <cmath>
-#include <functional>
 #include <cstdlib>
+#include <functional>
 #include <limits>
 #include <set>
 
@@ -57,9 +57,10 @@ void add_correlations(StudyAnalysis& analysis, const std::string& kind, const st
                                              correlation_coefficients_json(fits[i], value_unit),
                                              correlation_quality_json(fits[i]), i == 0});
     if (!std::isfinite(fits[0].aicc))
-      analysis.notes.push_back(fmt::format("{} {}: {} points are too few for AICc; kept the simplest form ({}), "
-                                           "which passes exactly through them",
-                                           kind, density, gamma.size(), to_string(fits[0].form)));
+      analysis.notes.push_back(
+          fmt::format("{} {}: {} points are too few for AICc; kept the simplest form ({}), "
+                      "which passes exactly through them",
+                      kind, density, gamma.size(), to_string(fits[0].form)));
   } catch (const FitError& e) {
     analysis.notes.push_back(fmt::format("{} {}: not fitted: {}", kind, density, e.what()));
   }
@@ -173,8 +174,14 @@ std::vector<CaseResult> read_case_results(const ResultsStore& store, const std::
   std::vector<CaseResult> cases;
   std::vector<std::map<std::string, std::string>> parameters;
   for (const auto& row : result.rows) {
-    CaseResult c{row[0], row[1], number_or_nan(row[2]), number_or_nan(row[3]), number_or_nan(row[4]),
-                 number_or_nan(row[5]), number_or_nan(row[6]), number_or_nan(row[7])};
+    CaseResult c{row[0],
+                 row[1],
+                 number_or_nan(row[2]),
+                 number_or_nan(row[3]),
+                 number_or_nan(row[4]),
+                 number_or_nan(row[5]),
+                 number_or_nan(row[6]),
+                 number_or_nan(row[7])};
     c.key = row[8];
     parameters.push_back(canonical_parameters(row[9]));
     const auto& p = parameters.back();
@@ -228,7 +235,8 @@ class GroupAnalysis {
   void run(const std::vector<CaseResult>& cases) {
     std::map<std::string, ByGamma> by_density;
     std::set<double> gammas;
-    for (const CaseResult& c : cases) by_density[c.density][c.bond_strength_j_m2].push_back(c), gammas.insert(c.bond_strength_j_m2);
+    for (const CaseResult& c : cases)
+      by_density[c.density][c.bond_strength_j_m2].push_back(c), gammas.insert(c.bond_strength_j_m2);
     for (const auto& [density, by_gamma] : by_density) {
       const std::vector<MohrCoulombFit> envelopes = mohr_coulomb_envelopes(density, by_gamma);
       if (!envelopes.empty()) cohesion_with_density_phi(density, by_gamma, envelopes);
@@ -284,12 +292,15 @@ class GroupAnalysis {
                                         .end_object()
                                         .text();
         const auto r_squared = exact ? std::nullopt : stored(fit.r_squared);
-        store_fit(kMohrCoulomb, {density, gamma, "phi_deg", fit.phi_deg, stored(fit.phi_standard_error_deg), r_squared, fit.n, details});
-        store_fit(kMohrCoulomb, {density, gamma, "c_pa", fit.c_pa, stored(fit.c_standard_error_pa), r_squared, fit.n, details});
+        store_fit(kMohrCoulomb, {density, gamma, "phi_deg", fit.phi_deg, stored(fit.phi_standard_error_deg), r_squared,
+                                 fit.n, details});
+        store_fit(kMohrCoulomb,
+                  {density, gamma, "c_pa", fit.c_pa, stored(fit.c_standard_error_pa), r_squared, fit.n, details});
         if (exact)
-          note(fmt::format("mohr_coulomb {} {}: only 2 pressures: the line is exact (R² = 1 by construction), stored "
-                           "without standard errors or R²",
-                           density, gamma_text(gamma)));
+          note(
+              fmt::format("mohr_coulomb {} {}: only 2 pressures: the line is exact (R² = 1 by construction), stored "
+                          "without standard errors or R²",
+                          density, gamma_text(gamma)));
       } catch (const FitError& e) {
         note(fmt::format("mohr_coulomb {} {}: not fitted: {}", density, gamma_text(gamma), e.what()));
       }
@@ -301,8 +312,14 @@ class GroupAnalysis {
   void cohesion_with_density_phi(const std::string& density, const ByGamma& by_gamma,
                                  const std::vector<MohrCoulombFit>& envelopes) {
     const Average phi = average_friction_angle(envelopes);
-    store_fit(kMohrCoulombFixedPhi, {density, std::nullopt, "phi_deg", phi.value, stored(phi.standard_error), std::nullopt,
-                               phi.n, json::Writer().begin_object().field("averaged_over", "bond strengths").field("count", phi.n).end_object().text()});
+    store_fit(kMohrCoulombFixedPhi,
+              {density, std::nullopt, "phi_deg", phi.value, stored(phi.standard_error), std::nullopt, phi.n,
+               json::Writer()
+                   .begin_object()
+                   .field("averaged_over", "bond strengths")
+                   .field("count", phi.n)
+                   .end_object()
+                   .text()});
     std::vector<double> gammas, cohesions;
     for (const auto& [gamma, group] : by_gamma) {
       std::vector<PeakState> peaks;
@@ -311,8 +328,9 @@ class GroupAnalysis {
           peaks.push_back({c.peak_sigma1_pa, c.peak_sigma3_pa});
       try {
         const Average cohesion = mean_cohesion_with_fixed_friction(peaks, phi.value);
-        store_fit(kMohrCoulombFixedPhi, {density, gamma, "c_prime_pa", cohesion.value, stored(cohesion.standard_error),
-                                   std::nullopt, cohesion.n, json::Writer().begin_object().field("phi_deg", phi.value).end_object().text()});
+        store_fit(kMohrCoulombFixedPhi,
+                  {density, gamma, "c_prime_pa", cohesion.value, stored(cohesion.standard_error), std::nullopt,
+                   cohesion.n, json::Writer().begin_object().field("phi_deg", phi.value).end_object().text()});
         gammas.push_back(gamma);
         cohesions.push_back(cohesion.value);
       } catch (const FitError& e) {
@@ -334,12 +352,15 @@ class GroupAnalysis {
       if (more_details) more_details(details_json);
       const std::string details = details_json.end_object().text();
       const auto r_squared = exact ? std::nullopt : stored(line.r_squared);
-      store_fit(kCriticalStateLine, {density, gamma, "e1", line.e1, stored(line.e1_standard_error), r_squared, line.n, details});
       store_fit(kCriticalStateLine,
-          {density, gamma, "lambda", line.lambda, stored(line.lambda_standard_error), r_squared, line.n, details});
+                {density, gamma, "e1", line.e1, stored(line.e1_standard_error), r_squared, line.n, details});
+      store_fit(kCriticalStateLine, {density, gamma, "lambda", line.lambda, stored(line.lambda_standard_error),
+                                     r_squared, line.n, details});
       lambda_of_[density].first.push_back(gamma), lambda_of_[density].second.push_back(line.lambda);
       e1_of_[density].first.push_back(gamma), e1_of_[density].second.push_back(line.e1);
-      if (exact) note(fmt::format("critical_state_line {} {}: 2 points only: exact, no standard errors", density, gamma_text(gamma)));
+      if (exact)
+        note(fmt::format("critical_state_line {} {}: 2 points only: exact, no standard errors", density,
+                         gamma_text(gamma)));
       return line;
     } catch (const FitError& e) {
       note(fmt::format("critical_state_line {} {}: not fitted: {}", density, gamma_text(gamma), e.what()));
@@ -371,13 +392,17 @@ class GroupAnalysis {
       ++densities_with_states;
       pooled_states.insert(pooled_states.end(), states.begin(), states.end());
       const auto line = critical_state_line(gamma, density, states, nullptr);
-      if (line) separate.push_back(*line);
-      else every_density_fitted = false;
+      if (line)
+        separate.push_back(*line);
+      else
+        every_density_fitted = false;
     }
     if (densities_with_states < 2) return;  // a pooled line needs two densities with critical states
     std::function<void(json::Writer&)> test_details;
     if (!every_density_fitted) {
-      test_details = [](json::Writer& w) { w.field("one_line_test", "not computed: a density has no line of its own"); };
+      test_details = [](json::Writer& w) {
+        w.field("one_line_test", "not computed: a density has no line of its own");
+      };
     } else {
       try {
         const CriticalStateLine pooled = fit_critical_state_line(pooled_states);
@@ -392,7 +417,9 @@ class GroupAnalysis {
               .end_object();
         };
       } catch (const FitError& e) {
-        test_details = [why = fmt::format("not computed: {}", e.what())](json::Writer& w) { w.field("one_line_test", why); };
+        test_details = [why = fmt::format("not computed: {}", e.what())](json::Writer& w) {
+          w.field("one_line_test", why);
+        };
         note(fmt::format("critical_state_line {}: one-line F-test not computed: {}", gamma_text(gamma), e.what()));
       }
     }
@@ -401,7 +428,8 @@ class GroupAnalysis {
 
   StudyAnalysis& analysis_;
   std::string group_;
-  std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> lambda_of_, e1_of_;  // density → (Γ, value)
+  std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> lambda_of_,
+      e1_of_;  // density → (Γ, value)
 };
 
 }  // namespace
@@ -419,9 +447,10 @@ StudyAnalysis analyse_cases(const std::vector<CaseResult>& cases) {
   if (groups.size() > 1) {
     std::string names;
     for (const auto& [group, members] : groups) names += (names.empty() ? "" : "; ") + group;
-    analysis.notes.push_back(fmt::format("the study varies more than density, Γ and σc: each of {} groups is fitted on "
-                                         "its own, never pooled ({})",
-                                         groups.size(), names));
+    analysis.notes.push_back(
+        fmt::format("the study varies more than density, Γ and σc: each of {} groups is fitted on "
+                    "its own, never pooled ({})",
+                    groups.size(), names));
   }
   for (const auto& [group, members] : groups) GroupAnalysis(analysis, group).run(members);
   return analysis;
@@ -480,9 +509,10 @@ CohesionModel read_cohesion_model(const ResultsStore& store, const std::string& 
       "AND chosen = 1{} ORDER BY study",
       kCohesionOfGamma, quoted_sql(density), study ? " AND study = " + quoted_sql(*study) : std::string()));
   if (found.rows.empty())
-    throw FitError(fmt::format("{} holds no c'(Γ) correlation for density '{}'{} (run `triax fit` first; "
-                               "densities are loose, medium_dense)",
-                               store.path().string(), density, study ? " in study " + *study : std::string()));
+    throw FitError(
+        fmt::format("{} holds no c'(Γ) correlation for density '{}'{} (run `triax fit` first; "
+                    "densities are loose, medium_dense)",
+                    store.path().string(), density, study ? " in study " + *study : std::string()));
   if (found.rows.size() > 1) {
     std::string names;
     for (const auto& row : found.rows) names += (names.empty() ? "" : ", ") + row[0];

@@ -48,7 +48,7 @@ inline constexpr const char* kE1OfGamma = "e1_vs_gamma";
 struct StudyAnalysis {
   std::map<std::string, std::vector<FitRecord>> fits;                  ///< by fit kind (every kind present)
   std::map<std::string, std::vector<CorrelationRecord>> correlations;  ///< by kind (every kind present)
-  std::vector<std::string> notes;  ///< for people: what was skipped or is exact, and why
+  std::vector<std::string> notes;                ///< for people: what was skipped or is exact, and why
   std::vector<CaseWarningRecord> case_warnings;  ///< the verdicts on the cases (case_warnings rows)
 };
 

@@ -37,10 +37,7 @@ class Writer {
   Writer& value(double x);
   Writer& value(bool b);
   template <std::integral Integer>
-    requires(!std::same_as<Integer, bool>)
-  Writer& value(Integer n) {
-    return raw(std::to_string(n));
-  }
+  requires(!std::same_as<Integer, bool>) Writer& value(Integer n) { return raw(std::to_string(n)); }
   Writer& null();
   /// An array of numbers.
   Writer& value(const std::vector<double>& xs);

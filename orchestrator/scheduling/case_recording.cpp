@@ -10,11 +10,22 @@ namespace triax {
 namespace {
 
 const std::vector<SeriesColumn>& series_columns() {
-  static const std::vector<SeriesColumn> columns = {
-      {"axial_strain", ""},    {"volumetric_strain", ""}, {"sigma_x", "Pa"},        {"sigma_y", "Pa"},
-      {"sigma_z", "Pa"},       {"p", "Pa"},               {"q", "Pa"},              {"void_ratio", ""},
-      {"bonds_intact", ""},    {"bonded_contacts", ""},   {"contacts", ""},         {"Z", ""},
-      {"Zm", ""},              {"inertial_number", ""},   {"kinetic_energy", "J"},  {"unbalanced_force_ratio", ""}};
+  static const std::vector<SeriesColumn> columns = {{"axial_strain", ""},
+                                                    {"volumetric_strain", ""},
+                                                    {"sigma_x", "Pa"},
+                                                    {"sigma_y", "Pa"},
+                                                    {"sigma_z", "Pa"},
+                                                    {"p", "Pa"},
+                                                    {"q", "Pa"},
+                                                    {"void_ratio", ""},
+                                                    {"bonds_intact", ""},
+                                                    {"bonded_contacts", ""},
+                                                    {"contacts", ""},
+                                                    {"Z", ""},
+                                                    {"Zm", ""},
+                                                    {"inertial_number", ""},
+                                                    {"kinetic_energy", "J"},
+                                                    {"unbalanced_force_ratio", ""}};
   return columns;
 }
 

@@ -28,7 +28,8 @@ constexpr std::array<FidelityErrorBand, 3> kMeasuredBands{{
     {"fast", 0.644, 0.107, 0.0173, 1.23, 60.5, 0.00675},
     {"draft", 2.06, 0.173, 0.0365, 14.2, 617.0, 0.0142},
 }};
-constexpr std::array<FidelityErrorBand, 1> kPaperSeedScatter{{{"paper", 0.0170, 0.0448, 0.00453, 0.198, 3.73, 0.00108}}};
+constexpr std::array<FidelityErrorBand, 1> kPaperSeedScatter{
+    {{"paper", 0.0170, 0.0448, 0.00453, 0.198, 3.73, 0.00108}}};
 
 }  // namespace
 
@@ -76,7 +77,8 @@ StudyEstimate estimate_study(const StageGraph& graph, const std::set<std::string
     const bool preparation = node.kind == NodeKind::preparation;
     estimate.steps = preparation ? preparation_steps(*node.description) : case_steps(*node.description);
     const bool bonded = !preparation && node.description->bond_strength > 0.0;
-    const double per_step = static_cast<double>(estimate.particles) * particle_step_seconds(*node.description, bonded, cost);
+    const double per_step =
+        static_cast<double>(estimate.particles) * particle_step_seconds(*node.description, bonded, cost);
     estimate.core_seconds = estimate.cached ? StepRange{} : estimate.steps * per_step;
     StepRange path = estimate.core_seconds;
     for (const std::string& dependency : node.depends_on) {
@@ -90,7 +92,8 @@ StudyEstimate estimate_study(const StageGraph& graph, const std::set<std::string
     out.nodes.push_back(estimate);
   }
   const double t = out.threads;
-  out.wall_seconds = {std::max(out.core_seconds.low / t, longest.low), std::max(out.core_seconds.typical / t, longest.typical),
+  out.wall_seconds = {std::max(out.core_seconds.low / t, longest.low),
+                      std::max(out.core_seconds.typical / t, longest.typical),
                       std::max(out.core_seconds.high / t, longest.high)};
   return out;
 }

@@ -5,9 +5,9 @@
 
 #include <atomic>
 #include <cerrno>
-#include <csignal>
 #include <chrono>
 #include <condition_variable>
+#include <csignal>
 #include <map>
 #include <mutex>
 #include <set>
@@ -85,8 +85,12 @@ ResultsStore open_database(const StudyRunOptions& options) {
 struct Shared {
   Shared(const StudyRunOptions& run_options, const StageGraph& stage_graph, const StudyDefinition& definition,
          Paths folders, std::string worker, int cores)
-      : options(run_options), graph(stage_graph), study(definition), paths(std::move(folders)),
-        owner(std::move(worker)), threads(cores) {}
+      : options(run_options),
+        graph(stage_graph),
+        study(definition),
+        paths(std::move(folders)),
+        owner(std::move(worker)),
+        threads(cores) {}
 
   const StudyRunOptions& options;
   const StageGraph& graph;
@@ -101,8 +105,8 @@ struct Shared {
   Clock::time_point started = Clock::now();
   Clock::time_point last_start = Clock::now();
   double busy_core_seconds_at_last_start = 0.0;
-  std::atomic<bool> stop{false};  ///< no new node starts; running ones checkpoint and stop
-  std::string stop_reason;         ///< why the run stopped early (an I/O failure), under report_mutex
+  std::atomic<bool> stop{false};     ///< no new node starts; running ones checkpoint and stop
+  std::string stop_reason;           ///< why the run stopped early (an I/O failure), under report_mutex
   std::set<std::string> waits_said;  ///< leases of others this run has said it waits for, under report_mutex
 
   [[nodiscard]] bool stop_requested() const {
@@ -177,8 +181,7 @@ void run_preparation(Shared& shared, ResultsStore& store, const NodeRecord& node
   remove_debris(run.checkpoint_path);
   if (std::filesystem::exists(run.checkpoint_path)) {
     if (const std::string damage = checkpoint_damage(run.checkpoint_path); !damage.empty()) {
-      shared.say(fmt::format("{}: its checkpoint cannot be continued from ({}); starting it again", node.label,
-                             damage),
+      shared.say(fmt::format("{}: its checkpoint cannot be continued from ({}); starting it again", node.label, damage),
                  false);
       std::filesystem::remove(run.checkpoint_path);
     }
@@ -338,9 +341,9 @@ void work_on(Shared& shared, ResultsStore& store, const NodeRecord& node) {
   try {
     run_node(shared, store, node);
     ++shared.completed;
-    shared.say(fmt::format("done {} ({:.1f} s)", node.label,
-                           std::chrono::duration<double>(Clock::now() - started).count()),
-               false);
+    shared.say(
+        fmt::format("done {} ({:.1f} s)", node.label, std::chrono::duration<double>(Clock::now() - started).count()),
+        false);
   } catch (const LeaseLost& e) {
     shared.say(fmt::format("{}: {}", node.label, e.what()), false);
   } catch (const RunStopped& e) {
@@ -427,12 +430,13 @@ std::set<std::string> register_nodes(Shared& shared, const StudyDefinition& stud
     for (const std::string& key : share) {
       const StageNode* node = graph.find(key);
       if (!node)
-        throw std::runtime_error(fmt::format("the share names node {}, which is not in the graph of study '{}'", key,
-                                             study.name));
+        throw std::runtime_error(
+            fmt::format("the share names node {}, which is not in the graph of study '{}'", key, study.name));
       for (const std::string& dependency : node->depends_on)
         if (!share.count(dependency)) made_elsewhere.insert(dependency);
     }
-    std::erase_if(specs, [&](const NodeSpec& spec) { return !share.count(spec.key) && !made_elsewhere.count(spec.key); });
+    std::erase_if(specs,
+                  [&](const NodeSpec& spec) { return !share.count(spec.key) && !made_elsewhere.count(spec.key); });
   }
   ResultsStore store = open_database(shared.options);
   store.register_study(study.name, shared.options.study_path, study.source_text, specs);
@@ -453,10 +457,11 @@ std::set<std::string> register_nodes(Shared& shared, const StudyDefinition& stud
     missing += fmt::format("\n  {} ({}): no {}", graph.find(key)->label, short_key(key),
                            shared.paths.prepared_sample(key).string());
   if (!missing.empty())
-    throw std::runtime_error(fmt::format("the preparations this share starts from are not there:{}\n"
-                                         "(did the preparations job fail, or were the files removed? submitting the "
-                                         "study again makes the missing ones)",
-                                         missing));
+    throw std::runtime_error(
+        fmt::format("the preparations this share starts from are not there:{}\n"
+                    "(did the preparations job fail, or were the files removed? submitting the "
+                    "study again makes the missing ones)",
+                    missing));
   if (shared.options.retry_failed) store.reset_failed(study.name);
   take_up_abandoned(shared, store);
   store.reset_interrupted();
@@ -581,8 +586,8 @@ void run_workers(Shared& shared, int threads) {
 
 /// The report of a run that ended: the counters, and the nodes' states in the database.
 StudyRunReport final_report(const StudyRunOptions& options, const StudyDefinition& study, const Shared& shared,
-                            const std::set<std::string>& made_elsewhere, Clock::time_point started,
-                            double cpu_before, bool stopped) {
+                            const std::set<std::string>& made_elsewhere, Clock::time_point started, double cpu_before,
+                            bool stopped) {
   StudyRunReport report;
   report.threads = shared.threads;
   report.wall_seconds = std::chrono::duration<double>(Clock::now() - started).count();
@@ -619,7 +624,8 @@ StudyRunReport run_unguarded(const StudyRunOptions& options_in) {
   const StudyDefinition study = read_study_file(options.study_path);  // validates before anything runs
   const StageGraph graph = expand(study);
   if (options.database_path.empty()) options.database_path = options.results_dir / (study.name + ".sqlite");
-  const int threads = options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads =
+      options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 
   Shared shared(options, graph, study, Paths(options.results_dir), owner_name(), threads);
   std::filesystem::create_directories(shared.paths.preparations);
@@ -638,7 +644,7 @@ StudyRunReport run_unguarded(const StudyRunOptions& options_in) {
     run_workers(shared, threads);
   }
   const bool stopped = shared.stop || (options.stop_requested && options.stop_requested() &&
-                                        shared.done_before + shared.completed + shared.failed_now < shared.total);
+                                       shared.done_before + shared.completed + shared.failed_now < shared.total);
   try {
     progress.write(stopped ? "stopped" : "finished");
   } catch (const std::exception& e) {

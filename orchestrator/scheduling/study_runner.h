@@ -20,9 +20,9 @@ struct StudyRunOptions {
   std::filesystem::path study_path;
   std::filesystem::path database_path;  ///< empty: <results_dir>/<study>.sqlite
   std::filesystem::path results_dir = "results";
-  int threads = 0;                      ///< cores to use (0: all)
-  bool retry_failed = false;            ///< failed nodes run again
-  double lease_seconds = 30.0;          ///< a worker renews its lease at a fifth of this, s
+  int threads = 0;                           ///< cores to use (0: all)
+  bool retry_failed = false;                 ///< failed nodes run again
+  double lease_seconds = 30.0;               ///< a worker renews its lease at a fifth of this, s
   std::int64_t checkpoint_interval = 50000;  ///< steps between checkpoints within a stage
   /// Progress lines for people; `interactive` = a terminal (rewrite one line) or a log.
   std::function<void(const std::string& line, bool transient)> report;
@@ -31,9 +31,9 @@ struct StudyRunOptions {
   /// Keys of the only nodes to run; empty: the whole study. The preparations they start from and
   /// that are not in the share must have their prepared samples under results_dir already.
   std::vector<std::string> share;
-  std::optional<Journal> journal;         ///< none: keep the database's own; rollback for a task's shard
-  std::filesystem::path progress_path;    ///< empty: none; else rewritten every 2 s (TaskProgress)
-  std::string task_name;                  ///< written into the progress file, e.g. "cases-002"
+  std::optional<Journal> journal;       ///< none: keep the database's own; rollback for a task's shard
+  std::filesystem::path progress_path;  ///< empty: none; else rewritten every 2 s (TaskProgress)
+  std::string task_name;                ///< written into the progress file, e.g. "cases-002"
   /// How long to look for the prepared samples a share starts from (a network file system may show
   /// a file written on another machine late), s.
   double prepared_sample_wait_seconds = 30.0;
@@ -44,12 +44,12 @@ struct StudyRunOptions {
 };
 
 struct StudyRunReport {
-  std::int64_t nodes = 0;        ///< in the study's graph (preparations + cases)
-  std::int64_t already_done = 0; ///< cache hits: done before this run started
-  std::int64_t completed = 0;    ///< finished by this run
-  std::int64_t failed = 0;       ///< failed during this run or earlier (not retried)
-  std::int64_t left = 0;         ///< neither done nor failed at the end (held by another runner)
-  bool stopped = false;          ///< stop_requested, or an I/O failure, ended the run early
+  std::int64_t nodes = 0;         ///< in the study's graph (preparations + cases)
+  std::int64_t already_done = 0;  ///< cache hits: done before this run started
+  std::int64_t completed = 0;     ///< finished by this run
+  std::int64_t failed = 0;        ///< failed during this run or earlier (not retried)
+  std::int64_t left = 0;          ///< neither done nor failed at the end (held by another runner)
+  bool stopped = false;           ///< stop_requested, or an I/O failure, ended the run early
   /// Why the run stopped early, when it was not asked to: the file or database and the cause (a
   /// full disk, permissions). The nodes it was running are pending again, for the next run.
   std::string stop_reason;

@@ -21,9 +21,7 @@ std::string one_line(std::string text) {
 
 }  // namespace
 
-double unix_now() {
-  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
+double unix_now() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
 
 void write_task_progress(const std::filesystem::path& path, const TaskProgress& progress) {
   const std::filesystem::path temporary = path.string() + fmt::format(".{}.tmp", ::getpid());
@@ -46,8 +44,8 @@ void write_task_progress(const std::filesystem::path& path, const TaskProgress& 
   std::error_code error;
   std::filesystem::rename(temporary, path, error);
   if (error)
-    throw std::runtime_error(fmt::format("{}: cannot move the progress file into place: {}", path.string(),
-                                         error.message()));
+    throw std::runtime_error(
+        fmt::format("{}: cannot move the progress file into place: {}", path.string(), error.message()));
 }
 
 std::optional<TaskProgress> read_task_progress(const std::filesystem::path& path) {

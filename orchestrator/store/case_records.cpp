@@ -96,8 +96,10 @@ void write_value(json::Writer& out, const std::string& value) {
   char* end = nullptr;
   const double number = std::strtod(value.c_str(), &end);
   const bool numeric = !value.empty() && end == value.c_str() + value.size() && std::isfinite(number);
-  if (numeric) out.value(number);
-  else out.value(value);
+  if (numeric)
+    out.value(number);
+  else
+    out.value(value);
 }
 
 }  // namespace

@@ -191,8 +191,7 @@ ResultsStore ResultsStore::open(const std::filesystem::path& path, StoreOptions 
   const std::string current = connection.scalar_text("PRAGMA journal_mode").value_or("");
   const Journal wanted = options.journal.value_or(version == 0 || current == "wal" ? Journal::wal : Journal::rollback);
   const char* mode = wanted == Journal::wal ? "wal" : "delete";
-  const std::string journal_mode =
-      connection.scalar_text(fmt::format("PRAGMA journal_mode = {}", mode)).value_or("");
+  const std::string journal_mode = connection.scalar_text(fmt::format("PRAGMA journal_mode = {}", mode)).value_or("");
   if (journal_mode != mode)
     throw StoreError(path, wanted == Journal::wal
                                ? fmt::format("cannot switch the database to WAL journal mode (it stays in '{}' mode); "
@@ -227,9 +226,10 @@ void ResultsStore::verify() const {
   if (check.rows.empty() || check.rows[0].empty())
     throw StoreError(path(), "damaged: the integrity check gave no answer");
   if (check.rows[0][0] != "ok")
-    throw StoreError(path(), fmt::format("damaged: {}{}", check.rows[0][0],
-                                         check.rows.size() > 1 ? fmt::format(" (and {} more problems)", check.rows.size() - 1)
-                                                               : ""));
+    throw StoreError(
+        path(),
+        fmt::format("damaged: {}{}", check.rows[0][0],
+                    check.rows.size() > 1 ? fmt::format(" (and {} more problems)", check.rows.size() - 1) : ""));
 }
 
 double ResultsStore::now() const {
@@ -572,7 +572,8 @@ void ResultsStore::mark_done_elsewhere(std::string_view key, std::string_view ou
   require_writable(fmt::format("mark node {} as done elsewhere", key));
   Transaction transaction(connection_);
   Statement mark = connection_.prepare(
-      "UPDATE nodes SET status = 'done', output_path = coalesce(?2, output_path) WHERE key = ?1 AND status = 'pending'");
+      "UPDATE nodes SET status = 'done', output_path = coalesce(?2, output_path) WHERE key = ?1 AND status = "
+      "'pending'");
   mark.bind(1, key).bind_text_or_null(2, output_path);
   mark.run();
   transaction.commit();

@@ -205,9 +205,9 @@ class ResultsStore {
   /// here is copied with its case rows, and a failed node that is pending or failed here takes the
   /// shard's failure if the shard's attempt ended after this node's last attempt here ended (or,
   /// unfinished, began). A done node here is never changed; nodes unknown here are added (without
-  /// a dependency this database does not know, and in no study). Folding the same shard again changes nothing. `shard` must not be
-  /// written meanwhile: pass a private copy. Throws StoreError when it is not a results database
-  /// of this schema version.
+  /// a dependency this database does not know, and in no study). Folding the same shard again changes nothing. `shard`
+  /// must not be written meanwhile: pass a private copy. Throws StoreError when it is not a results database of this
+  /// schema version.
   ShardFold fold_shard(const std::filesystem::path& shard);
 
   /// --retry-failed: the failed nodes of `study` become pending again (their failure and

@@ -38,9 +38,10 @@ std::string writability(const std::filesystem::path& path) {
   if (::access(path.c_str(), F_OK) == 0 && ::access(path.c_str(), W_OK) != 0)
     return fmt::format("; the file is not writable ({})", std::strerror(errno));
   if (::access(folder.c_str(), W_OK) != 0)
-    return fmt::format("; its folder {} is not writable ({}): SQLite writes its journal files (-wal, -shm) beside the "
-                       "database, so the folder must be writable too",
-                       folder.string(), std::strerror(errno));
+    return fmt::format(
+        "; its folder {} is not writable ({}): SQLite writes its journal files (-wal, -shm) beside the "
+        "database, so the folder must be writable too",
+        folder.string(), std::strerror(errno));
   return {};
 }
 
@@ -221,9 +222,9 @@ Connection::Connection(const std::filesystem::path& path, Mode mode, double busy
     sqlite3_close_v2(database_);
     database_ = nullptr;
     const int primary = result & 0xff;
-    throw StoreError(path, fmt::format("cannot open the results database: {}{}", message,
-                                       primary == SQLITE_READONLY || primary == SQLITE_CANTOPEN ? writability(path)
-                                                                                                  : ""));
+    throw StoreError(path,
+                     fmt::format("cannot open the results database: {}{}", message,
+                                 primary == SQLITE_READONLY || primary == SQLITE_CANTOPEN ? writability(path) : ""));
   }
   sqlite3_extended_result_codes(database_, 1);
   sqlite3_busy_handler(database_, &BusyWait::retry, busy_wait_.get());

@@ -25,8 +25,8 @@ namespace {
 
 using toml_text::closest;
 using toml_text::edit_distance;
-using toml_text::type_name;
 using toml_text::shown_text;
+using toml_text::type_name;
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
@@ -48,10 +48,6 @@ std::string position_text(std::string_view source_name, const toml::source_regio
   if (where.begin.line == 0) return std::string(source_name);
   return fmt::format("{}:{}:{}", source_name, where.begin.line, where.begin.column);
 }
-
-
-
-
 
 // ---- allowed values -----------------------------------------------------------------------------
 
@@ -385,16 +381,16 @@ void validate_cell_thickness(const CaseDescription& description, Diagnostics& di
     if (smallest_edge >= minimum_height) return;
     const double longest = std::log(compressed_edge / minimum_height);
     diagnostics.error(
-        where,
-        fmt::format("{} = {}{}: too few spheres for this shear: compressed to solid fraction {:g} they make a cubic "
-                    "cell of {:.4g} mm, and the shear to final_axial_strain {:g} shortens it to {:.4g} mm = {:.2f} "
-                    "largest diameters ({:.4g} mm), below {:g}: a column of spheres locks across the cell and q "
-                    "spikes (docs/case-file.md); use particle_count ≥ {}{}",
-                    key, value, origin, kDensestSolidFraction, compressed_edge / kMetrePerMillimetre,
-                    description.fidelity.final_axial_strain, smallest_edge / kMetrePerMillimetre,
-                    smallest_edge / description.psd.max_diameter(), description.psd.max_diameter() / kMetrePerMillimetre,
-                    kLockedColumnHeight, smallest_viable_particle_count(description),
-                    longest > 0.0 ? fmt::format(", or {} ≤ {:.3f}", final_strain_key, longest) : std::string()));
+        where, fmt::format(
+                   "{} = {}{}: too few spheres for this shear: compressed to solid fraction {:g} they make a cubic "
+                   "cell of {:.4g} mm, and the shear to final_axial_strain {:g} shortens it to {:.4g} mm = {:.2f} "
+                   "largest diameters ({:.4g} mm), below {:g}: a column of spheres locks across the cell and q "
+                   "spikes (docs/case-file.md); use particle_count ≥ {}{}",
+                   key, value, origin, kDensestSolidFraction, compressed_edge / kMetrePerMillimetre,
+                   description.fidelity.final_axial_strain, smallest_edge / kMetrePerMillimetre,
+                   smallest_edge / description.psd.max_diameter(), description.psd.max_diameter() / kMetrePerMillimetre,
+                   kLockedColumnHeight, smallest_viable_particle_count(description),
+                   longest > 0.0 ? fmt::format(", or {} ≤ {:.3f}", final_strain_key, longest) : std::string()));
     return;
   }
   const double longest_shear = std::log(compressed_edge / minimum_edge);
@@ -419,12 +415,13 @@ bool validate_memory(const CaseDescription& description, Diagnostics& diagnostic
   const double needed = static_cast<double>(description.fidelity.particle_count) * kBytesPerSphere;
   if (memory <= 0.0 || needed <= memory) return true;
   diagnostics.error(
-      where, fmt::format("{} = {}{}: {} spheres need about {:.3g} GB of memory ({:g} bytes each), more than this "
-                         "machine's {:.3g} GB; use particle_count ≤ {}",
-                         key, count_node ? shown_text(*count_node) : fmt::format("{}", description.fidelity.particle_count),
-                         count_node ? "" : fmt::format(" (from preset \"{}\")", description.fidelity.preset),
-                         description.fidelity.particle_count, needed / 1e9, kBytesPerSphere, memory / 1e9,
-                         static_cast<std::int64_t>(memory / kBytesPerSphere)));
+      where,
+      fmt::format("{} = {}{}: {} spheres need about {:.3g} GB of memory ({:g} bytes each), more than this "
+                  "machine's {:.3g} GB; use particle_count ≤ {}",
+                  key, count_node ? shown_text(*count_node) : fmt::format("{}", description.fidelity.particle_count),
+                  count_node ? "" : fmt::format(" (from preset \"{}\")", description.fidelity.preset),
+                  description.fidelity.particle_count, needed / 1e9, kBytesPerSphere, memory / 1e9,
+                  static_cast<std::int64_t>(memory / kBytesPerSphere)));
   return false;
 }
 
@@ -504,26 +501,30 @@ ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
     description.bonding_pressure = pascals_from_kilopascals(*v);
   if (auto v = table.number("damping_fraction", non_negative("docs/model.md#damping, dimensionless")))
     description.damping_fraction = *v;
-  if (auto v = table.number("damping_frequency", positive("docs/model.md#damping, 1/s"))) description.damping_frequency = *v;
+  if (auto v = table.number("damping_frequency", positive("docs/model.md#damping, 1/s")))
+    description.damping_frequency = *v;
   if (auto v = table.boolean("preparation_rotation")) description.preparation_rotation = *v;
   if (auto v = table.numbers("snapshot_strains", non_negative("axial true strains of the shear"), true))
     description.snapshot_strains = *v;
   nodes.snapshot_strains = table.present() ? table.table()->get("snapshot_strains") : nullptr;
-  if (auto v = table.integer("record_interval",
-                             closed(0, kStepBound, "steps between rows of the isotropic stages; 0 = one row every 1000 steps")))
+  if (auto v = table.integer(
+          "record_interval",
+          closed(0, kStepBound, "steps between rows of the isotropic stages; 0 = one row every 1000 steps")))
     description.record_interval = *v;
-  if (auto v = table.number("shear_record_strain", open_closed(0.0, 0.01, "axial true strain between rows of the shear")))
+  if (auto v =
+          table.number("shear_record_strain", open_closed(0.0, 0.01, "axial true strain between rows of the shear")))
     description.shear_record_strain = *v;
   nodes.shear_record_strain = table.present() ? table.table()->get("shear_record_strain") : nullptr;
   // docs/preparation.md
-  if (auto v = table.number("gas_velocity", non_negative("standard deviation of each velocity component of the gas, m/s")))
+  if (auto v =
+          table.number("gas_velocity", non_negative("standard deviation of each velocity component of the gas, m/s")))
     description.gas_velocity = *v;
   if (auto v = table.number("target_void_ratio",
                             closed(0.0, 3.0, "void ratio at the start of shear the preparation aims at; 0 = none")))
     description.target_void_ratio = *v;
-  if (auto v = table.integer("target_bonds",
-                             non_negative("bonds the bonding event creates (touching pairs of the prepared "
-                                          "sample); 0 = none")))
+  if (auto v =
+          table.integer("target_bonds", non_negative("bonds the bonding event creates (touching pairs of the prepared "
+                                                     "sample); 0 = none")))
     description.target_bonds = *v;
   if (auto v = table.number("target_void_ratio_offset",
                             closed(-0.1, 0.1, "fall of e from the prepared sample to the start of shear")))
@@ -531,7 +532,8 @@ ProtocolNodes apply_protocol(TableReader& table, CaseDescription& description) {
   if (auto v = table.choice("targets", {"none", "paper"},
                             "\"paper\": the reference paper's void ratio and bond count of the density"))
     nodes.paper_targets = *v == "paper";
-  if (auto v = table.choice("bonded_sliding_limit", {to_string(BondedSlidingLimit::paper), to_string(BondedSlidingLimit::adhesive)},
+  if (auto v = table.choice("bonded_sliding_limit",
+                            {to_string(BondedSlidingLimit::paper), to_string(BondedSlidingLimit::adhesive)},
                             "the cap of a bonded pair's tangential force: μ max(Fn, 0) (paper) or μ (Fn + 2 Fnc) "
                             "(adhesive), docs/model.md#tangential-force"))
     description.bonded_sliding_limit = *v == "paper" ? BondedSlidingLimit::paper : BondedSlidingLimit::adhesive;
@@ -700,10 +702,9 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
       !particle_count_accepted ||
       validate_memory(description, diagnostics, fidelity.key("particle_count"), particle_count_node,
                       where_of({particle_count_node, fidelity_nodes.preset}, table));
-  validate_shear_steps(description, diagnostics, fidelity.key("shear_strain_rate"), fidelity.key("final_axial_strain"),
-                       where_of({fidelity_nodes.shear_strain_rate, fidelity_nodes.final_axial_strain,
-                                 fidelity_nodes.preset},
-                                table));
+  validate_shear_steps(
+      description, diagnostics, fidelity.key("shear_strain_rate"), fidelity.key("final_axial_strain"),
+      where_of({fidelity_nodes.shear_strain_rate, fidelity_nodes.final_axial_strain, fidelity_nodes.preset}, table));
   if (!description.psd.classes.empty() && particle_count_accepted && fits_memory) {
     const toml::node* psd_node = table.get("psd");
     validate_cell_thickness(
@@ -720,8 +721,7 @@ CaseFileError::CaseFileError(std::vector<std::string> errors)
 
 std::string case_name_problem(std::string_view name) {
   if (name.empty()) return "must not be empty (it names the case's files)";
-  if (name == "." || name == "..")
-    return "must be a plain file name, not \".\" or \"..\" (it names the case's files)";
+  if (name == "." || name == "..") return "must be a plain file name, not \".\" or \"..\" (it names the case's files)";
   if (name.find('/') != std::string_view::npos || name.find('\\') != std::string_view::npos)
     return "must be a plain file name without '/' or '\\' (it names the case's files, which stay in the results "
            "folder)";

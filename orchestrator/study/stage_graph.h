@@ -17,8 +17,8 @@ namespace triax {
 struct StageNode {
   std::string key;  ///< node_key(to_string(kind), canonical_text): 64 hex digits (case_key() for a case)
   NodeKind kind = NodeKind::triaxial_case;
-  std::string label;           ///< for people (e.g. "loose-p300-G20"); not part of the key
-  std::string canonical_text;  ///< everything the stage's result depends on
+  std::string label;                    ///< for people (e.g. "loose-p300-G20"); not part of the key
+  std::string canonical_text;           ///< everything the stage's result depends on
   std::vector<std::string> depends_on;  ///< keys of the nodes whose results it reads
   /// Case nodes: the test. Preparation nodes: the first case that uses the sample (only its
   /// preparation fields matter). The analysis node: none.

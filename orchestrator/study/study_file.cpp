@@ -24,8 +24,8 @@ namespace {
 
 using toml_text::closest;
 using toml_text::edit_distance;
-using toml_text::type_name;
 using toml_text::shown_text;
+using toml_text::type_name;
 using toml_text::value_text;
 
 // ---- how errors name things (as case_file.cpp does) ---------------------------------------------
@@ -45,10 +45,6 @@ std::string position_text(std::string_view source_name, Position where) {
   if (where.line == 0) return std::string(source_name);
   return fmt::format("{}:{}:{}", source_name, where.line, where.column);
 }
-
-
-
-
 
 std::string did_you_mean(std::string_view word, const std::vector<std::string>& candidates) {
   const std::optional<std::string> suggestion = closest(word, candidates);
@@ -99,9 +95,9 @@ class StudyErrors {
     for (Located& error : errors_) {
       std::string line = std::move(error.text);
       if (!error.names_its_case && error.case_count > 0 && error.case_count < case_count)
-        line += error.case_count == 1 ? fmt::format(" (in case {})", error.first_case)
-                                      : fmt::format(" (in {} of the {} cases, e.g. {})", error.case_count,
-                                                    case_count, error.first_case);
+        line += error.case_count == 1
+                    ? fmt::format(" (in case {})", error.first_case)
+                    : fmt::format(" (in {} of the {} cases, e.g. {})", error.case_count, case_count, error.first_case);
       lines.push_back(std::move(line));
     }
     if (unlocated_cases_ > 0)
@@ -143,8 +139,7 @@ Position position_in_error(std::string_view line, std::string_view source_name) 
   const auto [after_line, line_status] = std::from_chars(rest.data(), rest.data() + rest.size(), where.line);
   if (line_status != std::errc() || after_line == rest.data() + rest.size() || *after_line != ':') return {};
   const char* column_start = after_line + 1;
-  const auto [after_column, column_status] =
-      std::from_chars(column_start, rest.data() + rest.size(), where.column);
+  const auto [after_column, column_status] = std::from_chars(column_start, rest.data() + rest.size(), where.column);
   if (column_status != std::errc() || after_column == column_start) return {};
   return where;
 }
@@ -157,8 +152,8 @@ const std::vector<std::string> kAnalysisOutputNames{"peak", "critical_state"};
 
 /// One axis of [matrix] as the file writes it.
 struct AxisEntry {
-  std::string path;                ///< dotted case key
-  std::string spelled;             ///< as written under [matrix]: `"fidelity.seed"` or fidelity.seed
+  std::string path;                    ///< dotted case key
+  std::string spelled;                 ///< as written under [matrix]: `"fidelity.seed"` or fidelity.seed
   std::vector<std::string> toml_keys;  ///< the keys from [matrix] down to the axis
   Position key_position;
   const toml::node* node = nullptr;  ///< the axis' value in the first parse (an array when valid)
@@ -251,10 +246,10 @@ void check_axis(AxisEntry& axis, const toml::table* base, std::string_view sourc
   }
   if (base) {
     if (const toml::node_view<const toml::node> in_base = toml::at_path(*base, axis.path); in_base && in_base.node()) {
-      errors.bad_value(*axis.node, key,
-                       fmt::format("{} is also set in [base] (base.{} = {} at {}); keep one of them", axis.path,
-                                   axis.path, shown_text(*in_base.node()),
-                                   position_text(source_name, position_of(in_base.node()->source()))));
+      errors.bad_value(
+          *axis.node, key,
+          fmt::format("{} is also set in [base] (base.{} = {} at {}); keep one of them", axis.path, axis.path,
+                      shown_text(*in_base.node()), position_text(source_name, position_of(in_base.node()->source()))));
       return;
     }
   }
@@ -361,8 +356,9 @@ MergedCase merged_case_table(const toml::table* base, const std::vector<const Ax
     if (fresh_value)
       target->insert_or_assign(rest, std::move(*fresh_value));
     else
-      axes[a]->node->as_array()->get(indices[a])->visit(
-          [&](const auto& value) { target->insert_or_assign(rest, value); });
+      axes[a]->node->as_array()->get(indices[a])->visit([&](const auto& value) {
+        target->insert_or_assign(rest, value);
+      });
   }
   return merged;
 }
@@ -374,8 +370,8 @@ void replace_whole_key(std::string& text, const std::string& from, const std::st
   for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at)) {
     const bool starts_key = at == 0 || !continues_key(text[at - 1]);
     const bool ends_key = at + from.size() == text.size() || !continues_key(text[at + from.size()]) ||
-                          (text[at + from.size()] == '.' && (at + from.size() + 1 == text.size() ||
-                                                             !continues_key(text[at + from.size() + 1])));
+                          (text[at + from.size()] == '.' &&
+                           (at + from.size() + 1 == text.size() || !continues_key(text[at + from.size() + 1])));
     if (starts_key && ends_key) {
       text.replace(at, from.size(), to);
       at += to.size();
@@ -431,8 +427,8 @@ std::optional<CaseDescription> validate_case(std::string_view text, const toml::
         const std::size_t table_end = line.find(']', positionless_prefix.size());
         const auto created = table_end == std::string::npos
                                  ? merged.created_tables.end()
-                                 : merged.created_tables.find(line.substr(
-                                       positionless_prefix.size(), table_end - positionless_prefix.size()));
+                                 : merged.created_tables.find(
+                                       line.substr(positionless_prefix.size(), table_end - positionless_prefix.size()));
         if (created != merged.created_tables.end()) {
           const AxisEntry& axis = *axes[created->second];
           const std::size_t index = indices[created->second];
@@ -474,8 +470,8 @@ StudyAnalysis read_analysis(const toml::node* node, std::string_view source_name
   if (const toml::node* outputs = table->get("outputs")) {
     const auto* items = outputs->as_array();
     if (!items) {
-      errors.bad_value(*outputs, "analysis.outputs", fmt::format("expected an array of strings, found {}",
-                                                                 type_name(*outputs)));
+      errors.bad_value(*outputs, "analysis.outputs",
+                       fmt::format("expected an array of strings, found {}", type_name(*outputs)));
     } else if (items->empty()) {
       errors.bad_value(*outputs, "analysis.outputs",
                        fmt::format("must name at least one of \"{}\" (omit the key for all of them)",
@@ -538,10 +534,11 @@ StudyAnalysis read_analysis(const toml::node* node, std::string_view source_name
 }
 
 bool is_valid_study_name(std::string_view name) {
-  return !name.empty() && name != "." && name != ".." && name.size() <= kMaximumCaseNameBytes && std::all_of(name.begin(), name.end(), [](char c) {
-    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' ||
-           c == '.';
-  });
+  return !name.empty() && name != "." && name != ".." && name.size() <= kMaximumCaseNameBytes &&
+         std::all_of(name.begin(), name.end(), [](char c) {
+           return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' ||
+                  c == '.';
+         });
 }
 
 // ---- where the shears end (docs/early-stop.md) --------------------------------------------------
@@ -580,9 +577,7 @@ void refuse_early_stop_with_critical_states(const toml::table* base, const std::
 
 }  // namespace
 
-const char* to_string(AnalysisOutput output) {
-  return output == AnalysisOutput::peak ? "peak" : "critical_state";
-}
+const char* to_string(AnalysisOutput output) { return output == AnalysisOutput::peak ? "peak" : "critical_state"; }
 
 const std::vector<std::string>& case_parameter_keys() {
   static const std::vector<std::string> keys{
@@ -638,8 +633,8 @@ toml::table parse_document(std::string_view text, std::string_view source_name) 
   try {
     return toml::parse(text, source_name);
   } catch (const toml::parse_error& error) {
-    throw CaseFileError({fmt::format("{}: TOML syntax error: {}", position_text(source_name, position_of(error.source())),
-                                     error.description())});
+    throw CaseFileError({fmt::format("{}: TOML syntax error: {}",
+                                     position_text(source_name, position_of(error.source())), error.description())});
   }
 }
 
@@ -676,19 +671,22 @@ StudyTables read_top_level(const toml::table& document, StudyDefinition& study, 
     if (const auto* description_text = description->as_string())
       study.description = description_text->get();
     else
-      errors.bad_value(*description, "description", fmt::format("expected a string, found {}", type_name(*description)));
+      errors.bad_value(*description, "description",
+                       fmt::format("expected a string, found {}", type_name(*description)));
   }
   StudyTables tables;
   const toml::node* base_node = document.get("base");
   tables.base = base_node ? base_node->as_table() : nullptr;
   if (base_node && !tables.base)
-    errors.bad_value(*base_node, "base",
-                     fmt::format("expected a table [base] (the layout of a case file), found {}", type_name(*base_node)));
+    errors.bad_value(
+        *base_node, "base",
+        fmt::format("expected a table [base] (the layout of a case file), found {}", type_name(*base_node)));
   const toml::node* matrix_node = document.get("matrix");
   tables.matrix = matrix_node ? matrix_node->as_table() : nullptr;
   if (matrix_node && !tables.matrix)
-    errors.bad_value(*matrix_node, "matrix",
-                     fmt::format("expected a table [matrix] of axes (key = [values]), found {}", type_name(*matrix_node)));
+    errors.bad_value(
+        *matrix_node, "matrix",
+        fmt::format("expected a table [matrix] of axes (key = [values]), found {}", type_name(*matrix_node)));
   study.analysis = read_analysis(document.get("analysis"), study.source_name, errors);
   return tables;
 }
@@ -774,8 +772,8 @@ void expand_cases(StudyDefinition& study, const StudyTables& tables, const std::
     if (!base_name.empty()) parts.push_back(base_name);
     std::vector<AxisValue> coordinates;
     for (std::size_t a = 0; a < valid_axes.size(); ++a) {
-      coordinates.push_back({valid_axes[a]->path, valid_axes[a]->value_texts[indices[a]],
-                             name_part(*valid_axes[a], indices[a])});
+      coordinates.push_back(
+          {valid_axes[a]->path, valid_axes[a]->value_texts[indices[a]], name_part(*valid_axes[a], indices[a])});
       parts.push_back(coordinates.back().name_part);
     }
     const std::string name = parts.empty() ? study.name : fmt::format("{}", fmt::join(parts, "-"));
@@ -784,11 +782,11 @@ void expand_cases(StudyDefinition& study, const StudyTables& tables, const std::
       if (const std::string problem = case_name_problem(name); !problem.empty())
         errors.add_case_error(
             matrix_position(tables),
-            fmt::format("{}: the case name {} (base.name and the axis values, joined by '-') {}",
-                        position_text(study.source_name, matrix_position(tables)),
-                        name.size() > toml_text::kShownValueBytes ? name.substr(0, toml_text::kShownValueBytes) + "…"
-                                                                  : name,
-                        problem),
+            fmt::format(
+                "{}: the case name {} (base.name and the axis values, joined by '-') {}",
+                position_text(study.source_name, matrix_position(tables)),
+                name.size() > toml_text::kShownValueBytes ? name.substr(0, toml_text::kShownValueBytes) + "…" : name,
+                problem),
             name, false);
       else if (!case_by_name.emplace(name, study.cases.size()).second)
         errors.error(matrix_position(tables),

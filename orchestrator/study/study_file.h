@@ -28,8 +28,8 @@ struct StudyAxis {
 
 /// The coordinate of a case along one axis.
 struct AxisValue {
-  std::string key;    ///< dotted case key of the axis
-  std::string value;  ///< the value as TOML text
+  std::string key;        ///< dotted case key of the axis
+  std::string value;      ///< the value as TOML text
   std::string name_part;  ///< what it adds to the case name: "loose", "p300", "G20"
 };
 
@@ -47,10 +47,10 @@ struct StudyAnalysis {
 };
 
 struct StudyDefinition {
-  std::string name;         ///< label of the study (default: the file stem); not part of any key
-  std::string description;  ///< free text
-  std::string source_name;  ///< file name used in errors
-  std::string source_text;  ///< the study file as read
+  std::string name;              ///< label of the study (default: the file stem); not part of any key
+  std::string description;       ///< free text
+  std::string source_name;       ///< file name used in errors
+  std::string source_text;       ///< the study file as read
   std::vector<StudyAxis> axes;   ///< in file order
   std::vector<StudyCase> cases;  ///< the Cartesian product: the first axis varies slowest
   StudyAnalysis analysis;

@@ -35,16 +35,23 @@ void BM_Step(benchmark::State& state) {
   config.skin = kSkinPerMinDiameter * 2.0 * min_radius(packing);
   config.candidate_skin = state.range(1) != 0 ? kCandidateSkinRatio * config.skin : 0.0;
   config.threads = static_cast<int>(state.range(0));
-  Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, kBeta)}, config);
+  Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, kBeta)},
+                               config);
   sim.set_true_strain_rates({0.0, 0.0, 1e-4});  // 1/s
-  sim.run(100);  // warm-up: list, histories and caches settled
+  sim.run(100);                                 // warm-up: list, histories and caches settled
   constexpr int kSteps = 100;
   for (auto _ : state) sim.run(kSteps);
   state.SetItemsProcessed(state.iterations() * kSteps * static_cast<std::int64_t>(packing.size()));
   state.counters["rebuilds"] = static_cast<double>(sim.rebuild_count());
 }
-BENCHMARK(BM_Step)->Args({1, 1})->Args({1, 0})->Args({2, 1})->Args({2, 0})->ArgNames({"threads", "candidates"})
-    ->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Step)
+    ->Args({1, 1})
+    ->Args({1, 0})
+    ->Args({2, 1})
+    ->Args({2, 0})
+    ->ArgNames({"threads", "candidates"})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 /// One neighbour-list build from the bins (candidate list off, or the candidate list's own build).
 void BM_ListFromBins(benchmark::State& state) {

@@ -17,7 +17,8 @@
 
 namespace triax::test {
 
-// ---- effective values and Hertz, from docs/model.md#contact-mechanics and eq. hertz-force -----------------------------------
+// ---- effective values and Hertz, from docs/model.md#contact-mechanics and eq. hertz-force
+// -----------------------------------
 
 /// 1/E* = (1−ν²)/E + (1−ν²)/E for two spheres of one material, Pa
 inline double effective_modulus_of(double young_modulus, double poisson_ratio) {
@@ -32,8 +33,7 @@ inline double effective_shear_modulus_of(double young_modulus, double poisson_ra
 }
 /// Fn = (4/3) E* sqrt(R*) α^(3/2), N
 inline double hertz_force(double effective_modulus, double effective_radius, double overlap) {
-  return overlap > 0.0 ? 4.0 / 3.0 * effective_modulus * std::sqrt(effective_radius) * std::pow(overlap, 1.5)
-                       : 0.0;
+  return overlap > 0.0 ? 4.0 / 3.0 * effective_modulus * std::sqrt(effective_radius) * std::pow(overlap, 1.5) : 0.0;
 }
 /// kn = dFn/dα = 2 E* sqrt(R* α), N/m
 inline double hertz_stiffness(double effective_modulus, double effective_radius, double overlap) {
@@ -41,8 +41,7 @@ inline double hertz_stiffness(double effective_modulus, double effective_radius,
 }
 /// Elastic energy ∫ Fn dα = (8/15) E* sqrt(R*) α^(5/2), J
 inline double hertz_energy(double effective_modulus, double effective_radius, double overlap) {
-  return overlap > 0.0 ? 8.0 / 15.0 * effective_modulus * std::sqrt(effective_radius) * std::pow(overlap, 2.5)
-                       : 0.0;
+  return overlap > 0.0 ? 8.0 / 15.0 * effective_modulus * std::sqrt(effective_radius) * std::pow(overlap, 2.5) : 0.0;
 }
 /// m = ρ (4/3) π R³, kg
 inline double sphere_mass_of(double density, double radius) {
@@ -74,9 +73,8 @@ inline std::vector<Vec3> scaled_positions(const Packing& packing) {
   return out;
 }
 
-inline std::vector<BrutePair> brute_force_pairs(const std::vector<Vec3>& positions,
-                                                const std::vector<double>& radii, const Vec3& edges,
-                                                double padding) {
+inline std::vector<BrutePair> brute_force_pairs(const std::vector<Vec3>& positions, const std::vector<double>& radii,
+                                                const Vec3& edges, double padding) {
   std::vector<BrutePair> out;
   for (std::size_t i = 0; i < positions.size(); ++i)
     for (std::size_t j = i + 1; j < positions.size(); ++j) {
@@ -157,8 +155,8 @@ inline void add_random_velocities(Packing& packing, double density, double speed
 
 // ---- the modified JKR bond, from docs/model.md#cement-bond ------------------------------------------------
 
-/// A pair and its modified JKR bond (docs/model.md#cement-bond, eqs. jkr-overlap to jkr-failure-overlap in SI), the effective values from #contact-mechanics;
-/// the stable branch's contact radius by bisection on eq. jkr-overlap.
+/// A pair and its modified JKR bond (docs/model.md#cement-bond, eqs. jkr-overlap to jkr-failure-overlap in SI), the
+/// effective values from #contact-mechanics; the stable branch's contact radius by bisection on eq. jkr-overlap.
 struct JkrReference {
   double effective_modulus;        // E*, Pa
   double effective_shear_modulus;  // G*, Pa
@@ -178,7 +176,9 @@ struct JkrReference {
   /// eq. jkr-overlap
   double overlap(double a) const { return a * a / R() - std::sqrt(2.0 * std::numbers::pi * gamma() * a / E()); }
   /// eq. jkr-force
-  double force(double a) const { return 4.0 * E() * a * a * a / (3.0 * R()) - std::sqrt(8.0 * std::numbers::pi * gamma() * E() * a * a * a); }
+  double force(double a) const {
+    return 4.0 * E() * a * a * a / (3.0 * R()) - std::sqrt(8.0 * std::numbers::pi * gamma() * E() * a * a * a);
+  }
   /// eq. jkr-critical-force
   double critical_force() const { return 1.5 * std::numbers::pi * gamma() * R(); }
   /// eq. jkr-failure-overlap
@@ -202,7 +202,9 @@ struct JkrReference {
   }
   /// Fn on the stable branch at α, from the bisection root.
   double force_at_overlap(double alpha) const { return force(contact_radius(alpha)); }
-  double hertz_force(double alpha) const { return alpha > 0 ? 4.0 / 3.0 * E() * std::sqrt(R()) * std::pow(alpha, 1.5) : 0.0; }
+  double hertz_force(double alpha) const {
+    return alpha > 0 ? 4.0 / 3.0 * E() * std::sqrt(R()) * std::pow(alpha, 1.5) : 0.0;
+  }
 };
 
 }  // namespace triax::test

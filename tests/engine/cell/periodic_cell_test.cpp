@@ -13,7 +13,8 @@
 namespace triax {
 namespace {
 
-// True strain rates are constant over a step: L(t) = L0 exp(−ε̇ t) (docs/model.md#units-and-signs), whatever the step count.
+// True strain rates are constant over a step: L(t) = L0 exp(−ε̇ t) (docs/model.md#units-and-signs), whatever the step
+// count.
 TEST(PeriodicCell, EdgesFollowExponentialOfTrueStrain) {
   PeriodicCell cell({1e-3, 2e-3, 3e-3});
   const Vec3 rates{-0.3, 0.7, 1.1};  // 1/s
@@ -44,7 +45,7 @@ Packing two_spheres(const Vec3& edges) {
 TEST(PeriodicCell, TooThinCellIsRefusedAtConstruction) {
   const Material material;
   const HertzMindlin law{HertzMindlin::Params::from(material, 0.3, 0.0)};
-  const double skin = 1e-6;                              // m
+  const double skin = 1e-6;                               // m
   const double minimum_edge = 2.0 * (2.0 * 1e-4 + skin);  // m
   const SimulationConfig config{1e-3, skin, 1, true};
   EXPECT_THROW(Simulation<HertzMindlin>(two_spheres({1e-3, 1e-3, 0.99 * minimum_edge}), material, law, config),

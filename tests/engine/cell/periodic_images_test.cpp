@@ -1,5 +1,5 @@
-// Periodic images (docs/model.md#periodic-cell-and-stress): a touching pair straddling each of the 26 faces, edges and corners
-// of the cell acts exactly as the same pair in the interior.
+// Periodic images (docs/model.md#periodic-cell-and-stress): a touching pair straddling each of the 26 faces, edges and
+// corners of the cell acts exactly as the same pair in the interior.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -14,15 +14,15 @@
 namespace triax {
 namespace {
 
-constexpr double kRadius1 = 1e-4;   // m
-constexpr double kRadius2 = 8e-5;   // m
-constexpr double kOverlap = 2e-6;   // m
+constexpr double kRadius1 = 1e-4;           // m
+constexpr double kRadius2 = 8e-5;           // m
+constexpr double kOverlap = 2e-6;           // m
 const Vec3 kEdges{1.0e-3, 1.1e-3, 1.2e-3};  // m, a non-cubic cell
 
 struct PairState {
-  Vec3 force_on_first;      // N
-  Vec3 force_on_second;     // N
-  Eigen::Matrix3d stress;   // Pa
+  Vec3 force_on_first;     // N
+  Vec3 force_on_second;    // N
+  Eigen::Matrix3d stress;  // Pa
 };
 
 PairState evaluate_pair(const Vec3& first, const Vec3& branch) {
@@ -32,11 +32,10 @@ PairState evaluate_pair(const Vec3& first, const Vec3& branch) {
   packing.radii = {kRadius1, kRadius2};
   packing.positions = {first, first + branch};  // the second may lie outside [0, L): wrapped on use
   const SimulationConfig config{1e-4, 0.05 * kRadius2, 1, false};
-  Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},
-                               config);
+  Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)}, config);
   PairState out;
   out.stress = observe(sim, material).stress;  // before any motion
-  sim.step();                                   // forces of the initial positions, at rest
+  sim.step();                                  // forces of the initial positions, at rest
   out.force_on_first = sim.force(0);
   out.force_on_second = sim.force(1);
   return out;
@@ -61,9 +60,12 @@ TEST(PeriodicImages, PairAcrossEveryFaceEdgeAndCornerActsAsInInterior) {
         // First sphere near the boundaries named by d, so that the second is across them.
         Vec3 first;
         for (int k = 0; k < 3; ++k) {
-          if (d[k] > 0) first[k] = kEdges[k] - 0.4 * std::abs(branch[k]);
-          else if (d[k] < 0) first[k] = 0.4 * std::abs(branch[k]);
-          else first[k] = 0.5 * kEdges[k];
+          if (d[k] > 0)
+            first[k] = kEdges[k] - 0.4 * std::abs(branch[k]);
+          else if (d[k] < 0)
+            first[k] = 0.4 * std::abs(branch[k]);
+          else
+            first[k] = 0.5 * kEdges[k];
         }
         for (int k = 0; k < 3; ++k) {
           if (d[k] != 0) {
@@ -73,8 +75,8 @@ TEST(PeriodicImages, PairAcrossEveryFaceEdgeAndCornerActsAsInInterior) {
         const PairState across = evaluate_pair(first, branch);
         const PairState interior = evaluate_pair(kEdges * 0.5, branch);
 
-        const std::string where = "direction (" + std::to_string(dx) + "," + std::to_string(dy) + "," +
-                                  std::to_string(dz) + ")";
+        const std::string where =
+            "direction (" + std::to_string(dx) + "," + std::to_string(dy) + "," + std::to_string(dz) + ")";
         // Closed form for the interior pair: F on the first = −Fn l/|l|; σ = Fn (l ⊗ l)/(|l| V).
         EXPECT_LE(norm(interior.force_on_first + branch * (fn / norm(branch))), 1e-12 * fn) << where;
         EXPECT_NEAR(norm(across.force_on_first) / norm(interior.force_on_first), 1.0, 1e-12) << where;

@@ -1,5 +1,5 @@
-// The Hertz–Mindlin law on its own (docs/model.md#hertz-normal-force to #damping): closed forms for the normal force, the
-// damping terms, the contact-plane rotation of the stored tangential force, and separation.
+// The Hertz–Mindlin law on its own (docs/model.md#hertz-normal-force to #damping): closed forms for the normal force,
+// the damping terms, the contact-plane rotation of the stored tangential force, and separation.
 #include "engine/contact/hertz_mindlin.h"
 
 #include <gtest/gtest.h>
@@ -79,7 +79,8 @@ TEST(HertzMindlin, DampingTermsMatchClosedFormAndStayOutOfHistory) {
   EXPECT_NEAR(history.tangential_stiffness / kt, 1.0, 1e-12);
 }
 
-// docs/model.md#tangential-force and #damping: when sliding, the stored Ft sits at μFn exactly; the damping force comes on top.
+// docs/model.md#tangential-force and #damping: when sliding, the stored Ft sits at μFn exactly; the damping force comes
+// on top.
 TEST(HertzMindlin, SlidingCapIgnoresDamping) {
   const Material m;
   const double damping = 0.1, friction = 0.3, dt = 1e-3;
@@ -97,8 +98,8 @@ TEST(HertzMindlin, SlidingCapIgnoresDamping) {
   const double kt = 8.0 * gstar * std::sqrt(rstar * overlap);
   EXPECT_NEAR(norm(history.tangential_force) / (friction * fn), 1.0, 1e-14);
   EXPECT_LE(std::abs(dot(history.tangential_force, normal)), 1e-15 * fn);
-  const Vec3 expected = normal * (-fn) + Vec3{friction * fn, 0.0, 0.0} +
-                        tangential_velocity * (2.0 * damping * std::sqrt(mstar * kt));
+  const Vec3 expected =
+      normal * (-fn) + Vec3{friction * fn, 0.0, 0.0} + tangential_velocity * (2.0 * damping * std::sqrt(mstar * kt));
   EXPECT_LE(norm(force - expected), 1e-12 * norm(expected));
 }
 

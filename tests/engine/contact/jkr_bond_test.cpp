@@ -1,5 +1,6 @@
 // The modified JKR bond (docs/model.md#cement-bond) against references evaluated here, independently of the
-// code under test: eqs. jkr-overlap to jkr-failure-overlap in SI, the paper's α/αf(Fn/Fnc) relation, a bisection root of jkr-overlap.
+// code under test: eqs. jkr-overlap to jkr-failure-overlap in SI, the paper's α/αf(Fn/Fnc) relation, a bisection root
+// of jkr-overlap.
 #include "engine/contact/jkr_bond.h"
 #include "engine/contact/bonded_hertz_mindlin.h"
 
@@ -81,7 +82,8 @@ TEST(JkrBond, LandmarksOfModelSection34) {
 }
 
 TEST(JkrBond, PaperRelationMatchesTheContactRadiusForm) {
-  for (const Reference& ref : {reference_pair, Reference::of(1.775e-4, 1.775e-4, 40.0), Reference::of(7.5e-5, 7.5e-5, 1.0)}) {
+  for (const Reference& ref :
+       {reference_pair, Reference::of(1.775e-4, 1.775e-4, 40.0), Reference::of(7.5e-5, 7.5e-5, 1.0)}) {
     const double fnc = ref.critical_force();
     const double af = ref.failure_overlap();
     const JkrBond bond = ref.relations();
@@ -211,7 +213,8 @@ TEST(BondedHertzMindlin, LoadingUnloadingAndReloadingFollowOneCurve) {
   for (int k = 0; k <= points; ++k) {
     EXPECT_EQ(unloading[k], loading[k]) << k;
     EXPECT_EQ(reloading[k], unloading[k]) << k;
-    EXPECT_LT(relative_gap(reloading[k], ref.force_at_overlap(grid[k]), std::max(std::abs(reloading[k]), ref.critical_force())),
+    EXPECT_LT(relative_gap(reloading[k], ref.force_at_overlap(grid[k]),
+                           std::max(std::abs(reloading[k]), ref.critical_force())),
               1e-12);
     if (k > 0) {
       EXPECT_GT(loading[k], loading[k - 1]);
@@ -250,7 +253,7 @@ TEST(BondedHertzMindlin, BrokenPairPushedBackTogetherIsPlainHertz) {
   const HertzMindlin hertz_law{{ref.effective_modulus, ref.effective_shear_modulus, 0.3, 0.0159}};
   BondedHertzMindlin::History history{};
   ASSERT_TRUE(bonded_law.bond(history, 2e-8, ref.R()));
-  (void)loop_step(bonded_law, history, 2e-8, ref.R(), {0.0, 1e-9, 0.0});  // some tangential history
+  (void)loop_step(bonded_law, history, 2e-8, ref.R(), {0.0, 1e-9, 0.0});     // some tangential history
   (void)loop_step(bonded_law, history, 2.0 * ref.break_overlap(), ref.R());  // pulled apart: breaks
   ASSERT_EQ(history.state, BondState::broken);
   ASSERT_TRUE(history.just_broke);
@@ -285,7 +288,8 @@ TEST(BondedHertzMindlin, CoulombCapOfABondIsMuTimesFnPlusTwoFnc) {
     // A small tangential displacement sticks: Ft = 8 G* a δ (Mindlin, JKR contact radius).
     const double small = 0.01 * cap / (8.0 * ref.effective_shear_modulus * a);
     Vec3 force = loop_step(law, history, overlap, ref.R(), {0.0, small, 0.0});
-    EXPECT_LT(relative_gap(history.tangential_force.y, 8.0 * ref.effective_shear_modulus * a * small, 0.01 * cap), 1e-12);
+    EXPECT_LT(relative_gap(history.tangential_force.y, 8.0 * ref.effective_shear_modulus * a * small, 0.01 * cap),
+              1e-12);
     EXPECT_LT(relative_gap(force.y, history.tangential_force.y, cap), 1e-15);
     // Keep sliding the same way: the force saturates at μ (Fn + 2 Fnc), even in tension.
     for (int k = 0; k < 300; ++k) force = loop_step(law, history, overlap, ref.R(), {0.0, small, 0.0});
@@ -328,7 +332,8 @@ TEST(BondedHertzMindlin, DampingUsesTheJkrContactRadius) {
   const double expected = 2.0 * beta * std::sqrt(mass * 2.0 * ref.E() * a) * speed - ref.force(a);
   EXPECT_LT(relative_gap(force.x, expected, std::abs(expected)), 1e-12);
   // The elastic force (stress tensor) excludes damping.
-  EXPECT_LT(relative_gap(law.elastic_force(overlap, ref.R(), history).normal, ref.force(a), std::abs(ref.force(a))), 1e-12);
+  EXPECT_LT(relative_gap(law.elastic_force(overlap, ref.R(), history).normal, ref.force(a), std::abs(ref.force(a))),
+            1e-12);
 }
 
 TEST(BondedHertzMindlin, StatesReachAndSeparation) {

@@ -17,15 +17,14 @@ struct ThorntonReference {
   double effective_modulus;        // Pa
   double effective_shear_modulus;  // Pa
   double friction;
-  Vec3 tangential_force;           // N
+  Vec3 tangential_force;               // N
   double previous_normal_force = 0.0;  // N
   double previous_stiffness = 0.0;     // N/m
-  bool unloaded = false;           // the last step took the unloading branch
-  bool capped = false;             // the last step hit the Coulomb cap
+  bool unloaded = false;               // the last step took the unloading branch
+  bool capped = false;                 // the last step hit the Coulomb cap
 
   /// Elastic force on the first sphere, N.
-  Vec3 step(double overlap, double effective_radius, const Vec3& normal, const Vec3& relative_velocity,
-            double dt) {
+  Vec3 step(double overlap, double effective_radius, const Vec3& normal, const Vec3& relative_velocity, double dt) {
     const double normal_force = test::hertz_force(effective_modulus, effective_radius, overlap);
     const double stiffness = 8.0 * effective_shear_modulus * std::sqrt(effective_radius * overlap);
     const double magnitude = norm(tangential_force);
@@ -47,15 +46,15 @@ struct ThorntonReference {
 };
 
 struct PathStep {
-  double overlap;             // m
-  double tilt;                // rotation of the normal about y, rad
-  Vec3 relative_velocity;     // m/s
+  double overlap;          // m
+  double tilt;             // rotation of the normal about y, rad
+  Vec3 relative_velocity;  // m/s
 };
 
 // Load normally, shear, partially unload, reload while shearing and tilting, then slide.
 std::vector<PathStep> thornton_path() {
   std::vector<PathStep> path;
-  const double full = 1e-7;  // m
+  const double full = 1e-7;                                                      // m
   for (int k = 1; k <= 10; ++k) path.push_back({full * k / 10.0, 0.0, Vec3{}});  // normal loading
   // Tangential loading; the normal component of the velocity must not count.
   for (int k = 0; k < 5; ++k) path.push_back({full, 0.0, Vec3{2e-6, 0.0, 5e-6}});
@@ -69,7 +68,8 @@ std::vector<PathStep> thornton_path() {
     tilt += 0.005;
     path.push_back({1.2 * full, tilt, Vec3{1e-5, 2e-6, 0.0}});
   }
-  for (int k = 1; k <= 5; ++k) path.push_back({1.2 * full * (1.0 - 0.05 * k), tilt, Vec3{1e-5, 0.0, 0.0}});  // slide while unloading
+  for (int k = 1; k <= 5; ++k)
+    path.push_back({1.2 * full * (1.0 - 0.05 * k), tilt, Vec3{1e-5, 0.0, 0.0}});  // slide while unloading
   return path;
 }
 

@@ -1,5 +1,5 @@
-// The affine field of the deforming cell (docs/model.md#periodic-cell-and-stress): particles without forces follow the cell
-// homogeneously, and a contact's relative velocity includes D·l.
+// The affine field of the deforming cell (docs/model.md#periodic-cell-and-stress): particles without forces follow the
+// cell homogeneously, and a contact's relative velocity includes D·l.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -38,7 +38,8 @@ TEST(AffineField, FreeParticlesFollowTheCell) {
 
 // Two touching spheres so heavy that they do not move: the cell compresses x, so the contact
 // slides tangentially at (D·l)_t with D = −ε̇. One step's increment of the stored tangential force
-// is kt (D·l − n (n·D·l)) Δt, l the branch at the start of that step (docs/model.md#tangential-force, #periodic-cell-and-stress).
+// is kt (D·l − n (n·D·l)) Δt, l the branch at the start of that step (docs/model.md#tangential-force,
+// #periodic-cell-and-stress).
 TEST(AffineField, ContactRelativeVelocityIncludesDeformationRate) {
   Material heavy;
   heavy.density = 1e25;  // kg/m³: the contact force moves them by ~1e-20 m per step

@@ -24,7 +24,8 @@ Packing pressed_lattice(int per_side, double radius, double overlap_fraction, st
     for (int y = 0; y < per_side; ++y)
       for (int z = 0; z < per_side; ++z) {
         const auto jitter = [&] { return (static_cast<double>(rng() >> 11) * 0x1.0p-53 - 0.5) * 1e-3 * radius; };
-        p.positions.push_back({(x + 0.5) * spacing + jitter(), (y + 0.5) * spacing + jitter(), (z + 0.5) * spacing + jitter()});
+        p.positions.push_back(
+            {(x + 0.5) * spacing + jitter(), (y + 0.5) * spacing + jitter(), (z + 0.5) * spacing + jitter()});
         p.radii.push_back(radius);
       }
   return p;
@@ -45,7 +46,8 @@ TEST(BondBreakage, PulledApartPackingBreaksEveryBondAndLosesItsStress) {
   config.skin = 0.02 * radius;
   config.threads = 2;
   const double beta = 0.05 / (2.0 * 3.141592653589793 * 0.5);
-  Simulation<HertzMindlin> hertz(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, beta)}, config);
+  Simulation<HertzMindlin> hertz(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, beta)},
+                                 config);
   hertz.run(50);
   ASSERT_GT(observe(hertz, material).mean_stress, 0.0);
 

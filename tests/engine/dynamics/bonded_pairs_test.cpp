@@ -17,9 +17,9 @@
 namespace triax {
 namespace {
 
-constexpr double kRadius = 1e-4;           // m
-constexpr double kBondStrength = 20.0;     // Γ, J/m²
-constexpr double kPairSpacing = 5e-4;      // m between pairs along y
+constexpr double kRadius = 1e-4;        // m
+constexpr double kBondStrength = 20.0;  // Γ, J/m²
+constexpr double kPairSpacing = 5e-4;   // m between pairs along y
 constexpr int kPairs = 11;
 
 struct PairStart {
@@ -29,8 +29,8 @@ struct PairStart {
 
 TEST(BondedPairs, LoopForceFollowsTheJkrBranchUntilEachBondBreaks) {
   const Material material;
-  const test::JkrReference reference = test::JkrReference::of(kRadius, kRadius, kBondStrength,
-                                                              material.young_modulus, material.poisson_ratio);
+  const test::JkrReference reference =
+      test::JkrReference::of(kRadius, kRadius, kBondStrength, material.young_modulus, material.poisson_ratio);
   const double break_overlap = reference.break_overlap();  // < 0
   std::vector<PairStart> starts;
   for (int k = 0; k < kPairs; ++k) starts.push_back({1e-8 * (1.0 + 0.2 * k), -2e-5 * (1.0 + 0.1 * k)});

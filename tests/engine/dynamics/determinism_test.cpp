@@ -38,9 +38,9 @@ Snapshot compress(int threads, double candidate_skin = 0.0) {
   Packing packing = test::random_packing(test::psd_radii(500), 0.45, 41, false);
   test::add_random_velocities(packing, material.density, 3e-5, 42);
   const double dt = 0.1 * material.rayleigh_time(min_radius(packing));
-  Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0159)},
-                               SimulationConfig{dt, 0.1 * min_radius(packing), threads, true,
-                                                candidate_skin * 0.1 * min_radius(packing)});
+  Simulation<HertzMindlin> sim(
+      packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0159)},
+      SimulationConfig{dt, 0.1 * min_radius(packing), threads, true, candidate_skin * 0.1 * min_radius(packing)});
   sim.set_true_strain_rates({0.03, 0.03, 0.03});  // 1/s, compression
   sim.run(150);
   sim.set_true_strain_rates({0.05, 0.0, 0.02});
@@ -101,7 +101,8 @@ TEST(Determinism, CandidateListGivesTheSameBitsAsTheBinSearch) {
 }
 
 /// A bonded scene: compressed under Hertz, bonded (Γ = 20 J/m²), then compressed axially
-/// faster than laterally, which breaks part of the bonds (~290 of ~480). Histories compared field by field (the struct has padding).
+/// faster than laterally, which breaks part of the bonds (~290 of ~480). Histories compared field by field (the struct
+/// has padding).
 struct BondedSnapshot {
   std::vector<Vec3> positions, forces;  // m, N
   std::vector<double> history_values;   // Ft, kt, α_break per pair
@@ -134,8 +135,9 @@ BondedSnapshot shear_bonded(int threads) {
     out.forces.push_back(sim.force(i));
   }
   for (const auto& h : sim.histories()) {
-    out.history_values.insert(out.history_values.end(), {h.tangential_force.x, h.tangential_force.y, h.tangential_force.z,
-                                                         h.tangential_stiffness, h.break_overlap});
+    out.history_values.insert(
+        out.history_values.end(),
+        {h.tangential_force.x, h.tangential_force.y, h.tangential_force.z, h.tangential_stiffness, h.break_overlap});
     out.states.insert(out.states.end(), {static_cast<int>(h.state), h.just_broke ? 1 : 0});
   }
   return out;

@@ -21,7 +21,7 @@ constexpr double kSpeed2 = -0.5e-6;  // m/s
 constexpr double kGap = 2e-8;        // initial surface gap, m
 
 struct CollisionResult {
-  double mass1, mass2;                 // kg
+  double mass1, mass2;                        // kg
   double velocity1_before, velocity2_before;  // x components, m/s
   double velocity1_after, velocity2_after;    // m/s
   std::int64_t contact_steps = 0;
@@ -41,8 +41,8 @@ CollisionResult collide(double damping, double time_step) {
   bool touched = false;
   for (int s = 0; s < 10'000'000; ++s) {
     sim.step();
-    const double gap = norm(test::nearest_image(sim.position(1) - sim.position(0), packing.cell_edges)) -
-                       kRadius1 - kRadius2;
+    const double gap =
+        norm(test::nearest_image(sim.position(1) - sim.position(0), packing.cell_edges)) - kRadius1 - kRadius2;
     if (gap < 0.0) {
       touched = true;
       ++out.contact_steps;
@@ -73,7 +73,8 @@ double restitution_by_rk4(double damping, double approach_speed, int steps) {
            mstar;
   };
   // Hertz: αmax = (15 m* v0² / (16 E* sqrt(R*)))^(2/5), contact time ≈ 2.94 αmax / v0.
-  const double max_overlap = std::pow(15.0 * mstar * approach_speed * approach_speed / (16.0 * estar * std::sqrt(rstar)), 0.4);
+  const double max_overlap =
+      std::pow(15.0 * mstar * approach_speed * approach_speed / (16.0 * estar * std::sqrt(rstar)), 0.4);
   const double h = 2.94 * max_overlap / approach_speed / steps;
   double overlap = 0.0, rate = approach_speed;
   for (int s = 0; s < 100 * steps; ++s) {
@@ -173,13 +174,15 @@ TEST_P(DampedCollision, RestitutionMatchesIndependentIntegration) {
   EXPECT_NEAR(simulated, reference, 1e-4);
   // Momentum is kept with damping too.
   const double momentum_scale = r.mass1 * std::abs(r.velocity1_before) + r.mass2 * std::abs(r.velocity2_before);
-  EXPECT_NEAR((r.mass1 * (r.velocity1_after - r.velocity1_before) + r.mass2 * (r.velocity2_after - r.velocity2_before)) /
-                  momentum_scale,
-              0.0, momentum_tolerance(r.contact_steps + 2));
+  EXPECT_NEAR(
+      (r.mass1 * (r.velocity1_after - r.velocity1_before) + r.mass2 * (r.velocity2_after - r.velocity2_before)) /
+          momentum_scale,
+      0.0, momentum_tolerance(r.contact_steps + 2));
 }
 
 // β of docs/model.md#damping (0.05 / (2π · 0.5) ≈ 0.0159) and a strongly damped case.
-INSTANTIATE_TEST_SUITE_P(ModelAndStrong, DampedCollision, ::testing::Values(0.05 / (2.0 * std::numbers::pi * 0.5), 0.2));
+INSTANTIATE_TEST_SUITE_P(ModelAndStrong, DampedCollision,
+                         ::testing::Values(0.05 / (2.0 * std::numbers::pi * 0.5), 0.2));
 
 }  // namespace
 }  // namespace triax

@@ -154,7 +154,8 @@ Packing spinning_cluster(std::uint64_t seed, std::vector<Vec3>& spins) {
       if (norm(offset) > ball - r) continue;
       const Vec3 x = centre + offset;
       bool free = true;
-      for (std::size_t k = 0; k < packing.size() && free; ++k) free = norm(x - packing.positions[k]) > r + packing.radii[k];
+      for (std::size_t k = 0; k < packing.size() && free; ++k)
+        free = norm(x - packing.positions[k]) > r + packing.radii[k];
       if (!free) continue;
       packing.positions.push_back(x);
       packing.radii.push_back(r);
@@ -196,7 +197,8 @@ TEST(Rotation, AFrictionalClusterWithoutDampingKeepsItsAngularMomentum) {
   const HertzMindlin law{HertzMindlin::Params::from(material, 0.3, 0.0)};
   const SimulationConfig config{dt, 0.1 * min_radius(packing), 2, true};
   auto state = Simulation<HertzMindlin, Rotation::free>(packing, material, law, config).state();
-  for (std::size_t k = 0; k < state.angular_velocity.size(); ++k) state.angular_velocity[k] = spins[state.original_index[k]];
+  for (std::size_t k = 0; k < state.angular_velocity.size(); ++k)
+    state.angular_velocity[k] = spins[state.original_index[k]];
   Simulation<HertzMindlin, Rotation::free> sim(state, law, config);
   double scale = 0.0;
   const Vec3 initial = angular_momentum(sim, scale);
@@ -221,8 +223,8 @@ TEST(Rotation, AFrictionalClusterWithoutDampingKeepsItsAngularMomentum) {
     ASSERT_LE(norm(now - initial), 16.0 * kEpsilon * (s + 1) * largest_scale) << "step " << s;
   }
   for (std::size_t i = 0; i < sim.size(); ++i)
-    spin_change = std::max(spin_change, norm(sim.angular_velocity(i) - spins[sim.original_index(i)]) /
-                                            norm(spins[sim.original_index(i)]));
+    spin_change = std::max(
+        spin_change, norm(sim.angular_velocity(i) - spins[sim.original_index(i)]) / norm(spins[sim.original_index(i)]));
   EXPECT_GE(most_contacts, 15);  // the cluster collapsed: contacts with friction at work
   EXPECT_GT(sliding, 0);         // some of them sliding at the Coulomb cap
   EXPECT_GT(spin_change, 0.1);   // and the torques changed the spins
@@ -241,9 +243,9 @@ template <Rotation R>
 Simulation<HertzMindlin, R> gas_scene(double friction, int threads, double damping = 0.0159) {
   const Material material;
   const Packing packing = dense_gas();
-  return Simulation<HertzMindlin, R>(packing, material, HertzMindlin{HertzMindlin::Params::from(material, friction, damping)},
-                                     SimulationConfig{0.1 * rayleigh_time(min_radius(packing)), 0.1 * min_radius(packing),
-                                                      threads, true});
+  return Simulation<HertzMindlin, R>(
+      packing, material, HertzMindlin{HertzMindlin::Params::from(material, friction, damping)},
+      SimulationConfig{0.1 * rayleigh_time(min_radius(packing)), 0.1 * min_radius(packing), threads, true});
 }
 
 template <class Sim>
@@ -251,7 +253,8 @@ bool same_bits(const Sim& a, const Sim& b) {
   for (std::size_t i = 0; i < a.size(); ++i) {
     const Vec3 xa = a.scaled(i), xb = b.scaled(i), va = a.velocity(i), vb = b.velocity(i);
     const Vec3 wa = a.angular_velocity(i), wb = b.angular_velocity(i);
-    if (std::memcmp(&xa, &xb, sizeof(Vec3)) || std::memcmp(&va, &vb, sizeof(Vec3)) || std::memcmp(&wa, &wb, sizeof(Vec3)))
+    if (std::memcmp(&xa, &xb, sizeof(Vec3)) || std::memcmp(&va, &vb, sizeof(Vec3)) ||
+        std::memcmp(&wa, &wb, sizeof(Vec3)))
       return false;
   }
   return true;
@@ -291,9 +294,8 @@ TEST(Rotation, SameBitsOnOneAndTwoThreadsAndThroughASavedState) {
   for (std::size_t i = 0; i < one.size(); ++i) spin = std::max(spin, norm(one.angular_velocity(i)));
   EXPECT_GT(spin, 0.0);
   // Continued from its state (what a checkpoint saves), the scene takes the same steps.
-  Simulation<HertzMindlin, Rotation::free> continued(one.state(), one.law(),
-                                                     SimulationConfig{one.time_step(), 0.1 * min_radius(dense_gas()), 2,
-                                                                      true, 0.0});
+  Simulation<HertzMindlin, Rotation::free> continued(
+      one.state(), one.law(), SimulationConfig{one.time_step(), 0.1 * min_radius(dense_gas()), 2, true, 0.0});
   one.run(600);
   continued.run(600);
   EXPECT_TRUE(same_bits(one, continued));
@@ -322,9 +324,9 @@ TEST(Rotation, ACheckpointKeepsTheSpinsAndALockedOneLoadsAsAtRest) {
             0);
   // A locked scene's state (as every checkpoint before rotation existed) continues as a free scene
   // whose spheres start without spin.
-  Simulation<HertzMindlin, Rotation::free> from_locked(get_state<HertzMindlin::History>(reader, "locked"), locked.law(),
-                                                       SimulationConfig{locked.time_step(), 0.1 * min_radius(dense_gas()),
-                                                                        1, true, 0.0});
+  Simulation<HertzMindlin, Rotation::free> from_locked(
+      get_state<HertzMindlin::History>(reader, "locked"), locked.law(),
+      SimulationConfig{locked.time_step(), 0.1 * min_radius(dense_gas()), 1, true, 0.0});
   for (std::size_t i = 0; i < from_locked.size(); ++i) ASSERT_EQ(norm(from_locked.angular_velocity(i)), 0.0);
 }
 

@@ -33,9 +33,7 @@ class ScratchFile {
   explicit ScratchFile(const std::string& name)
       : path_(std::filesystem::path(::testing::TempDir()) /
               ("triax_packing_io_" + std::to_string(::getpid()) + "_" + name)) {}
-  ScratchFile(const std::string& name, const std::string& text) : ScratchFile(name) {
-    std::ofstream(path_) << text;
-  }
+  ScratchFile(const std::string& name, const std::string& text) : ScratchFile(name) { std::ofstream(path_) << text; }
   ~ScratchFile() { std::filesystem::remove(path_); }
   [[nodiscard]] const std::filesystem::path& path() const { return path_; }
 
@@ -218,8 +216,8 @@ TEST(PackingIo, CsvErrorsNameFileAndLine) {
   EXPECT_NE(no_cell.find(scratch_path("no_cell.csv")), std::string::npos) << no_cell;
   EXPECT_NE(no_cell.find("cell"), std::string::npos) << no_cell;
 
-  const std::string bad_number = read_error(
-      "bad_number.csv", "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4,3e-4,1e-4\n1e-4,2x-4,3e-4,1e-4\n");
+  const std::string bad_number =
+      read_error("bad_number.csv", "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4,3e-4,1e-4\n1e-4,2x-4,3e-4,1e-4\n");
   EXPECT_NE(bad_number.find(scratch_path("bad_number.csv") + ":4"), std::string::npos) << bad_number;
   EXPECT_NE(bad_number.find("2x-4"), std::string::npos) << bad_number;
 
@@ -229,15 +227,16 @@ TEST(PackingIo, CsvErrorsNameFileAndLine) {
   const std::string short_row = read_error("short_row.csv", "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4\n");
   EXPECT_NE(short_row.find(scratch_path("short_row.csv") + ":3"), std::string::npos) << short_row;
 
-  const std::string bad_radius = read_error("bad_radius.csv", "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4,3e-4,0\n");
+  const std::string bad_radius =
+      read_error("bad_radius.csv", "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4,3e-4,0\n");
   EXPECT_NE(bad_radius.find(scratch_path("bad_radius.csv")), std::string::npos) << bad_radius;
 }
 
 TEST(PackingIo, CoincidentCentresAndNonFiniteNumbersAreRefused) {
   // Two spheres at one centre have no contact direction: every stress of theirs would be NaN.
-  const std::string same = read_error(
-      "same_centre.csv", "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4,3e-4,1e-4\n5e-4,5e-4,5e-4,1e-4\n"
-                         "1e-4,2e-4,3e-4,2e-4\n");
+  const std::string same = read_error("same_centre.csv",
+                                      "# cell 1e-3 1e-3 1e-3\nx,y,z,radius\n1e-4,2e-4,3e-4,1e-4\n5e-4,5e-4,5e-4,1e-4\n"
+                                      "1e-4,2e-4,3e-4,2e-4\n");
   EXPECT_NE(same.find("particles 1 and 3 have the same centre"), std::string::npos) << same;
   // The same centre through the periodic cell: x = 1e-4 + Lx.
   const std::string image = read_error(
@@ -264,7 +263,8 @@ TEST(PackingIo, LammpsErrorsNameFileAndLine) {
     EXPECT_EQ(p.positions[1], (Vec3{5e-4, 6e-4, 7e-4}));
   }
   // Line 13 is the second atom.
-  const std::string short_atom = read_error("short_atom.data", lammps_file("2 atoms", good_z, "2 1 2e-4 2605 5e-4 6e-4"));
+  const std::string short_atom =
+      read_error("short_atom.data", lammps_file("2 atoms", good_z, "2 1 2e-4 2605 5e-4 6e-4"));
   EXPECT_NE(short_atom.find(scratch_path("short_atom.data") + ":13"), std::string::npos) << short_atom;
 
   const std::string missing_box = read_error("missing_box.data", lammps_file("2 atoms", "", good_atom));
@@ -277,8 +277,8 @@ TEST(PackingIo, LammpsErrorsNameFileAndLine) {
 // A malformed number must be an error, not skipped: skipping shifts the columns after it (here the
 // image flags would become z). Fails while the LAMMPS reader drops unparsable tokens.
 TEST(PackingIo, LammpsBadNumberInAtomLineIsAnErrorNamingFileAndLine) {
-  const std::string message =
-      read_error("bad_atom_number.data", lammps_file("2 atoms", "0 1e-3 zlo zhi", "2 1 2e-4 2605 5e-4 6x-4 7e-4 0 0 0"));
+  const std::string message = read_error(
+      "bad_atom_number.data", lammps_file("2 atoms", "0 1e-3 zlo zhi", "2 1 2e-4 2605 5e-4 6x-4 7e-4 0 0 0"));
   EXPECT_NE(message.find(scratch_path("bad_atom_number.data") + ":13"), std::string::npos) << message;
 }
 

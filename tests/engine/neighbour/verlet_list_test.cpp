@@ -30,13 +30,13 @@ struct ListedPair {
 std::map<PairKey, ListedPair> listed_pairs(const Simulation<HertzMindlin>& sim) {
   std::map<PairKey, ListedPair> out;
   std::size_t entries = 0;
-  sim.for_each_pair([&](std::size_t i, std::uint32_t j, std::uint32_t, const Vec3& l, double overlap,
-                        const HertzMindlin::History&) {
-    EXPECT_TRUE(row_lists(i, j, sim.size())) << "pair (" << i << ", " << j << ") is in the other row";
-    const bool forward = i < j;
-    out[{forward ? i : j, forward ? j : i}] = {forward ? l : -l, overlap};
-    ++entries;
-  });
+  sim.for_each_pair(
+      [&](std::size_t i, std::uint32_t j, std::uint32_t, const Vec3& l, double overlap, const HertzMindlin::History&) {
+        EXPECT_TRUE(row_lists(i, j, sim.size())) << "pair (" << i << ", " << j << ") is in the other row";
+        const bool forward = i < j;
+        out[{forward ? i : j, forward ? j : i}] = {forward ? l : -l, overlap};
+        ++entries;
+      });
   EXPECT_EQ(out.size(), entries) << "a pair is listed twice";
   return out;
 }
@@ -89,8 +89,7 @@ TEST_P(NeighbourListSearch, NoContactMissedUpTo46PercentAxialStrain) {
   const Material material = soft_material();
   const double skin = 0.05 * min_radius(packing);
   const SimulationConfig config{1e-3, skin, 2, true, GetParam() * skin};
-  Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},
-                               config);
+  Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)}, config);
   sim.set_blow_up_bounds(BlowUpBounds::off());  // geometry only: overlaps of a soft material are arbitrary
   const int steps = 400;
   const double axial_rate = 0.46 / (steps * config.time_step);  // 1/s
@@ -102,8 +101,8 @@ TEST_P(NeighbourListSearch, NoContactMissedUpTo46PercentAxialStrain) {
     if (HasFailure()) break;
   }
   EXPECT_NEAR(-std::log(sim.cell().edges().z / packing.cell_edges.z), 0.46, 1e-12);
-  EXPECT_GT(fewest_contacts, 100u);      // the check had contacts to find
-  EXPECT_GT(sim.rebuild_count(), 20);    // and the list was rebuilt many times on the way
+  EXPECT_GT(fewest_contacts, 100u);    // the check had contacts to find
+  EXPECT_GT(sim.rebuild_count(), 20);  // and the list was rebuilt many times on the way
 }
 
 // Fluctuating motion as well: each sphere moves ~1/5 of the skin per step, while the cell is
@@ -173,12 +172,12 @@ TEST(NeighbourList, RebuildKeepsTangentialHistoryOfEveryPair) {
   sim.run(300);
   auto histories_by_particles = [&] {
     std::map<PairKey, HertzMindlin::History> out;
-    sim.for_each_pair([&](std::size_t i, std::uint32_t j, std::uint32_t, const Vec3&, double,
-                          const HertzMindlin::History& h) {
-      if (h.tangential_stiffness == 0.0) return;
-      const std::size_t a = sim.original_index(i), b = sim.original_index(j);
-      out[{std::min(a, b), std::max(a, b)}] = h;
-    });
+    sim.for_each_pair(
+        [&](std::size_t i, std::uint32_t j, std::uint32_t, const Vec3&, double, const HertzMindlin::History& h) {
+          if (h.tangential_stiffness == 0.0) return;
+          const std::size_t a = sim.original_index(i), b = sim.original_index(j);
+          out[{std::min(a, b), std::max(a, b)}] = h;
+        });
     return out;
   };
   const auto before = histories_by_particles();
@@ -208,7 +207,7 @@ TEST(NeighbourList, RowListsNamesOneRowOfEveryPair) {
   EXPECT_TRUE(row_lists(0, 4, 10));   // 4 ahead of 0
   EXPECT_FALSE(row_lists(0, 6, 10));  // 0 is 4 ahead of 6, across the end of the order
   EXPECT_TRUE(row_lists(6, 0, 10));
-  EXPECT_TRUE(row_lists(0, 5, 10));   // half the order apart: the lower index
+  EXPECT_TRUE(row_lists(0, 5, 10));  // half the order apart: the lower index
   EXPECT_FALSE(row_lists(5, 0, 10));
   EXPECT_TRUE(row_lists(5205, 3, 5206));
 }
@@ -283,7 +282,8 @@ TEST(NeighbourList, BuildFromCandidatesEqualsTheBinSearch) {
     edges = hadamard(edges, Vec3{1.0 - 0.005, 1.0 + 0.005, 1.0 - 0.005});
     for (Vec3& s : scaled) {
       const Vec3 move{unit(random), unit(random), unit(random)};
-      s += hadamard(move * (0.04 / std::sqrt(3.0) * min_radius(packing)), Vec3{1.0 / edges.x, 1.0 / edges.y, 1.0 / edges.z});
+      s += hadamard(move * (0.04 / std::sqrt(3.0) * min_radius(packing)),
+                    Vec3{1.0 / edges.x, 1.0 / edges.y, 1.0 / edges.z});
       s += Vec3{0.03, 0.03, 0.03};
       const Vec3 before = s;
       s -= Vec3{std::floor(s.x), std::floor(s.y), std::floor(s.z)};

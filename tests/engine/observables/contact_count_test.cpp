@@ -37,7 +37,8 @@ TEST(ContactCount, ABondedPairInTensionIsAContactUntilItsBondBreaks) {
   for (int step = 0; step < 4000 && broken_seen < 10; ++step) {
     sim.step();
     (void)sim.take_breaks();
-    const double alpha = 2.0 * kRadius - norm(test::nearest_image(sim.position(1) - sim.position(0), packing.cell_edges));
+    const double alpha =
+        2.0 * kRadius - norm(test::nearest_image(sim.position(1) - sim.position(0), packing.cell_edges));
     const Observables o = observe(sim, material);
     if (o.bonds_intact == 1 && alpha <= break_overlap) {
       EXPECT_EQ(o.contacts, 0) << "past α_break the pair carries no force";

@@ -75,7 +75,8 @@ TEST_P(LatticeStress, MatchesClosedForm) {
   EXPECT_LT(o.unbalanced_force_ratio, 1e-10);
   EXPECT_NEAR(o.mean_contact_force,
               (test::hertz_force(estar, rstar, c.overlaps.x) + test::hertz_force(estar, rstar, c.overlaps.y) +
-               test::hertz_force(estar, rstar, c.overlaps.z)) / 3.0,
+               test::hertz_force(estar, rstar, c.overlaps.z)) /
+                  3.0,
               1e-12 * test::hertz_force(estar, rstar, c.overlaps.z));
 }
 
@@ -90,8 +91,8 @@ TEST(LatticeCoordination, MechanicalCoordinationDiscountsRattlersAndSingleContac
   Packing packing;
   packing.cell_edges = {2e-3, 2e-3, 2e-3};
   const double spacing = 2 * kRadius - 1e-6;
-  packing.positions = {{5e-4, 5e-4, 5e-4}, {5e-4 + spacing, 5e-4, 5e-4}, {5e-4 + 2 * spacing, 5e-4, 5e-4},
-                       {1.5e-3, 1.5e-3, 1.5e-3}};
+  packing.positions = {
+      {5e-4, 5e-4, 5e-4}, {5e-4 + spacing, 5e-4, 5e-4}, {5e-4 + 2 * spacing, 5e-4, 5e-4}, {1.5e-3, 1.5e-3, 1.5e-3}};
   packing.radii.assign(4, kRadius);
   const Material material;
   const Simulation<HertzMindlin> sim(packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0)},

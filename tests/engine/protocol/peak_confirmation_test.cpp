@@ -120,14 +120,12 @@ TEST(PeakConfirmation, ADipShorterThanTheWindowIsNotAPeak) {
 TEST(PeakConfirmation, OnACoarseSeriesThreeRowsMustConfirmIt) {
   // Rows 0.024 apart (the quick study's): one row spans the strain window, but two rows below the
   // line are not enough; the third is.
-  const Series s{{0.0, 0.024, 0.048, 0.072, 0.096, 0.120, 0.144},
-                 {0.0, 1.0e6, 1.1e6, 0.9e6, 0.9e6, 0.9e6, 0.8e6}};
+  const Series s{{0.0, 0.024, 0.048, 0.072, 0.096, 0.120, 0.144}, {0.0, 1.0e6, 1.1e6, 0.9e6, 0.9e6, 0.9e6, 0.8e6}};
   const std::optional<std::size_t> row = stop_row(s);
   ASSERT_TRUE(row.has_value());
   EXPECT_EQ(*row, 5u);
   // A dip of two rows followed by a new max does not stop it.
-  const Series dip{{0.0, 0.024, 0.048, 0.072, 0.096, 0.120, 0.144},
-                   {0.0, 1.0e6, 1.1e6, 0.9e6, 0.9e6, 1.2e6, 1.2e6}};
+  const Series dip{{0.0, 0.024, 0.048, 0.072, 0.096, 0.120, 0.144}, {0.0, 1.0e6, 1.1e6, 0.9e6, 0.9e6, 1.2e6, 1.2e6}};
   EXPECT_FALSE(stop_row(dip).has_value());
 }
 

@@ -45,7 +45,8 @@ std::filesystem::path scratch(const std::string& name) {
 
 TEST(PreparationRotation, EveryStageBeforeTheShearRotatesAndTheShearDoesNot) {
   CaseDescription d = rotating_case();
-  for (const StagePlan& row : plan_stages(d)) EXPECT_EQ(row.rotation, row.stage != StageId::shear) << stage_name(row.stage);
+  for (const StagePlan& row : plan_stages(d))
+    EXPECT_EQ(row.rotation, row.stage != StageId::shear) << stage_name(row.stage);
   d.preparation_rotation = false;
   for (const StagePlan& row : plan_stages(d)) EXPECT_FALSE(row.rotation) << stage_name(row.stage);
 }

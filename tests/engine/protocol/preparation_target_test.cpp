@@ -19,7 +19,7 @@ namespace triax {
 namespace {
 
 TEST(FrictionTrim, EachStepCutsTenTimesTheExcessBetweenTwoTenthsOfAPercentAndFivePercent) {
-  EXPECT_DOUBLE_EQ(next_trim_friction(0.2, 0.7100, 0.7000), 0.2 * (1.0 - 0.05));   // 10·0.01 = 10%: capped at 5%
+  EXPECT_DOUBLE_EQ(next_trim_friction(0.2, 0.7100, 0.7000), 0.2 * (1.0 - 0.05));  // 10·0.01 = 10%: capped at 5%
   EXPECT_DOUBLE_EQ(next_trim_friction(0.2, 0.7020, 0.7000), 0.2 * (1.0 - 10.0 * (0.7020 - 0.7000)));  // 2%
   EXPECT_DOUBLE_EQ(next_trim_friction(0.2, 0.70001, 0.7000), 0.2 * (1.0 - 0.002));  // 0.01%: at least 0.2%
 }

@@ -17,7 +17,7 @@
 namespace triax {
 namespace {
 
-constexpr double kRadius = 1e-4;  // m
+constexpr double kRadius = 1e-4;    // m
 constexpr double kTimeStep = 1e-2;  // s (Δt_R of these spheres ≈ 0.106 s)
 
 /// Two spheres on the x axis of a large cell, centres `distance` apart (m), with velocities.
@@ -57,7 +57,8 @@ TEST(BlowUpDetection, OverlapBeyondTheBoundEndsTheStepWithADiagnostic) {
   ASSERT_FALSE(message.empty());
   expect_contains(message, "numerical blow-up at step 1");
   expect_contains(message, "α/(Ri+Rj) = 0.15");
-  EXPECT_TRUE(message.find("particles 0 and 1") != std::string::npos || message.find("particles 1 and 0") != std::string::npos)
+  EXPECT_TRUE(message.find("particles 0 and 1") != std::string::npos ||
+              message.find("particles 1 and 0") != std::string::npos)
       << message;
   expect_contains(message, "bound 0.1");
   EXPECT_EQ(sim.step_count(), 0);

@@ -57,7 +57,8 @@ TEST(Extremes, HighestConfiningPressureWithStrongestBondsIsHeld) {
   const auto state = run.final_state<BondedHertzMindlin::History>();
   double worst = 0.0;
   const BondedHertzMindlin law{BondedHertzMindlin::Params::from(d.material, 0.3, d.damping_beta(), 100.0)};
-  const Simulation<BondedHertzMindlin> sim(state, law, SimulationConfig{d.time_step(), 0.05 * d.psd.min_diameter(), 1, true});
+  const Simulation<BondedHertzMindlin> sim(state, law,
+                                           SimulationConfig{d.time_step(), 0.05 * d.psd.min_diameter(), 1, true});
   sim.for_each_pair([&](std::size_t i, std::uint32_t j, std::uint32_t, const Vec3&, double overlap, const auto&) {
     worst = std::max(worst, overlap / (sim.radius(i) + sim.radius(j)));
   });
@@ -73,8 +74,8 @@ std::pair<double, double> pull(const CaseDescription& d, const SimulationState<t
                                const Law& law, double tension, int steps) {
   Simulation<Law> sim(state, law, SimulationConfig{d.time_step(), 0.05 * d.psd.min_diameter(), 1, true});
   ServoSettings settings;
-  settings.max_strain_rate = strain_rate_for_inertial_number(1e-2, d.bonding_pressure, d.material.density,
-                                                             d.psd.mean_diameter());
+  settings.max_strain_rate =
+      strain_rate_for_inertial_number(1e-2, d.bonding_pressure, d.material.density, d.psd.mean_diameter());
   settings.integral_time = 200.0 * d.time_step();
   CellServo servo({AxisControl::stress(-tension), AxisControl::stress(-tension), AxisControl::stress(-tension)},
                   settings);
@@ -104,7 +105,8 @@ TEST(Extremes, StrongestBondsCarryTensionAnUncementedSampleCannot) {
   test::FinishedCase plain_run;
   test::run_case(d, "tension-plain", plain_run);
   const HertzMindlin plain{HertzMindlin::Params::from(d.material, 0.3, d.damping_beta())};
-  const auto [plain_stress, plain_error] = pull(d, plain_run.final_state<HertzMindlin::History>(), plain, tension, 8000);
+  const auto [plain_stress, plain_error] =
+      pull(d, plain_run.final_state<HertzMindlin::History>(), plain, tension, 8000);
   EXPECT_GE(plain_stress, 0.0);  // Hertz contacts only push: the sample comes apart
 }
 
@@ -163,8 +165,8 @@ int quasi_static_warnings(const CaseDescription& d) {
 }
 
 TEST(Extremes, ShearTooFastForTheConfiningPressureIsWarnedOnce) {
-  // docs/model.md#periodic-cell-and-stress: I = ε̇ d_mean sqrt(ρ/p), quasi-static while I ≲ 1e-3. At 10 kPa, ε̇ = 1e-3 1/s
-  // gives I ≈ 0.1; at 10 MPa, ε̇ = 1e-4 1/s gives I ≈ 4e-4.
+  // docs/model.md#periodic-cell-and-stress: I = ε̇ d_mean sqrt(ρ/p), quasi-static while I ≲ 1e-3. At 10 kPa, ε̇ = 1e-3
+  // 1/s gives I ≈ 0.1; at 10 MPa, ε̇ = 1e-4 1/s gives I ≈ 4e-4.
   CaseDescription fast = test::extreme_case(0.0, 10e3, 0.01);
   fast.fidelity.shear_strain_rate = 1e-3;
   EXPECT_EQ(quasi_static_warnings(fast), 1);

@@ -66,8 +66,7 @@ TEST(ParticleCount, HundredSpheresShearedFlatAreRefusedByTheEngine) {
   SimulationConfig config;
   config.time_step = d.time_step();
   config.skin = d.neighbour_skin();
-  Simulation<HertzMindlin> sim(gas, d.material, HertzMindlin{HertzMindlin::Params::from(d.material, 0.3, 0.0)},
-                               config);
+  Simulation<HertzMindlin> sim(gas, d.material, HertzMindlin{HertzMindlin::Params::from(d.material, 0.3, 0.0)}, config);
   const double range = sim.interaction_range();
   ASSERT_GT(sim.cell().edges().z, 2.0 * range);
   sim.set_true_strain_rates({0.0, 0.0, 0.02});

@@ -57,8 +57,8 @@ class StiffestScene : public ::testing::Test {
         ++out.steps;
         if (-std::log(sim.cell().edges().z / axial_edge) > 0.5 * strain)
           for (int k = 0; k < 2; ++k)
-            out.lateral_error = std::max(out.lateral_error,
-                                         std::abs(sim.contact_stress()[k] - d.confining_pressure) / d.confining_pressure);
+            out.lateral_error = std::max(
+                out.lateral_error, std::abs(sim.contact_stress()[k] - d.confining_pressure) / d.confining_pressure);
       }
     } catch (const NumericalBlowUp& e) {
       out.blow_up = e.what();

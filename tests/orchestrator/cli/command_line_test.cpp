@@ -36,7 +36,8 @@ Outcome run_triax(const std::string& arguments, const std::string& environment =
   const std::filesystem::path base =
       std::filesystem::path(::testing::TempDir()) / ("command_line_test_" + std::to_string(::getpid()));
   const std::string out = base.string() + ".out", err = base.string() + ".err";
-  const std::string command = environment + " '" + TRIAX_EXECUTABLE + "' " + arguments + " > '" + out + "' 2> '" + err + "'";
+  const std::string command =
+      environment + " '" + TRIAX_EXECUTABLE + "' " + arguments + " > '" + out + "' 2> '" + err + "'";
   const int status = std::system(command.c_str());
   Outcome o{WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
   std::filesystem::remove(out);
@@ -59,7 +60,8 @@ std::vector<std::pair<std::string, std::string>> table_entries() {
       entries.emplace_back(std::string(c.name), std::string(c.summary));
       continue;
     }
-    for (const Command& s : study_commands()) entries.emplace_back("study " + std::string(s.name), std::string(s.summary));
+    for (const Command& s : study_commands())
+      entries.emplace_back("study " + std::string(s.name), std::string(s.summary));
   }
   return entries;
 }
@@ -105,7 +107,8 @@ TEST(CommandLine, AUsageErrorPrintsTheUsageOnStandardErrorWithCode2) {
     EXPECT_EQ(wrong.out, "") << arguments;
     const std::string command = arguments.substr(0, arguments.find(' ', arguments.rfind("study", 0) == 0 ? 6 : 0));
     EXPECT_NE(wrong.err.find("usage: triax " + command), std::string::npos)
-        << "`triax " << arguments << "` wrote on stderr:\n" << wrong.err;
+        << "`triax " << arguments << "` wrote on stderr:\n"
+        << wrong.err;
   }
   const Outcome nothing = run_triax("");
   EXPECT_EQ(nothing.code, 2);

@@ -12,8 +12,8 @@
 #include <string>
 #include <vector>
 
-#include <unistd.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 namespace {
 
@@ -33,7 +33,8 @@ struct CommandResult {
 };
 
 std::filesystem::path scratch(const std::string& name) {
-  return std::filesystem::path(::testing::TempDir()) / ("contact_curve_test_" + std::to_string(::getpid()) + "_" + name);
+  return std::filesystem::path(::testing::TempDir()) /
+         ("contact_curve_test_" + std::to_string(::getpid()) + "_" + name);
 }
 
 std::string slurp(const std::filesystem::path& file) {
@@ -74,7 +75,7 @@ const double effective_radius = 1.0 / (1.0 / 1e-4 + 1.0 / 7.5e-5);
 const double effective_modulus = 70e9 / (2.0 * (1.0 - 0.09));
 
 double jkr_critical_force(double gamma) { return 1.5 * pi * gamma * effective_radius; }  // eq. jkr-critical-force
-double jkr_break_overlap(double gamma) {                                                  // −αf / 3^(2/3), eq. jkr-failure-overlap
+double jkr_break_overlap(double gamma) {  // −αf / 3^(2/3), eq. jkr-failure-overlap
   const double fnc = jkr_critical_force(gamma);
   return -std::cbrt(3.0 * fnc * fnc / (16.0 * effective_radius * effective_modulus * effective_modulus)) /
          std::pow(3.0, 2.0 / 3.0);
@@ -196,8 +197,9 @@ TEST(ContactCurve, InvalidArgumentsNameTheOptionValueAndRange) {
 
 TEST(ContactCurve, PlotWritesAPng) {
   const auto csv = scratch("curve.csv"), png = scratch("curve.png");
-  const CommandResult r = run_contact_curve(pair_options + " --gamma 20 --bonded --from 2e-8 --to -2e-8 --points 201 --out '" + csv.string() +
-                    "' --plot '" + png.string() + "'");
+  const CommandResult r =
+      run_contact_curve(pair_options + " --gamma 20 --bonded --from 2e-8 --to -2e-8 --points 201 --out '" +
+                        csv.string() + "' --plot '" + png.string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.error;
   EXPECT_TRUE(r.rows.empty());  // the CSV went to --out
   const std::string written = slurp(csv);

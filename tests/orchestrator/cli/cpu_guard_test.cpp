@@ -63,7 +63,8 @@ std::string slurp(const std::filesystem::path& file) {
 TEST(CpuGuard, TriaxRefusesToStartWhenItsCpuLacksAnExtensionItNeeds) {
   if (kCompiledInstructionSetCount == 0) GTEST_SKIP() << "a baseline x86-64 build needs no extension";
   const std::string lacking = kCompiledInstructionSets[kCompiledInstructionSetCount - 1];
-  const std::string base = (std::filesystem::path(::testing::TempDir()) / ("cpu_guard_test_" + std::to_string(::getpid()))).string();
+  const std::string base =
+      (std::filesystem::path(::testing::TempDir()) / ("cpu_guard_test_" + std::to_string(::getpid()))).string();
   const std::string command = "TRIAX_ASSUME_CPU_LACKS=" + lacking + " '" + TRIAX_EXECUTABLE + "' --version > '" + base +
                               ".out' 2> '" + base + ".err'";
   const int status = std::system(command.c_str());

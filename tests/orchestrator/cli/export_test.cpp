@@ -114,8 +114,9 @@ TEST_F(Export, SnapshotIsReadByLammps) {
   const fs::path h5 = only(folder_ / "results" / "cases", ".h5");
   ASSERT_FALSE(h5.empty());
   const fs::path data = folder_ / "last.data";
-  ASSERT_NE(output_of(fmt::format("{} export '{}' --out '{}'", triax(), h5.string(), data.string())).find("160 spheres"),
-            std::string::npos);
+  ASSERT_NE(
+      output_of(fmt::format("{} export '{}' --out '{}'", triax(), h5.string(), data.string())).find("160 spheres"),
+      std::string::npos);
   const Packing ours = read_packing(data);
   const fs::path script = folder_ / "in.read";
   std::ofstream(script) << fmt::format(
@@ -123,7 +124,8 @@ TEST_F(Export, SnapshotIsReadByLammps) {
       "variable n equal atoms\nvariable v equal vol\n"
       "print \"ATOMS ${{n}} VOLUME ${{v}}\"\n",
       data.string());
-  const std::string out = output_of(fmt::format("cd '{}' && lmp -in '{}' -log none", folder_.string(), script.string()));
+  const std::string out =
+      output_of(fmt::format("cd '{}' && lmp -in '{}' -log none", folder_.string(), script.string()));
   std::smatch found;
   ASSERT_TRUE(std::regex_search(out, found, std::regex("ATOMS ([0-9]+) VOLUME ([0-9.eE+-]+)"))) << out;
   EXPECT_EQ(std::stoi(found[1]), 160);

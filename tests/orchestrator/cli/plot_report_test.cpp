@@ -67,7 +67,9 @@ class PlotAndReport : public ::testing::Test {
   }
   static void TearDownTestSuite() { fs::remove_all(folder_); }
   static fs::path database() { return folder_ / "small.sqlite"; }
-  static std::string checker() { return "/usr/bin/python3 '" TRIAX_SOURCE_DIR "/tests/orchestrator/cli/check_report.py'"; }
+  static std::string checker() {
+    return "/usr/bin/python3 '" TRIAX_SOURCE_DIR "/tests/orchestrator/cli/check_report.py'";
+  }
 
   static inline fs::path folder_;
 };
@@ -87,20 +89,19 @@ TEST_F(PlotAndReport, PlotDrawsEveryFigureAsDecodablePngAndSvg) {
 
 TEST_F(PlotAndReport, ReportIsOneHtmlFileEmbeddingEveryFigure) {
   const fs::path html = folder_ / "small-report.html";
-  const Outcome report = run(std::string(TRIAX_EXECUTABLE) + " report '" + database().string() + "'",
-                             folder_ / "report.log");
+  const Outcome report =
+      run(std::string(TRIAX_EXECUTABLE) + " report '" + database().string() + "'", folder_ / "report.log");
   ASSERT_EQ(report.status, 0) << report.output;
   ASSERT_TRUE(fs::exists(html)) << report.output;
-  const Outcome check = run(checker() + " '" + (folder_ / "small-report-figures").string() + "' '" + html.string() +
-                                "' --expect=11",
-                            folder_ / "check-report.log");
+  const Outcome check =
+      run(checker() + " '" + (folder_ / "small-report-figures").string() + "' '" + html.string() + "' --expect=11",
+          folder_ / "check-report.log");
   EXPECT_EQ(check.status, 0) << check.output;
   std::ifstream in(html);
   std::stringstream text;
   text << in.rdbuf();
   for (const char* expected : {"Mohr–Coulomb envelopes per density", "Critical state lines", "provenance",
-                               "Speed against accuracy",
-                               "loose-p300-G30", "triax-model"})
+                               "Speed against accuracy", "loose-p300-G30", "triax-model"})
     EXPECT_NE(text.str().find(expected), std::string::npos) << expected;
 }
 
@@ -118,8 +119,7 @@ TEST_F(PlotAndReport, BadInputsGetAClearMessage) {
   // A σc the study does not have (it has 100 and 300 kPa) is refused, not replaced by the nearest.
   const Outcome unknown = run(triax + " plot '" + database().string() + "' --sigma-c 200", folder_ / "bad4.log");
   EXPECT_NE(unknown.status, 0);
-  EXPECT_NE(unknown.output.find("no finished case at that confining pressure (it has 100, 300 kPa)"),
-            std::string::npos)
+  EXPECT_NE(unknown.output.find("no finished case at that confining pressure (it has 100, 300 kPa)"), std::string::npos)
       << unknown.output;
 }
 

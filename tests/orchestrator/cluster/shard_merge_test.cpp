@@ -6,8 +6,8 @@
 #include "orchestrator/cluster/shard_merge.h"
 
 #include <gtest/gtest.h>
-#include <sqlite3.h>
 #include <signal.h>
+#include <sqlite3.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -52,7 +52,8 @@ fs::path typical_shard(const fs::path& path, double q_peak = 1.5e6) {
   EXPECT_TRUE(shard.claim_node("a", "task", 60.0));
   SummaryRecord summary;
   summary.peak_q_pa = q_peak;
-  shard.complete_case("a", "task", example_case_record(), summary, downsample_shear_curve(synthetic_shear(400, 100), 30),
+  shard.complete_case("a", "task", example_case_record(), summary,
+                      downsample_shear_curve(synthetic_shear(400, 100), 30),
                       {.wall_seconds = 3.0, .output_path = "results/cases/a.h5"});
   EXPECT_TRUE(shard.claim_node("b", "task", 60.0));
   return path;
@@ -74,8 +75,9 @@ TEST(ShardFold, CopiesOnlyTheNodesTheShardRanAndTheirCaseRows) {
   const ShardFold fold = study.fold_shard(shard);
   EXPECT_EQ(fold.done, 1);
   EXPECT_EQ(fold.failed, 0);
-  EXPECT_EQ(raw_scalar(database, "SELECT group_concat(key || ' ' || status || ' ' || attempts, ', ') FROM "
-                                 "(SELECT * FROM nodes ORDER BY key)"),
+  EXPECT_EQ(raw_scalar(database,
+                       "SELECT group_concat(key || ' ' || status || ' ' || attempts, ', ') FROM "
+                       "(SELECT * FROM nodes ORDER BY key)"),
             "a done 1, b pending 0, p pending 0");  // p was made elsewhere, b never finished
   EXPECT_EQ(raw_scalar(database, "SELECT output_path || ' ' || wall_seconds FROM nodes WHERE key = 'a'"),
             "results/cases/a.h5 3.0");
@@ -128,7 +130,8 @@ TEST(ShardFold, AFailureYieldsToALaterSuccessAndNeverReturnsAfterARetry) {
     ResultsStore shard = ResultsStore::open(done_shard, shard_options(clock.options()));
     shard.register_study("s", "s.toml", "", {case_node("c")});
     ASSERT_TRUE(shard.claim_node("c", "task", 60.0));
-    shard.complete_case("c", "task", example_case_record(), SummaryRecord{}, {}, {.wall_seconds = 1.0, .output_path = {}});
+    shard.complete_case("c", "task", example_case_record(), SummaryRecord{}, {},
+                        {.wall_seconds = 1.0, .output_path = {}});
   }
   EXPECT_EQ(study.fold_shard(done_shard).done, 1);
   EXPECT_FALSE(study.fold_shard(failed).changed());  // done stays done
@@ -187,7 +190,8 @@ TEST(ShardMerge, ATaskKilledInsideACompletionLeavesNothingToFoldAndItsShardUntou
         "PRAGMA cache_size = 1; BEGIN IMMEDIATE;"
         "UPDATE nodes SET status = 'done', lease_owner = NULL, lease_expires = NULL WHERE key = 'a';"
         "INSERT INTO cases (key, density, confining_pressure_pa, bond_strength_j_m2, seed, particle_count, fidelity,"
-        " shear_strain_rate, code_version, build_type, host) VALUES ('a', 'loose', 1, 1, 1, 1, 'x', 1, 'x', 'x', 'x');" +
+        " shear_strain_rate, code_version, build_type, host) VALUES ('a', 'loose', 1, 1, 1, 1, 'x', 1, 'x', 'x', "
+        "'x');" +
         rows;
     if (sqlite3_exec(db, completion.c_str(), nullptr, nullptr, nullptr) != SQLITE_OK) _exit(3);
     raise(SIGKILL);
@@ -235,7 +239,8 @@ TEST(ShardMerge, LeavesTheShardsOfLiveTasksForLater) {
   const fs::path cluster = folder.file("s.cluster");
   typical_shard(submission_with_shard(cluster));
   ResultsStore study = study_database(folder.file("s.sqlite"));
-  const cluster::MergeReport left = cluster::merge_shards(study, cluster, [](const fs::path&, const std::string&) { return true; });
+  const cluster::MergeReport left =
+      cluster::merge_shards(study, cluster, [](const fs::path&, const std::string&) { return true; });
   ASSERT_EQ(left.shards.size(), 1u);
   EXPECT_FALSE(left.shards[0].folded);
   EXPECT_NE(left.shards[0].why.find("still running"), std::string::npos);

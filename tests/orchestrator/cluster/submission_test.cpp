@@ -108,7 +108,8 @@ TEST(PlanShares, NeverMoreTasksThanNodesAndKeepsTheStudysOrderWithinATask) {
   std::vector<std::string> in_study_order;
   for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case)) in_study_order.push_back(node->key);
   EXPECT_EQ(one.cases[0], in_study_order);
-  EXPECT_EQ(cluster::plan_shares(graph, all_nodes(graph), 5).cases, cluster::plan_shares(graph, all_nodes(graph), 5).cases);
+  EXPECT_EQ(cluster::plan_shares(graph, all_nodes(graph), 5).cases,
+            cluster::plan_shares(graph, all_nodes(graph), 5).cases);
 }
 
 TEST(Plan, SurvivesItsFileAndAMalformedLineIsNamed) {
@@ -131,7 +132,8 @@ TEST(Plan, SurvivesItsFileAndAMalformedLineIsNamed) {
   EXPECT_EQ(read.checkpoint_interval, 1234);
   EXPECT_EQ(read.preparations, plan.preparations);
   EXPECT_EQ(read.cases, plan.cases);
-  for (std::size_t t = 0; t < plan.cases.size(); ++t) EXPECT_DOUBLE_EQ(read.case_core_seconds[t], plan.case_core_seconds[t]);
+  for (std::size_t t = 0; t < plan.cases.size(); ++t)
+    EXPECT_DOUBLE_EQ(read.case_core_seconds[t], plan.case_core_seconds[t]);
 
   std::ofstream(folder.file("plan.tsv"), std::ios::app) << "cases\t9\tabc\n";
   try {
@@ -178,7 +180,8 @@ TEST(JobScripts, AskForWhatWasGiven) {
 }
 
 TEST(Submission, SharesNameTheirArrayTasks) {
-  const std::vector<cluster::SubmittedJob> jobs{{"prepare", "40", 0.0, 2}, {"cases", "41", 0.0, 9}, {"merge", "42", 0.0, 0}};
+  const std::vector<cluster::SubmittedJob> jobs{
+      {"prepare", "40", 0.0, 2}, {"cases", "41", 0.0, 9}, {"merge", "42", 0.0, 0}};
   EXPECT_EQ(cluster::job_of_share(jobs, "prepare-001"), "40_1");
   EXPECT_EQ(cluster::job_of_share(jobs, "cases-007"), "41_7");
   EXPECT_EQ(cluster::job_of_share(jobs, "cases-x"), "");
@@ -219,20 +222,21 @@ TEST(SubmitCommand, WithoutSlurmSaysWhatIsMissingAndWritesNothing) {
   EXPECT_NE(said.find("--dry-run"), std::string::npos) << said;
   EXPECT_FALSE(fs::exists(results));
 
-  const auto [dry_code, printed] = run_triax(
-      fmt::format("study submit '{}' --slurm --dry-run --tasks 3 --results '{}'", study, results.string()),
-      folder.file("empty-path").string(), folder.file("dry.txt"));
+  const auto [dry_code, printed] =
+      run_triax(fmt::format("study submit '{}' --slurm --dry-run --tasks 3 --results '{}'", study, results.string()),
+                folder.file("empty-path").string(), folder.file("dry.txt"));
   EXPECT_EQ(dry_code, 0) << printed;
   EXPECT_NE(printed.find("#SBATCH --array=0-2"), std::string::npos) << printed;
   EXPECT_NE(printed.find("--dependency=afterok:"), std::string::npos) << printed;
   EXPECT_NE(printed.find("study merge"), std::string::npos) << printed;
   EXPECT_FALSE(fs::exists(results));
 
-  const auto [no_scheduler, told] = run_triax(fmt::format("study submit '{}'", study), "/usr/bin:/bin", folder.file("u.txt"));
+  const auto [no_scheduler, told] =
+      run_triax(fmt::format("study submit '{}'", study), "/usr/bin:/bin", folder.file("u.txt"));
   EXPECT_NE(no_scheduler, 0);
   EXPECT_NE(told.find("--slurm"), std::string::npos) << told;
-  const auto [bad_tasks, named] =
-      run_triax(fmt::format("study submit '{}' --slurm --dry-run --tasks -2", study), "/usr/bin:/bin", folder.file("t.txt"));
+  const auto [bad_tasks, named] = run_triax(fmt::format("study submit '{}' --slurm --dry-run --tasks -2", study),
+                                            "/usr/bin:/bin", folder.file("t.txt"));
   EXPECT_NE(bad_tasks, 0);
   EXPECT_NE(named.find("--tasks = -2"), std::string::npos) << named;
 }

@@ -117,9 +117,12 @@ std::vector<std::string> documented_queries() {
   std::string current;
   bool inside = false;
   for (std::string line; std::getline(in, line);) {
-    if (!inside && line == "```sql") inside = true, current.clear();
-    else if (inside && line == "```") inside = false, queries.push_back(current);
-    else if (inside) current += line + "\n";
+    if (!inside && line == "```sql")
+      inside = true, current.clear();
+    else if (inside && line == "```")
+      inside = false, queries.push_back(current);
+    else if (inside)
+      current += line + "\n";
   }
   return queries;
 }
@@ -132,8 +135,9 @@ TEST_F(AnalysisDatabase, FitRecoversTheLawsAndIsIdempotent) {
       "AND density = 'loose'");
   ASSERT_EQ(phi.rows.size(), 1u);
   EXPECT_NEAR(std::stod(phi.rows[0][0]), true_phi_deg, 1.0);
-  const std::string all_rows = "SELECT fit_kind, density, bond_strength, parameter, value, standard_error, r_squared, "
-                               "n, details_json FROM fits ORDER BY 1, 2, 3, 4";
+  const std::string all_rows =
+      "SELECT fit_kind, density, bond_strength, parameter, value, standard_error, r_squared, "
+      "n, details_json FROM fits ORDER BY 1, 2, 3, 4";
   const std::string all_correlations =
       "SELECT kind, density, form, coefficients_json, quality_json, chosen FROM correlations ORDER BY 1, 2, 3";
   const QueryResult first_fits = store.query(all_rows), first_correlations = store.query(all_correlations);
@@ -181,10 +185,10 @@ TEST_F(AnalysisDatabase, TheCommandsRun) {
   const std::string quiet = " > '" + (folder_ / "out.txt").string() + "' 2>&1";
   EXPECT_EQ(std::system((triax + " fit '" + database_.string() + "'" + quiet).c_str()), 0);
   // A peak of the synthetic law at Γ ≈ 20 J/m²: σ3 = 250 kPa, q ≈ 571 kPa.
-  EXPECT_EQ(std::system((triax + " calibrate '" + database_.string() + "' --density loose --sigma3 250000 --q 571000" +
-                         quiet)
-                            .c_str()),
-            0);
+  EXPECT_EQ(
+      std::system((triax + " calibrate '" + database_.string() + "' --density loose --sigma3 250000 --q 571000" + quiet)
+                      .c_str()),
+      0);
   // The example file reads (its invented peaks may fall outside this law: exit code 1, not a usage error 2).
   const int example = std::system((triax + " calibrate '" + database_.string() + "' --csv '" + TRIAX_SOURCE_DIR +
                                    "/studies/example-lab-peaks.csv'" + quiet)
@@ -248,8 +252,9 @@ TEST(EarlyStoppedCases, FitsSkipTheirCriticalStatesWithANote) {
     }
   }
   ResultsStore store = ResultsStore::open(database);
-  EXPECT_EQ(store.query("SELECT count(*) FROM case_summaries WHERE critical_p_pa IS NULL AND critical_void_ratio IS "
-                        "NULL AND critical_q_slope_pa IS NULL AND peak_q_pa IS NOT NULL")
+  EXPECT_EQ(store
+                .query("SELECT count(*) FROM case_summaries WHERE critical_p_pa IS NULL AND critical_void_ratio IS "
+                       "NULL AND critical_q_slope_pa IS NULL AND peak_q_pa IS NOT NULL")
                 .rows.at(0)
                 .at(0),
             "3");

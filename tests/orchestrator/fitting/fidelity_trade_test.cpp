@@ -51,7 +51,7 @@ TEST(FidelityTrade, RecoversKnownErrorsAndSeedScatter) {
   const std::vector<TradeCase> cases = synthetic_cases();
   ASSERT_TRUE(has_fidelity_trade(cases));
   const std::vector<TradeRow> rows = fidelity_trade(cases);
-  ASSERT_EQ(rows.size(), 12u);  // 2 presets × 6 quantities
+  ASSERT_EQ(rows.size(), 12u);              // 2 presets × 6 quantities
   EXPECT_EQ(rows.front().preset, "paper");  // most faithful first
   EXPECT_NEAR(row(rows, "fast", "peak_q_relative").error_rms, 0.05, 1e-12);
   EXPECT_EQ(row(rows, "fast", "peak_q_relative").matched, 24);
@@ -65,7 +65,7 @@ TEST(FidelityTrade, RecoversKnownErrorsAndSeedScatter) {
   // Higher peaks at the same σ3 raise the fitted φ' and c': finite, positive errors.
   EXPECT_GT(row(rows, "fast", "phi_deg").error_rms, 0.1);
   EXPECT_GT(row(rows, "fast", "c_prime_pa").error_rms, 0.0);
-  EXPECT_EQ(row(rows, "fast", "phi_deg").matched, 6);     // 2 densities × 3 seeds
+  EXPECT_EQ(row(rows, "fast", "phi_deg").matched, 6);      // 2 densities × 3 seeds
   EXPECT_EQ(row(rows, "fast", "c_prime_pa").matched, 12);  // × 2 Γ
   EXPECT_EQ(row(rows, "fast", "lambda").matched, 6);       // 2 Γ × 3 seeds, pooled densities
   EXPECT_DOUBLE_EQ(row(rows, "fast", "lambda").core_seconds_per_case, 5.0);

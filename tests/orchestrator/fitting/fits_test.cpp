@@ -181,7 +181,8 @@ TEST(CriticalStateLine, RecoversTheLineAndTestsPooling) {
   const std::vector<CriticalStateLine> apart = {fit_critical_state_line(loose), fit_critical_state_line(dense)};
   EXPECT_LT(test_pooled_line(fit_critical_state_line(both), apart).p_value, 1e-6);
 
-  const std::vector<CriticalState> exact = {{100e3, 0.9 - 0.03 * std::log(100.0)}, {1000e3, 0.9 - 0.03 * std::log(1000.0)}};
+  const std::vector<CriticalState> exact = {{100e3, 0.9 - 0.03 * std::log(100.0)},
+                                            {1000e3, 0.9 - 0.03 * std::log(1000.0)}};
   const CriticalStateLine line = fit_critical_state_line(exact);
   EXPECT_NEAR(line.lambda, 0.03, 1e-12);
   EXPECT_NEAR(line.e1, 0.9, 1e-12);

@@ -28,7 +28,8 @@ TEST(JsonWriter, EscapesQuotesBackslashesAndEveryControlCharacter) {
   for (int c = 0; c < 0x20; ++c) {
     const std::string text = json::quoted(std::string(1, static_cast<char>(c)));
     EXPECT_EQ(text.find_first_of(std::string("\0\x01\x02\x03\x04\x05\x06\x07\x08\x09\x0a\x0b\x0c\x0d\x0e\x0f"
-                                             "\x10\x11\x12\x13\x14\x15\x16\x17\x18\x19\x1a\x1b\x1c\x1d\x1e\x1f", 32)),
+                                             "\x10\x11\x12\x13\x14\x15\x16\x17\x18\x19\x1a\x1b\x1c\x1d\x1e\x1f",
+                                             32)),
               std::string::npos)
         << "control character " << c << " written raw";
     EXPECT_EQ(text[1], '\\') << c;
@@ -73,13 +74,13 @@ TEST(JsonWriter, KeepsCommasAndNesting) {
 }
 
 TEST(JsonWriter, RefusesWhatWouldNotBeJson) {
-  EXPECT_THROW(Writer().begin_object().value(1.0), std::logic_error);               // a value without its key
-  EXPECT_THROW(Writer().begin_array().key("k"), std::logic_error);                  // a key in an array
-  EXPECT_THROW(Writer().begin_object().key("a").key("b"), std::logic_error);        // two keys
-  EXPECT_THROW(Writer().begin_object().end_array(), std::logic_error);              // the wrong end
-  EXPECT_THROW(Writer().begin_object().key("a").end_object(), std::logic_error);    // a key without value
-  EXPECT_THROW((void)Writer().begin_array().text(), std::logic_error);              // not complete
-  EXPECT_THROW(Writer().value(1.0).value(2.0), std::logic_error);                   // two values
+  EXPECT_THROW(Writer().begin_object().value(1.0), std::logic_error);             // a value without its key
+  EXPECT_THROW(Writer().begin_array().key("k"), std::logic_error);                // a key in an array
+  EXPECT_THROW(Writer().begin_object().key("a").key("b"), std::logic_error);      // two keys
+  EXPECT_THROW(Writer().begin_object().end_array(), std::logic_error);            // the wrong end
+  EXPECT_THROW(Writer().begin_object().key("a").end_object(), std::logic_error);  // a key without value
+  EXPECT_THROW((void)Writer().begin_array().text(), std::logic_error);            // not complete
+  EXPECT_THROW(Writer().value(1.0).value(2.0), std::logic_error);                 // two values
 }
 
 // Python's json module, an independent RFC 8259 parser, reads what the writer wrote and compares
@@ -96,7 +97,13 @@ TEST(JsonWriter, PythonReadsBackEveryStringExactly) {
     std::ofstream raw(dir / "raw.txt", std::ios::binary);
     raw << original;
     std::ofstream json(dir / "value.json", std::ios::binary);
-    json << Writer().begin_object().field("text", original).field("x", 0.1).field("bad", std::nan("")).end_object().text();
+    json << Writer()
+                .begin_object()
+                .field("text", original)
+                .field("x", 0.1)
+                .field("bad", std::nan(""))
+                .end_object()
+                .text();
   }
   const std::string script =
       "import json, sys; d = json.load(open(sys.argv[1], encoding='utf-8')); "

@@ -23,7 +23,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kStudy = test::tiny_study_toml("tiny", "confining_pressure_kpa = [100, 200]\nbond_strength = [0, 30]");
+const std::string kStudy =
+    test::tiny_study_toml("tiny", "confining_pressure_kpa = [100, 200]\nbond_strength = [0, 30]");
 
 fs::path scratch(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("triax-study-test-" + std::to_string(::getpid())) / name;

@@ -1,7 +1,7 @@
 // A cluster task's part of the study runner (docs/cluster.md): a share runs only its nodes into its
 // own rollback-journal database, takes the preparations it starts from as made elsewhere when their
-// prepared samples exist (and names them when not, in its error and its progress file), and a stop request leaves its case checkpointed
-// and running, to be continued by the next run. Checked through the database's rows.
+// prepared samples exist (and names them when not, in its error and its progress file), and a stop request leaves its
+// case checkpointed and running, to be continued by the next run. Checked through the database's rows.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -83,8 +83,9 @@ TEST(StudyShare, SharesRunOnlyTheirNodesAndTakeThePreparationAsMadeElsewhere) {
   const StudyRunReport report = run_study(study.share_run(cases, {study.key_of(NodeKind::triaxial_case, 1)}));
   EXPECT_EQ(report.nodes, 1);
   EXPECT_EQ(report.completed, 1);
-  EXPECT_EQ(raw_scalar(cases, "SELECT group_concat(kind || ' ' || status || ' ' || attempts, ', ') FROM "
-                              "(SELECT * FROM nodes ORDER BY kind DESC)"),
+  EXPECT_EQ(raw_scalar(cases,
+                       "SELECT group_concat(kind || ' ' || status || ' ' || attempts, ', ') FROM "
+                       "(SELECT * FROM nodes ORDER BY kind DESC)"),
             "preparation done 0, case done 1");  // the other case is not in the share
   EXPECT_EQ(raw_scalar(cases, "SELECT count(*) FROM case_summaries"), "1");
 }

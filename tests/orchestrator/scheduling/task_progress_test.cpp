@@ -17,8 +17,9 @@ TEST(TaskProgress, ReadsBackWhatWasWritten) {
   const ScratchFolder folder;
   const fs::path path = folder.file("cases-001.progress");
   EXPECT_FALSE(read_task_progress(path));
-  TaskProgress written{"cases-001", "running", "node7", 4242, "12_1", 5, 2, 1,
-                       "[loose-p300-G20 shear εa 0.031/0.12]", "line one\nline=two", 1.7e9, 1.7e9 + 12.5};
+  TaskProgress written{
+      "cases-001",          "running", "node7",     4242, "12_1", 5, 2, 1, "[loose-p300-G20 shear εa 0.031/0.12]",
+      "line one\nline=two", 1.7e9,     1.7e9 + 12.5};
   write_task_progress(path, written);
   const std::optional<TaskProgress> read = read_task_progress(path);
   ASSERT_TRUE(read);

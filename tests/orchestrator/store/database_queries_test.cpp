@@ -28,9 +28,12 @@ std::vector<std::string> documented_queries() {
   std::string current;
   bool inside = false;
   for (std::string line; std::getline(in, line);) {
-    if (!inside && line == "```sql") inside = true, current.clear();
-    else if (inside && line == "```") inside = false, queries.push_back(current);
-    else if (inside) current += line + "\n";
+    if (!inside && line == "```sql")
+      inside = true, current.clear();
+    else if (inside && line == "```")
+      inside = false, queries.push_back(current);
+    else if (inside)
+      current += line + "\n";
   }
   return queries;
 }

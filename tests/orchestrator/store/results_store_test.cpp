@@ -69,18 +69,18 @@ TEST(ResultsStore, UpgradesAVersionOneDatabaseWithThePreparationColumns) {
   const ScratchFolder folder;
   const fs::path database = folder.file("study.sqlite");
   { ResultsStore created = ResultsStore::open(database); }
-  const std::vector<std::string> added{"prepared_void_ratio",        "prepared_contacts",
-                                       "preparation_generation_friction", "preparation_gas_velocity",
-                                       "preparation_trim_friction",  "preparation_steps",
-                                       "preparation_trim_steps"};
+  const std::vector<std::string> added{
+      "prepared_void_ratio",       "prepared_contacts", "preparation_generation_friction", "preparation_gas_velocity",
+      "preparation_trim_friction", "preparation_steps", "preparation_trim_steps"};
   for (const std::string& column : added) raw_execute(database, "ALTER TABLE case_summaries DROP COLUMN " + column);
   raw_execute(database, "DELETE FROM schema_version; INSERT INTO schema_version VALUES (1, 'before')");
   { ResultsStore upgraded = ResultsStore::open(database); }
   EXPECT_EQ(raw_scalar(database, "SELECT max(version) FROM schema_version"), std::to_string(kSchemaVersion));
   for (const std::string& column : added)
-    EXPECT_EQ(raw_scalar(database,
-                         fmt::format("SELECT count(*) FROM pragma_table_info('case_summaries') WHERE name = '{}'", column)),
-              "1")
+    EXPECT_EQ(
+        raw_scalar(database,
+                   fmt::format("SELECT count(*) FROM pragma_table_info('case_summaries') WHERE name = '{}'", column)),
+        "1")
         << column;
 }
 

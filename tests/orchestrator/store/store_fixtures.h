@@ -27,8 +27,8 @@ class ScratchFolder {
  public:
   ScratchFolder() {
     const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() /
-            fmt::format("triax-test-{}-{}-{}", getpid(), test->test_suite_name(), test->name());
+    path_ =
+        fs::temp_directory_path() / fmt::format("triax-test-{}-{}-{}", getpid(), test->test_suite_name(), test->name());
     fs::remove_all(path_);
     fs::create_directories(path_);
   }

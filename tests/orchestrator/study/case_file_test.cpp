@@ -45,7 +45,8 @@ TEST(CaseFile, ThreeHundredSpheresShearTo15PercentButNotTo46) {
 
 TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
   const CaseDescription read = read_case_file(std::filesystem::path(TRIAX_SOURCE_DIR) / "studies/example-case.toml");
-  // Expected values from docs/model.md#particles-and-material, #damping, #protocol and #reference-study, written out independently of the defaults.
+  // Expected values from docs/model.md#particles-and-material, #damping, #protocol and #reference-study, written out
+  // independently of the defaults.
   EXPECT_EQ(read.name, "loose-G20-p300");
   EXPECT_EQ(read.density, DensityClass::loose);
   EXPECT_EQ(read.bond_strength, 20.0);
@@ -202,7 +203,7 @@ TEST(CaseFile, UnitsAndDefaults) {
   EXPECT_EQ(pascals.psd.classes.size(), 8u);  // the reference PSD
 
   EXPECT_EQ(pascals.bonded_sliding_limit, BondedSlidingLimit::paper);  // the paper's eq. (5)
-  EXPECT_EQ(pascals.target_void_ratio, 0.0);                          // no targets
+  EXPECT_EQ(pascals.target_void_ratio, 0.0);                           // no targets
   EXPECT_EQ(pascals.gas_velocity, 0.0);
 
   const CaseDescription set = parse_case_toml(

@@ -26,8 +26,8 @@ TEST(QuickStudy, EveryShearStartsQuasiStatic) {
   for (const StageNode* node : cases) {
     const CaseDescription& d = *node->description;
     // The shear starts at p = σc, where I = ε̇ d_mean sqrt(ρ/p) is largest (p grows with q).
-    const double quasi_static_rate = strain_rate_for_inertial_number(
-        kQuasiStaticInertialNumber, d.confining_pressure, d.material.density, d.psd.mean_diameter());
+    const double quasi_static_rate = strain_rate_for_inertial_number(kQuasiStaticInertialNumber, d.confining_pressure,
+                                                                     d.material.density, d.psd.mean_diameter());
     EXPECT_LE(d.fidelity.shear_strain_rate, quasi_static_rate)
         << node->label << ": I = "
         << d.fidelity.shear_strain_rate * d.psd.mean_diameter() * std::sqrt(d.material.density / d.confining_pressure);

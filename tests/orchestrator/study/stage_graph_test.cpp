@@ -20,9 +20,8 @@ namespace {
 const std::filesystem::path kStudies = std::filesystem::path(TRIAX_SOURCE_DIR) / "studies";
 
 bool is_hex_key(const std::string& key) {
-  return key.size() == 64 && std::all_of(key.begin(), key.end(), [](char c) {
-           return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
-         });
+  return key.size() == 64 &&
+         std::all_of(key.begin(), key.end(), [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
 }
 
 std::vector<std::string> keys_of(const StageGraph& graph) {
@@ -112,7 +111,8 @@ std::string one_case_study(const std::string& changed_lines, const std::string& 
   std::string text = "name = \"" + name + "\"\n[base]\n";
   for (const std::string& line : defaults) {
     const std::string key = line.substr(0, line.find(' '));
-    const bool replaced = changed_lines.starts_with(key + " = ") || changed_lines.find("\n" + key + " = ") != std::string::npos;
+    const bool replaced =
+        changed_lines.starts_with(key + " = ") || changed_lines.find("\n" + key + " = ") != std::string::npos;
     if (!replaced) text += line + "\n";
   }
   return text + changed_lines;
@@ -147,7 +147,7 @@ TEST(StageGraph, EveryPhysicsParameterChangesTheKeysOfWhatDependsOnIt) {
       {"material.poisson_ratio = 0.25\n", true},
       {"psd.diameters_mm = [0.15, 0.18, 0.20, 0.22, 0.25, 0.275, 0.30, 0.355]\n"
        "psd.counts = [614, 911, 783, 811, 1027, 583, 318, 160]\n",
-       true},  // one PSD count
+       true},                                       // one PSD count
       {"fidelity.time_step_factor = 0.2\n", true},  // "fast" has 0.25
       {"fidelity.particle_count = 1200\n", true},
       {"protocol.shear_friction = 0.4\n", true},
@@ -170,10 +170,10 @@ TEST(StageGraph, EveryPhysicsParameterChangesTheKeysOfWhatDependsOnIt) {
 
 TEST(StageGraph, LabelsAndOutputOnlyKeysDoNotEnterKeys) {
   const Keys reference = keys_of_study(one_case_study(""));
-  for (const std::string& text : {one_case_study("", "renamed"), one_case_study("name = \"another-label\"\n"),
-                                  "description = \"words\"\n" + one_case_study(""),
-                                  one_case_study("protocol.record_interval = 100\n"),
-                                  one_case_study("protocol.snapshot_strains = [0.1]\n")}) {
+  for (const std::string& text :
+       {one_case_study("", "renamed"), one_case_study("name = \"another-label\"\n"),
+        "description = \"words\"\n" + one_case_study(""), one_case_study("protocol.record_interval = 100\n"),
+        one_case_study("protocol.snapshot_strains = [0.1]\n")}) {
     SCOPED_TRACE(text);
     const Keys relabelled = keys_of_study(text);
     EXPECT_EQ(relabelled.preparation, reference.preparation);
@@ -242,11 +242,11 @@ TEST(Sha256, FipsVectors) {
   EXPECT_EQ(sha256_hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
   EXPECT_EQ(sha256_hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
             "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
-  EXPECT_EQ(sha256_hex(std::string(1000000, 'a')),
-            "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
-  EXPECT_EQ(sha256_hex("abcdefghbcdefghicdefghijdefghijkefghijklfghijklmghijklmnhijklmnoijklmnopjklmnopqklmnopqrlmnopqrs"
-                       "mnopqrstnopqrstu"),
-            "cf5b16a778af8380036ce59e7b0492370b249b11e8f07a51afac45037afee9d1");
+  EXPECT_EQ(sha256_hex(std::string(1000000, 'a')), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+  EXPECT_EQ(
+      sha256_hex("abcdefghbcdefghicdefghijdefghijkefghijklfghijklmghijklmnhijklmnoijklmnopjklmnopqklmnopqrlmnopqrs"
+                 "mnopqrstnopqrstu"),
+      "cf5b16a778af8380036ce59e7b0492370b249b11e8f07a51afac45037afee9d1");
 }
 
 TEST(Sha256, IncrementalUpdatesMatchOneShot) {

@@ -73,9 +73,9 @@ TEST(StudyFile, PaperStudyIsTheReferenceMatrixInFileOrder) {
     EXPECT_EQ(d.target_void_ratio, c < 20 ? 0.698 : 0.617);
     EXPECT_EQ(d.target_bonds, c < 20 ? 7526 : 12225);
     EXPECT_EQ(d.bonded_sliding_limit, BondedSlidingLimit::paper);
-    EXPECT_EQ(d.shear_friction, 0.3);                       // docs/model.md#protocol, bonding
-    EXPECT_EQ(d.fidelity.particle_count, 5206);             // docs/model.md#particles-and-material, paper fidelity
-    EXPECT_EQ(d.fidelity.shear_strain_rate, 1e-4);          // docs/model.md#protocol, shear
+    EXPECT_EQ(d.shear_friction, 0.3);               // docs/model.md#protocol, bonding
+    EXPECT_EQ(d.fidelity.particle_count, 5206);     // docs/model.md#particles-and-material, paper fidelity
+    EXPECT_EQ(d.fidelity.shear_strain_rate, 1e-4);  // docs/model.md#protocol, shear
     EXPECT_EQ(d.fidelity.final_axial_strain, 0.46);
     ASSERT_EQ(study.cases[c].axis_values.size(), 3u);
     EXPECT_EQ(study.cases[c].axis_values[0].key, "density");
@@ -98,7 +98,8 @@ TEST(StudyFile, QuickStudyIsValidAndSmall) {
     EXPECT_LE(knobs.final_axial_strain, 0.15);
     // The shear, the longest stage of a case, in time steps: εa / (ε̇ Δt). Slow enough to be
     // quasi-static (QuickStudy.EveryShearStartsQuasiStatic), short enough for a first run.
-    const double shear_steps = knobs.final_axial_strain / (knobs.shear_strain_rate * study_case.description.time_step());
+    const double shear_steps =
+        knobs.final_axial_strain / (knobs.shear_strain_rate * study_case.description.time_step());
     EXPECT_LT(shear_steps, 200000.0);
   }
   EXPECT_EQ(densities.size(), 2u);  // the structure of the reference study
@@ -147,9 +148,9 @@ TEST(StudyFile, ExplicitKnobsOfBaseApplyAfterThePresetOfEachCase) {
 }
 
 TEST(StudyFile, DottedAxisKeysMayBeQuotedOrNested) {
-  for (const std::string matrix : {"[matrix]\n\"fidelity.particle_count\" = [1000, 5206]\n",
-                                   "[matrix]\nfidelity.particle_count = [1000, 5206]\n",
-                                   "[matrix.fidelity]\nparticle_count = [1000, 5206]\n"}) {
+  for (const std::string matrix :
+       {"[matrix]\n\"fidelity.particle_count\" = [1000, 5206]\n", "[matrix]\nfidelity.particle_count = [1000, 5206]\n",
+        "[matrix.fidelity]\nparticle_count = [1000, 5206]\n"}) {
     SCOPED_TRACE(matrix);
     const StudyDefinition study = parse_study_toml(kBaseLines + matrix, "study.toml");
     ASSERT_EQ(study.cases.size(), 2u);
@@ -224,9 +225,9 @@ TEST(StudyFile, APeakOnlyStudyStopsItsShearsAfterThePeak) {
   // The study's own choice wins: in [base] (dotted or in a table) or as an axis.
   EXPECT_EQ(stops_of(parse_study_toml(kBaseLines + "fidelity.shear_stop = \"final_strain\"\n" + peak_only, "s.toml")),
             final_strain);
-  EXPECT_EQ(stops_of(parse_study_toml(kBaseLines + "[base.fidelity]\nshear_stop = \"final_strain\"\n" + peak_only,
-                                      "s.toml")),
-            final_strain);
+  EXPECT_EQ(
+      stops_of(parse_study_toml(kBaseLines + "[base.fidelity]\nshear_stop = \"final_strain\"\n" + peak_only, "s.toml")),
+      final_strain);
   const StudyDefinition both = parse_study_toml(
       kBaseLines + "[matrix]\n\"fidelity.shear_stop\" = [\"final_strain\", \"after_peak\"]\n" + peak_only, "s.toml");
   ASSERT_EQ(both.cases.size(), 2u);
@@ -246,44 +247,63 @@ struct MalformedStudy {
 TEST(StudyFile, MalformedStudiesAreRefusedWithKeyValueAndLine) {
   const std::string matrix = kBaseLines + "[matrix]\n";  // the axes below start on line 6
   const std::vector<MalformedStudy> cases{
-      {"unknown top-level key", "name = \"s\"\nmatirx = 3\n" + kBaseLines,
+      {"unknown top-level key",
+       "name = \"s\"\nmatirx = 3\n" + kBaseLines,
        {"study.toml:2:1:", "unknown key matirx = 3", "did you mean matrix?"}},
-      {"a case parameter outside [base]", "bond_strength = 20\n" + kBaseLines,
+      {"a case parameter outside [base]",
+       "bond_strength = 20\n" + kBaseLines,
        {"study.toml:1:1:", "unknown key bond_strength = 20", "belongs in [base]"}},
       {"base not a table", "base = 3\n", {"study.toml:1:8:", "base = 3", "expected a table [base]"}},
-      {"empty axis", matrix + "bond_strength = []\n", {"study.toml:6:17:", "matrix.bond_strength = []", "at least one"}},
-      {"axis not a list", "[base]\ndensity = \"loose\"\nconfining_pressure_kpa = 100\n[matrix]\nbond_strength = 20\n",
+      {"empty axis",
+       matrix + "bond_strength = []\n",
+       {"study.toml:6:17:", "matrix.bond_strength = []", "at least one"}},
+      {"axis not a list",
+       "[base]\ndensity = \"loose\"\nconfining_pressure_kpa = 100\n[matrix]\nbond_strength = 20\n",
        {"study.toml:5:17:", "matrix.bond_strength = 20", "list of the values"}},
-      {"the same axis twice (TOML)", matrix + "seed = [1]\nseed = [2]\n", {"study.toml:7:", "seed", "TOML syntax error"}},
+      {"the same axis twice (TOML)",
+       matrix + "seed = [1]\nseed = [2]\n",
+       {"study.toml:7:", "seed", "TOML syntax error"}},
       {"the same axis quoted and nested",
        matrix + "\"fidelity.particle_count\" = [300]\nfidelity.particle_count = [400]\n",
        {"study.toml:7:", "matrix.fidelity.particle_count = [400]", "a second axis", "study.toml:6:1"}},
-      {"axis key not a parameter", matrix + "bond_strenght = [0, 10]\n",
+      {"axis key not a parameter",
+       matrix + "bond_strenght = [0, 10]\n",
        {"study.toml:6:1:", "matrix.bond_strenght = [0, 10]", "not a case parameter", "did you mean bond_strength?"}},
-      {"axis key a table of parameters", matrix + "fidelity = [\"fast\"]\n",
+      {"axis key a table of parameters",
+       matrix + "fidelity = [\"fast\"]\n",
        {"study.toml:6:1:", "matrix.fidelity = [\"fast\"]", "fidelity.preset"}},
-      {"one PSD list without the other", matrix + "\"psd.counts\" = [[1, 2]]\n",
+      {"one PSD list without the other",
+       matrix + "\"psd.counts\" = [[1, 2]]\n",
        {"study.toml:6:17:", "matrix.\"psd.counts\"[0] = [1, 2]", "[base.psd] needs both diameters_mm and counts"}},
-      {"axis over an output", matrix + "\"protocol.record_interval\" = [10, 20]\n",
+      {"axis over an output",
+       matrix + "\"protocol.record_interval\" = [10, 20]\n",
        {"study.toml:6:1:", "[10, 20]", "changes no physics"}},
-      {"axis value of the wrong type", matrix + "\"fidelity.particle_count\" = [1000, \"many\"]\n",
+      {"axis value of the wrong type",
+       matrix + "\"fidelity.particle_count\" = [1000, \"many\"]\n",
        {"study.toml:6:36:", "matrix.\"fidelity.particle_count\"[1] = \"many\"", "expected an integer, found a string"}},
-      {"axis value out of range", matrix + "\"material.poisson_ratio\" = [0.2, 0.5]\n",
+      {"axis value out of range",
+       matrix + "\"material.poisson_ratio\" = [0.2, 0.5]\n",
        {"study.toml:6:34:", "matrix.\"material.poisson_ratio\"[1] = 0.5", "must be in (-1, 0.5)"}},
-      {"axis value not a choice", matrix + "\"fidelity.preset\" = [\"paper\", \"fats\"]\n",
+      {"axis value not a choice",
+       matrix + "\"fidelity.preset\" = [\"paper\", \"fats\"]\n",
        {"study.toml:6:31:", "matrix.\"fidelity.preset\"[1] = \"fats\"", "did you mean \"fast\"?"}},
-      {"repeated axis value", matrix + "\"material.poisson_ratio\" = [0.2, 0.25, 0.250]\n",
-       {"study.toml:6:40:", "matrix.\"material.poisson_ratio\"[2] = 0.25", "repeats matrix.\"material.poisson_ratio\"[1]"}},
-      {"axis also set in base", matrix + "confining_pressure_kpa = [100, 300]\n",
+      {"repeated axis value",
+       matrix + "\"material.poisson_ratio\" = [0.2, 0.25, 0.250]\n",
+       {"study.toml:6:40:", "matrix.\"material.poisson_ratio\"[2] = 0.25",
+        "repeats matrix.\"material.poisson_ratio\"[1]"}},
+      {"axis also set in base",
+       matrix + "confining_pressure_kpa = [100, 300]\n",
        {"study.toml:6:26:", "matrix.confining_pressure_kpa = [100, 300]", "also set in [base]", "study.toml:4:26"}},
       {"confining pressure in Pa and kPa",
        "[base]\ndensity = \"loose\"\nbond_strength = 0\nconfining_pressure = 1e5\n[matrix]\nconfining_pressure_kpa = "
        "[100, 300]\n",
        {"study.toml:6:27:", "matrix.confining_pressure_kpa[0] = 100", "give the confining pressure once"}},
       {"base value out of range", kBaseLines + "seed = -1\n", {"study.toml:5:8:", "base.seed = -1", "must be ≥ 0"}},
-      {"unknown key in base", kBaseLines + "bond_strenth = 2\n",
+      {"unknown key in base",
+       kBaseLines + "bond_strenth = 2\n",
        {"study.toml:5:1:", "unknown key base.bond_strenth = 2", "did you mean base.bond_strength?"}},
-      {"missing key", "[base]\nbond_strength = 0\n[matrix]\nconfining_pressure_kpa = [100]\n",
+      {"missing key",
+       "[base]\nbond_strength = 0\n[matrix]\nconfining_pressure_kpa = [100]\n",
        {"study.toml:1:1:", "missing key density"}},
       {"too few spheres for one shear length",
        kBaseLines + "fidelity.particle_count = 100\n[matrix]\n\"fidelity.final_axial_strain\" = [0.1, 0.46]\n",
@@ -294,24 +314,29 @@ TEST(StudyFile, MalformedStudiesAreRefusedWithKeyValueAndLine) {
                     "first_compression_min_steps = 10\nfirst_compression_max_steps = 100\nequilibration_steps = 10\n"
                     "[matrix]\n\"fidelity.preset\" = [\"fast\", \"draft\"]\n",
        {"study.toml:", "cases fast and draft are the same test", "fidelity.preset = \"draft\" against \"fast\""}},
-      {"analysis output unknown", kBaseLines + "[analysis]\noutputs = [\"peak\", \"peaks\"]\n",
+      {"analysis output unknown",
+       kBaseLines + "[analysis]\noutputs = [\"peak\", \"peaks\"]\n",
        {"study.toml:6:20:", "analysis.outputs[1] = \"peaks\"", "did you mean peak?"}},
-      {"analysis unknown key", kBaseLines + "[analysis]\noutput = [\"peak\"]\n",
+      {"analysis unknown key",
+       kBaseLines + "[analysis]\noutput = [\"peak\"]\n",
        {"study.toml:6:1:", "unknown key analysis.output", "did you mean outputs?"}},
-      {"lab peaks missing", kBaseLines + "[analysis]\nlab_peaks = \"no-such-file.csv\"\n",
+      {"lab peaks missing",
+       kBaseLines + "[analysis]\nlab_peaks = \"no-such-file.csv\"\n",
        {"study.toml:6:13:", "analysis.lab_peaks = \"no-such-file.csv\"", "cannot read"}},
-      {"unknown shear stop", kBaseLines + "fidelity.shear_stop = \"early\"\n",
+      {"unknown shear stop",
+       kBaseLines + "fidelity.shear_stop = \"early\"\n",
        {"study.toml:5:", "base.fidelity.shear_stop = \"early\"", "\"final_strain\", \"after_peak\""}},
       {"critical states asked for with the shear stopped after the peak (default outputs)",
        kBaseLines + "fidelity.shear_stop = \"after_peak\"\n",
-       {"study.toml:5:23:", "base.fidelity.shear_stop = \"after_peak\"", "omitted: every output",
-        "\"critical_state\"", "final_axial_strain", "\"final_strain\""}},
+       {"study.toml:5:23:", "base.fidelity.shear_stop = \"after_peak\"", "omitted: every output", "\"critical_state\"",
+        "final_axial_strain", "\"final_strain\""}},
       {"critical states asked for with an after_peak axis value",
        matrix + "\"fidelity.shear_stop\" = [\"final_strain\", \"after_peak\"]\n"
                 "[analysis]\noutputs = [\"peak\", \"critical_state\"]\n",
        {"study.toml:6:42:", "matrix.\"fidelity.shear_stop\"[1] = \"after_peak\"",
         "analysis.outputs = [\"peak\", \"critical_state\"] asks for \"critical_state\""}},
-      {"study name with spaces", "name = \"my study\"\n" + kBaseLines,
+      {"study name with spaces",
+       "name = \"my study\"\n" + kBaseLines,
        {"study.toml:1:8:", "name = \"my study\"", "letters, digits"}},
       {"TOML syntax", "name = \"s\n", {"study.toml:1:", "TOML syntax error"}},
   };
@@ -345,7 +370,8 @@ TEST(StudyFile, AllErrorsAreReportedOnceInFileOrder) {
 /// `text` with the 2nd line of kBaseLines' study replaced, and an axis `seed` of `count` values.
 std::string study_with_seeds(std::size_t count, long long first) {
   std::string values;
-  for (std::size_t k = 0; k < count; ++k) values += fmt::format("{}{}", k ? ", " : "", first + static_cast<long long>(k));
+  for (std::size_t k = 0; k < count; ++k)
+    values += fmt::format("{}{}", k ? ", " : "", first + static_cast<long long>(k));
   return kBaseLines + "[matrix]\nseed = [" + values + "]\n";
 }
 
@@ -414,8 +440,7 @@ TEST(StudyFile, CaseParameterKeysAreTheKeysOfACaseFile) {
 
   // Every table key of the example is accepted as an axis with the example's value.
   for (const auto& [key, value] : example_values) {
-    if (std::find(case_output_only_keys().begin(), case_output_only_keys().end(), key) !=
-        case_output_only_keys().end())
+    if (std::find(case_output_only_keys().begin(), case_output_only_keys().end(), key) != case_output_only_keys().end())
       continue;
     // The PSD lists go together: an axis over one keeps the other in [base].
     std::string base = kBaseLines;
