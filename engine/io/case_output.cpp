@@ -1,4 +1,5 @@
 #include "engine/io/case_output.h"
+#include "engine/protocol/canonical_text.h"
 
 #include <algorithm>
 #include <array>
@@ -812,16 +813,7 @@ std::string canonical_parameter_unit(std::string_view key) {
 void write_canonical_parameters(CaseOutput& output, std::string_view text) {
   std::vector<double> diameters;
   std::vector<std::int64_t> counts;
-  std::size_t from = 0;
-  while (from < text.size()) {
-    std::size_t to = text.find('\n', from);
-    if (to == std::string_view::npos) to = text.size();
-    const std::string_view line = text.substr(from, to - from);
-    from = to + 1;
-    const std::size_t eq = line.find('=');
-    if (eq == std::string_view::npos) continue;
-    const std::string key(line.substr(0, eq));
-    const std::string value(line.substr(eq + 1));
+  for (const auto& [key, value] : canonical_entries(text)) {
     if (key == "psd") {  // psd=diameter:count, one line per class
       const std::size_t colon = value.find(':');
       diameters.push_back(std::strtod(value.substr(0, colon).c_str(), nullptr));

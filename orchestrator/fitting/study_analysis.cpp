@@ -1,4 +1,5 @@
 #include "orchestrator/fitting/study_analysis.h"
+#include "engine/protocol/canonical_text.h"
 
 #include <cmath>
 #include <cstdlib>
@@ -100,16 +101,9 @@ std::map<std::string, std::string> canonical_parameters(const std::string& param
       text += parameters_json[k];
     }
   }
-  std::size_t from = 0;
-  while (from < text.size()) {
-    std::size_t to = text.find('\n', from);
-    if (to == std::string::npos) to = text.size();
-    const std::string line = text.substr(from, to - from);
-    from = to + 1;
-    const std::size_t eq = line.find('=');
-    if (eq == std::string::npos) continue;
-    std::string& value = out[line.substr(0, eq)];
-    value += (value.empty() ? "" : ",") + line.substr(eq + 1);
+  for (const auto& [key, value] : canonical_entries(text)) {
+    std::string& joined = out[key];
+    joined += (joined.empty() ? "" : ",") + value;
   }
   return out;
 }

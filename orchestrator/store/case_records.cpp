@@ -1,4 +1,5 @@
 #include "orchestrator/store/case_records.h"
+#include "engine/protocol/canonical_text.h"
 
 #include "orchestrator/format/json_writer.h"
 
@@ -107,15 +108,7 @@ void write_value(json::Writer& out, const std::string& value) {
 std::string node_parameters_json(const std::string& canonical_text) {
   std::vector<std::pair<std::string, std::string>> parameters;
   std::vector<double> diameters, counts;
-  std::size_t from = 0;
-  while (from < canonical_text.size()) {
-    std::size_t to = canonical_text.find('\n', from);
-    if (to == std::string::npos) to = canonical_text.size();
-    const std::string line = canonical_text.substr(from, to - from);
-    from = to + 1;
-    const std::size_t eq = line.find('=');
-    if (eq == std::string::npos) continue;
-    const std::string key = line.substr(0, eq), value = line.substr(eq + 1);
+  for (const auto& [key, value] : canonical_entries(canonical_text)) {
     if (key == "psd") {  // psd=diameter:count, one line per class
       const std::size_t colon = value.find(':');
       diameters.push_back(std::strtod(value.substr(0, colon).c_str(), nullptr));
