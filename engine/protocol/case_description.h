@@ -76,8 +76,9 @@ struct CaseDescription {
   /// e the trim aims at is target_void_ratio + this: the mean fall of e from the prepared sample to
   /// the start of shear (bonding and compression to σc), docs/preparation.md.
   double target_void_ratio_offset = 0.004;
-  /// The Coulomb cap of a bonded pair's tangential force (docs/model.md#tangential-force).
-  BondedSlidingLimit bonded_sliding_limit = BondedSlidingLimit::paper;
+  /// The Coulomb cap of a bonded pair's tangential force (docs/model.md#tangential-force): the
+  /// adhesive one, the law that reproduces the paper's trends with Γ (docs/reference-study.md).
+  BondedSlidingLimit bonded_sliding_limit = BondedSlidingLimit::adhesive;
   Fidelity fidelity;
   std::vector<double> snapshot_strains;  ///< axial strains of shear where particles are saved
   std::int64_t record_interval = 0;      ///< steps between rows of the isotropic stages (0 = every 1000 steps)

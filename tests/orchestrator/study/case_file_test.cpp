@@ -68,7 +68,7 @@ TEST(CaseFile, ExampleCaseReadsToTheReferenceCase) {
   EXPECT_EQ(read.gas_velocity, 0.0);
   EXPECT_EQ(read.target_void_ratio, 0.0);
   EXPECT_EQ(read.target_bonds, 0);
-  EXPECT_EQ(read.bonded_sliding_limit, BondedSlidingLimit::paper);
+  EXPECT_EQ(read.bonded_sliding_limit, BondedSlidingLimit::adhesive);
   EXPECT_EQ(read.initial_solid_fraction, 0.45);
   EXPECT_EQ(read.first_pressure, 10e3);
   EXPECT_EQ(read.bonding_pressure, 80e3);
@@ -130,7 +130,7 @@ TEST(CaseFile, DefaultShearStopKeepsTheCanonicalTextOfBefore) {
                              "equilibration_steps=5000\n"
                              "bond_strength=0\n"
                              "confining_pressure=100000\n"
-                             "bonded_sliding_limit=paper\n"
+                             "bonded_sliding_limit=adhesive\n"
                              "shear_strain_rate=0.0001\n"
                              "final_axial_strain=0.46000000000000002\n"
                              "shear_record_strain=0.001\n";
@@ -202,7 +202,7 @@ TEST(CaseFile, UnitsAndDefaults) {
   EXPECT_EQ(pascals.shear_friction, 0.3);
   EXPECT_EQ(pascals.psd.classes.size(), 8u);  // the reference PSD
 
-  EXPECT_EQ(pascals.bonded_sliding_limit, BondedSlidingLimit::paper);  // the paper's eq. (5)
+  EXPECT_EQ(pascals.bonded_sliding_limit, BondedSlidingLimit::adhesive);  // docs/reference-study.md
   EXPECT_EQ(pascals.target_void_ratio, 0.0);                           // no targets
   EXPECT_EQ(pascals.gas_velocity, 0.0);
 

@@ -72,7 +72,7 @@ TEST(StudyFile, PaperStudyIsTheReferenceMatrixInFileOrder) {
     EXPECT_EQ(d.gas_velocity, c < 20 ? 1e-6 : 0.0);
     EXPECT_EQ(d.target_void_ratio, c < 20 ? 0.698 : 0.617);
     EXPECT_EQ(d.target_bonds, c < 20 ? 7526 : 12225);
-    EXPECT_EQ(d.bonded_sliding_limit, BondedSlidingLimit::paper);
+    EXPECT_EQ(d.bonded_sliding_limit, BondedSlidingLimit::adhesive);
     EXPECT_EQ(d.shear_friction, 0.3);               // docs/model.md#protocol, bonding
     EXPECT_EQ(d.fidelity.particle_count, 5206);     // docs/model.md#particles-and-material, paper fidelity
     EXPECT_EQ(d.fidelity.shear_strain_rate, 1e-4);  // docs/model.md#protocol, shear
