@@ -79,7 +79,9 @@ bond_strength = [10, 20]
     ASSERT_NO_THROW(result = store.query(query)) << query;
     const bool about_running_or_failed =
         query.find("status = 'running'") != std::string::npos || query.find("status = 'failed'") != std::string::npos;
-    if (!about_running_or_failed) EXPECT_FALSE(result.rows.empty()) << "no rows:\n" << query;
+    if (!about_running_or_failed) {
+      EXPECT_FALSE(result.rows.empty()) << "no rows:\n" << query;
+    }
   }
   fs::remove_all(folder);
 }

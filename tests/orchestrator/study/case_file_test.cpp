@@ -203,7 +203,7 @@ TEST(CaseFile, UnitsAndDefaults) {
   EXPECT_EQ(pascals.psd.classes.size(), 8u);  // the reference PSD
 
   EXPECT_EQ(pascals.bonded_sliding_limit, BondedSlidingLimit::adhesive);  // docs/reference-study.md
-  EXPECT_EQ(pascals.target_void_ratio, 0.0);                           // no targets
+  EXPECT_EQ(pascals.target_void_ratio, 0.0);                              // no targets
   EXPECT_EQ(pascals.gas_velocity, 0.0);
 
   const CaseDescription set = parse_case_toml(
