@@ -9,6 +9,7 @@
 // holds (and until the loop has collected its break), so unbonded lanes execute HertzMindlin's
 // operations, bonded lanes take the JKR branch (skipped when no lane of the batch is bonded), and
 // a lane whose bond was pulled past α_break is marked broken by mark_broken_lanes().
+#include <array>
 #include <cstddef>
 #include <cstdint>
 
@@ -197,9 +198,17 @@ struct BondedHertzMindlin {
                 offsetof(History, tangential_stiffness) == 3 * sizeof(double) &&
                 offsetof(History, break_overlap) == 4 * sizeof(double));
 
-  /// The states of pairs p0 + k (k < count; a partial batch repeats its last pair).
+  /// The states of pairs p0 + k (k < count; a partial batch repeats its last pair). A full batch
+  /// reads Ft and kt with one 32-byte load per pair and a transpose (lane_records.h).
   [[gnu::always_inline]] static PairState<LaneReal> load_lanes(const History* history, std::size_t p0, int count) {
     const double* base = reinterpret_cast<const double*>(history + p0);
+    if (count == kLanes) {
+      std::array<const double*, kLanes> at;
+      for (int k = 0; k < kLanes; ++k) at[k] = base + kHistoryDoubles * k;
+      const std::array<LaneReal, 4> fields = load_transposed4(at);
+      const LaneReal break_overlap([&](auto k) { return base[kHistoryDoubles * k + 4]; });
+      return {{{fields[0], fields[1], fields[2]}, fields[3]}, break_overlap};
+    }
     return {{{gather_strided(base, kHistoryDoubles, count, 0), gather_strided(base, kHistoryDoubles, count, 1),
               gather_strided(base, kHistoryDoubles, count, 2)},
              gather_strided(base, kHistoryDoubles, count, 3)},
@@ -224,9 +233,16 @@ struct BondedHertzMindlin {
                                                  const PairState<LaneReal>& state, const LaneMask& interacting) {
     const LaneReal zero(0.0);
     const TangentialState<LaneReal>& t = state.tangential;
-    store_strided<4>(reinterpret_cast<double*>(history + p0), kHistoryDoubles, count,
-                     {select(interacting, t.force.x, zero), select(interacting, t.force.y, zero),
-                      select(interacting, t.force.z, zero), select(interacting, t.stiffness, zero)});
+    const LaneReal x = select(interacting, t.force.x, zero), y = select(interacting, t.force.y, zero);
+    const LaneReal z = select(interacting, t.force.z, zero), k = select(interacting, t.stiffness, zero);
+    double* base = reinterpret_cast<double*>(history + p0);
+    if (count == kLanes) {
+      std::array<double*, kLanes> at;
+      for (int lane = 0; lane < kLanes; ++lane) at[lane] = base + kHistoryDoubles * lane;
+      store_transposed4(at, x, y, z, k);
+      return;
+    }
+    store_strided<4>(base, kHistoryDoubles, count, {x, y, z, k});
   }
   /// The bonds of the `broke` lanes were pulled past α_break (docs/model.md#cement-bond): each pair
   /// becomes broken and keeps its last bonded Ft and kt (`loaded`, before this evaluation) for the

@@ -4,6 +4,9 @@
 // execute the same IEEE operations in the same order, so they give the same bits.
 #include <cmath>
 #include <experimental/simd>
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 
 namespace triax {
 
@@ -23,6 +26,16 @@ inline double square_root(double x) { return std::sqrt(x); }
 inline LaneReal square_root(const LaneReal& x) { return stdx::sqrt(x); }
 inline double maximum(double a, double b) { return a < b ? b : a; }
 inline LaneReal maximum(const LaneReal& a, const LaneReal& b) { return select(a < b, b, a); }
+/// a·b rounded to a double before any use, never fused with a following sum into one FMA: where a
+/// kernel's bits were fixed with the product rounded on its own (the AVX-512 instruction is an
+/// opaque builtin to the compiler's contraction; a plain product elsewhere).
+inline LaneReal rounded_product(const LaneReal& a, const LaneReal& b) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8)
+    return LaneReal(_mm512_mul_round_pd(static_cast<__m512d>(a), static_cast<__m512d>(b), _MM_FROUND_CUR_DIRECTION));
+#endif
+  return a * b;
+}
 /// True when the condition holds in at least one lane.
 inline bool any_lane(bool mask) { return mask; }
 inline bool any_lane(const LaneMask& mask) { return stdx::any_of(mask); }

@@ -5,6 +5,7 @@
 // to the block's sums and writes its pair forces. Branch-free: pairs that do not interact are
 // computed and masked out, so every pair goes through the same instructions whatever the split
 // between threads.
+#include <array>
 #include <cstddef>
 #include <cstdint>
 
@@ -63,11 +64,11 @@ template <Rotation R, class Law>
   const std::uint32_t* first = in.first + p0;
   const std::uint32_t* second = in.second + p0;
   const auto contiguous = [&](const double* v) { return LaneReal(v + p0, stdx::element_aligned); };
-  const Vec3Of<LaneReal> branch{
-      (gather_records(pos, second, 0) - gather_records(pos, first, 0) + contiguous(in.shift[0])) * LaneReal(in.edges.x),
-      (gather_records(pos, second, 1) - gather_records(pos, first, 1) + contiguous(in.shift[1])) * LaneReal(in.edges.y),
-      (gather_records(pos, second, 2) - gather_records(pos, first, 2) + contiguous(in.shift[2])) *
-          LaneReal(in.edges.z)};
+  // One 32-byte record load per particle and lane, transposed in registers (lane_records.h).
+  const std::array<LaneReal, 4> at_i = gather_records4(pos, first), at_j = gather_records4(pos, second);
+  const Vec3Of<LaneReal> branch{(at_j[0] - at_i[0] + contiguous(in.shift[0])) * LaneReal(in.edges.x),
+                                (at_j[1] - at_i[1] + contiguous(in.shift[1])) * LaneReal(in.edges.y),
+                                (at_j[2] - at_i[2] + contiguous(in.shift[2])) * LaneReal(in.edges.z)};
   const LaneReal sum_radii = contiguous(in.sum_radii);
   const LaneReal distance = square_root(dot(branch, branch));
   ContactGeometry<LaneReal> contact;
@@ -77,10 +78,11 @@ template <Rotation R, class Law>
   sums.beyond_overlap_bound =
       sums.beyond_overlap_bound || !(contact.overlap <= LaneReal(in.overlap_ratio_bound) * sum_radii);
   contact.normal = branch * (LaneReal(1.0) / distance);
-  contact.relative_velocity = {
-      gather_records(vel, second, 0) - gather_records(vel, first, 0) + LaneReal(in.rate.x) * branch.x,
-      gather_records(vel, second, 1) - gather_records(vel, first, 1) + LaneReal(in.rate.y) * branch.y,
-      gather_records(vel, second, 2) - gather_records(vel, first, 2) + LaneReal(in.rate.z) * branch.z};
+  const std::array<LaneReal, 4> velocity_i = gather_records4(vel, first), velocity_j = gather_records4(vel, second);
+  // D·l is rounded before it is added (no FMA): the contraction the kernel's results were fixed with.
+  contact.relative_velocity = {velocity_j[0] - velocity_i[0] + rounded_product(LaneReal(in.rate.x), branch.x),
+                               velocity_j[1] - velocity_i[1] + rounded_product(LaneReal(in.rate.y), branch.y),
+                               velocity_j[2] - velocity_i[2] + rounded_product(LaneReal(in.rate.z), branch.z)};
   // docs/model.md#rotation: the contact point lies at Ri − α/2 from i's centre along n and at
   // Rj − α/2 from j's along −n, so the spins add −(arm_i ωi + arm_j ωj) × n to the velocity of j's
   // surface relative to i's there.
@@ -88,8 +90,8 @@ template <Rotation R, class Law>
   if constexpr (R == Rotation::free) {
     const double* spin = reinterpret_cast<const double*>(in.spin);
     const LaneReal half_overlap = LaneReal(0.5) * contact.overlap;
-    arm_i = gather_records(pos, first, 3) - half_overlap;
-    arm_j = gather_records(pos, second, 3) - half_overlap;
+    arm_i = at_i[3] - half_overlap;
+    arm_j = at_j[3] - half_overlap;
     const Vec3Of<LaneReal> spins{gather_records(spin, first, 0) * arm_i + gather_records(spin, second, 0) * arm_j,
                                  gather_records(spin, first, 1) * arm_i + gather_records(spin, second, 1) * arm_j,
                                  gather_records(spin, first, 2) * arm_i + gather_records(spin, second, 2) * arm_j};
