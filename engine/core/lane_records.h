@@ -209,6 +209,24 @@ struct RecordRegisters {
   }
 }
 
+/// A full batch of 3-double records (kLanes × 3 contiguous doubles from `base`) as three lane
+/// vectors: three loads and permutes with AVX-512, lane by lane elsewhere.
+[[gnu::always_inline]] inline std::array<LaneReal, 3> load_records3(const double* base) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    // [x0 y0 z0 x1 y1 z1 x2 y2] [z2 x3 y3 z3 x4 y4 z4 x5] [y5 z5 x6 y6 z6 x7 y7 z7]
+    const __m512d m0 = _mm512_loadu_pd(base), m1 = _mm512_loadu_pd(base + 8), m2 = _mm512_loadu_pd(base + 16);
+    const auto field = [&](__m512i from01, __m512i with2) {
+      return LaneReal(_mm512_permutex2var_pd(_mm512_permutex2var_pd(m0, from01, m1), with2, m2));
+    };
+    return {field(_mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13)),
+            field(_mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14)),
+            field(_mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15))};
+  }
+#endif
+  return {gather_strided(base, 3, kLanes, 0), gather_strided(base, 3, kLanes, 1), gather_strided(base, 3, kLanes, 2)};
+}
+
 /// Writes a full batch of 3-double records (8 × 3 contiguous doubles) from three lane vectors;
 /// false when the batch is partial or the target has no AVX-512.
 [[gnu::always_inline]] inline bool store_records3([[maybe_unused]] double* base, [[maybe_unused]] int count,
@@ -231,6 +249,19 @@ struct RecordRegisters {
   }
 #endif
   return false;
+}
+
+/// +1 for the gather entries (2p) that add their pair's force and −1 for those (2p + 1) that
+/// subtract it, of the kLanes entries from `entries`.
+[[gnu::always_inline]] inline LaneReal entry_signs(const std::uint32_t* entries) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    const __m256i odd =
+        _mm256_and_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(entries)), _mm256_set1_epi32(1));
+    return LaneReal(_mm512_cvtepi32_pd(_mm256_sub_epi32(_mm256_set1_epi32(1), _mm256_slli_epi32(odd, 1))));
+  }
+#endif
+  return LaneReal([&](auto k) { return (entries[k] & 1) != 0 ? -1.0 : 1.0; });
 }
 
 /// Writes lane k of each of `fields` to field f of the k-th consecutive record of `stride` doubles

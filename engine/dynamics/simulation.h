@@ -16,6 +16,7 @@
 // forces in a fixed order. No floating-point sum depends on how TBB splits the work, so the bits
 // are the same on any thread count.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <concepts>
 #include <cstddef>
@@ -37,6 +38,7 @@
 #include "engine/contact/bond_break.h"
 #include "engine/contact/contact_kinematics.h"
 #include "engine/contact/contact_lanes.h"
+#include "engine/core/lane_records.h"
 #include "engine/core/lanes.h"
 #include "engine/core/vec3.h"
 #include "engine/dynamics/blow_up.h"
@@ -487,27 +489,37 @@ class Simulation {
             const double step = dt;
             const Vec3 to_scaled = inverse_mid, cell = edges;
             double max2 = 0.0;
+            const auto integrate_one = [&](std::size_t i) {
+              Vec3 f = force[i] = gather(i, incidence_begin, incidence, pair_force);
+              VelocityMass& v = vel[i];
+              v.velocity += f * (inverse_mass[i] * step);
+              if constexpr (kRotates) {
+                SpinInertia& w = spin[i];
+                w.angular_velocity +=
+                    gather_torque(i, incidence_begin, incidence, pair_torque) * (w.inverse_inertia * step);
+              }
+              PositionRadius& x = pos[i];
+              x.x += v.velocity.x * to_scaled.x;
+              x.y += v.velocity.y * to_scaled.y;
+              x.z += v.velocity.z * to_scaled.z;
+              const Vec3 d{(x.x - reference[i].x) * cell.x, (x.y - reference[i].y) * cell.y,
+                           (x.z - reference[i].z) * cell.z};
+              max2 = std::max(max2, norm2(d));
+            };
+            LaneReal lanes_max2(0.0);
             for (std::size_t u = 0; u < chunk.spans(); ++u) {
               ask_before(u);
               const auto [begin, end] = chunk.span(u);
-              for (std::size_t i = begin; i < end; ++i) {
-                Vec3 f = force[i] = gather(i, incidence_begin, incidence, pair_force);
-                VelocityMass& v = vel[i];
-                v.velocity += f * (inverse_mass[i] * step);
-                if constexpr (kRotates) {
-                  SpinInertia& w = spin[i];
-                  w.angular_velocity +=
-                      gather_torque(i, incidence_begin, incidence, pair_torque) * (w.inverse_inertia * step);
-                }
-                PositionRadius& x = pos[i];
-                x.x += v.velocity.x * to_scaled.x;
-                x.y += v.velocity.y * to_scaled.y;
-                x.z += v.velocity.z * to_scaled.z;
-                const Vec3 d{(x.x - reference[i].x) * cell.x, (x.y - reference[i].y) * cell.y,
-                             (x.z - reference[i].z) * cell.z};
-                max2 = std::max(max2, norm2(d));
+              std::size_t i = begin;
+              if constexpr (!kRotates) {
+                // Whole lane groups on lanes, the particles of a span before and after them one by one.
+                for (; i < end && i % kLanes != 0; ++i) integrate_one(i);
+                for (; i + kLanes <= end; i += kLanes)
+                  lanes_max2 = maximum(lanes_max2, integrate_lanes(i, step, to_scaled, cell, reference));
               }
+              for (; i < end; ++i) integrate_one(i);
             }
+            for (int k = 0; k < kLanes; ++k) max2 = std::max(max2, double(lanes_max2[k]));
             displacement_chunk_max_[c] = max2;
           }
         },
@@ -540,6 +552,46 @@ class Simulation {
         f += pair_force[entry >> 1] * kSign[entry & 1];  // f + (−F) is f − F, bit for bit
       }
     return f;
+  }
+
+  /// integrate() for the kLanes particles from i (a multiple of kLanes), one per lane: each lane
+  /// gathers its particle's entries in the order of gather() (lane_incidence_: the same entries,
+  /// then zero-slot padding up to the group's longest) and takes the same leapfrog operations, so
+  /// every particle gets the bits it gets alone. Returns the lanes' |L ⊙ (s − s_ref)|².
+  [[gnu::always_inline]] LaneReal integrate_lanes(std::size_t i, double step, const Vec3& to_scaled, const Vec3& cell,
+                                                  const Vec3* reference) {
+    const std::uint32_t* entries = lane_incidence_.data() + lane_incidence_begin_[i / kLanes];
+    const std::uint32_t* entries_end = lane_incidence_.data() + lane_incidence_begin_[i / kLanes + 1];
+    const double* pair_force = reinterpret_cast<const double*>(pair_force_.data());
+    LaneReal fx(0.0), fy(0.0), fz(0.0);
+    for (; entries != entries_end; entries += kLanes) {
+      std::array<const double*, kLanes> at;
+      for (int k = 0; k < kLanes; ++k) at[k] = pair_force + kDoublesPerForce * (entries[k] >> 1);
+      const std::array<LaneReal, 4> pair = load_transposed4(at);  // F; the fourth double is not used
+      const LaneReal sign = entry_signs(entries);                 // f + (−F) is f − F, bit for bit
+      fx = fx + pair[0] * sign;
+      fy = fy + pair[1] * sign;
+      fz = fz + pair[2] * sign;
+    }
+    double* net_force = reinterpret_cast<double*>(force_.data() + i);
+    if (!store_records3(net_force, kLanes, fx, fy, fz)) store_strided<3>(net_force, 3, kLanes, {fx, fy, fz});
+    double* velocity = reinterpret_cast<double*>(velocity_.data() + i);
+    std::array<LaneReal, 4> v = load_records4(velocity, kLanes);
+    const LaneReal kick = LaneReal(inverse_mass_.data() + i, stdx::element_aligned) * LaneReal(step);
+    v[0] = v[0] + fx * kick;
+    v[1] = v[1] + fy * kick;
+    v[2] = v[2] + fz * kick;
+    if (!store_records4(velocity, kLanes, v[0], v[1], v[2], v[3])) store_strided<4>(velocity, 4, kLanes, v);
+    double* position = reinterpret_cast<double*>(position_.data() + i);
+    std::array<LaneReal, 4> x = load_records4(position, kLanes);
+    x[0] = x[0] + v[0] * LaneReal(to_scaled.x);
+    x[1] = x[1] + v[1] * LaneReal(to_scaled.y);
+    x[2] = x[2] + v[2] * LaneReal(to_scaled.z);
+    if (!store_records4(position, kLanes, x[0], x[1], x[2], x[3])) store_strided<4>(position, 4, kLanes, x);
+    const std::array<LaneReal, 3> from = load_records3(reinterpret_cast<const double*>(reference + i));
+    const LaneReal dx = (x[0] - from[0]) * LaneReal(cell.x), dy = (x[1] - from[1]) * LaneReal(cell.y);
+    const LaneReal dz = (x[2] - from[2]) * LaneReal(cell.z);
+    return dx * dx + dy * dy + dz * dz;
   }
 
   /// The torque on i (Rotation::free): the torque slots of its entries, in the order of the list
@@ -609,7 +661,9 @@ class Simulation {
     const std::size_t pairs = list().pair_count();
     // Lane arrays are padded to whole batches with copies of the last pair (read, never written).
     const std::size_t padded = (pairs + kLanes - 1) / kLanes * kLanes;
-    pair_force_.assign(pairs + 1, Vec3{});  // the last slot stays zero: the gather's padding
+    // Slot `pairs` stays zero (the gather's padding); one more so that the lanes' 32-byte loads of
+    // a slot (integrate_lanes) stay inside the array.
+    pair_force_.assign(pairs + 2, Vec3{});
     if constexpr (kRotates) pair_torque_.assign(2 * (pairs + 1), Vec3{});  // the same for the torques
     pair_first_.resize(padded);
     pair_second_.resize(padded);
@@ -662,6 +716,34 @@ class Simulation {
       incidence_begin_[i + 1] = incidence_begin_[i] + (count + kGatherWidth - 1) / kGatherWidth * kGatherWidth;
     }
     incidence_.resize(incidence_begin_[n]);
+    // The same entries lane by lane for integrate_lanes: per group of kLanes particles, round r
+    // holds entry r of each, zero-slot padding beyond a particle's own.
+    const std::size_t groups = n / kLanes;
+    const auto entry_count = [&](std::size_t i) {
+      return (row[i + 1] - row[i]) + (column_begin[i + 1] - column_begin[i]);
+    };
+    lane_incidence_begin_.resize(groups + 1);
+    lane_incidence_begin_[0] = 0;
+    for (std::size_t g = 0; g < groups; ++g) {
+      std::uint32_t rounds = 0;
+      for (std::size_t k = 0; k < kLanes; ++k) rounds = std::max(rounds, entry_count(g * kLanes + k));
+      lane_incidence_begin_[g + 1] = lane_incidence_begin_[g] + rounds * kLanes;
+    }
+    lane_incidence_.resize(lane_incidence_begin_[groups]);
+    for_ranges(groups, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t g = begin; g < end; ++g) {
+        std::uint32_t* out = lane_incidence_.data() + lane_incidence_begin_[g];
+        const std::uint32_t rounds = (lane_incidence_begin_[g + 1] - lane_incidence_begin_[g]) / kLanes;
+        for (std::size_t k = 0; k < kLanes; ++k) {
+          const std::size_t i = g * kLanes + k;
+          std::uint32_t r = 0;
+          for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) out[kLanes * r++ + k] = 2 * p;
+          for (std::uint32_t q = column_begin[i]; q < column_begin[i + 1]; ++q)
+            out[kLanes * r++ + k] = 2 * column[q] + 1;
+          for (; r < rounds; ++r) out[kLanes * r + k] = zero_entry;
+        }
+      }
+    });
     for_ranges(n, [&](std::size_t begin, std::size_t end) {
       for (std::size_t i = begin; i < end; ++i) {
         std::uint32_t* out = incidence_.data() + incidence_begin_[i];
@@ -760,10 +842,13 @@ class Simulation {
   NeighbourUpkeep upkeep_;  ///< the list, its reference and its rebuilds
   std::vector<History> history_;
   std::vector<History> spare_history_;          ///< rebuild buffer, kept to reuse its memory
-  std::vector<Vec3> pair_force_;                ///< one per pair, then one zero slot
+  std::vector<Vec3> pair_force_;                ///< one per pair, then a zero slot and a padding slot
   std::vector<Vec3> pair_torque_;               ///< Rotation::free: two per pair (on first, on second), then zeros
   std::vector<std::uint32_t> incidence_begin_;  ///< per particle + 1: its range of incidence_
   std::vector<std::uint32_t> incidence_;        ///< the gather's entries (build_incidence)
+  std::vector<std::uint32_t>
+      lane_incidence_begin_;                   ///< per group of kLanes particles + 1: its range of lane_incidence_
+  std::vector<std::uint32_t> lane_incidence_;  ///< the same entries lane by lane (build_incidence)
   std::vector<std::uint32_t> pair_first_;
   std::vector<std::uint32_t> pair_second_;
   std::vector<double> pair_shift_[3];
