@@ -40,14 +40,17 @@ finish() {
   if [[ $code != 0 ]]; then
     echo "---- logs of the failed run:"
     tail -n 30 "$work"/*/*.cluster/*/logs/*.log 2>/dev/null
+    echo "---- logs of the one-node cluster:"
+    tail -n 30 "$state"/*.log 2>/dev/null
   fi
   rm -rf "$work" || echo "warning: could not remove $work (the test's verdict stands)"
   exit "$code"
 }
 trap finish EXIT
 if ! scontrol ping >/dev/null 2>&1; then
-  bash "$starter" start "$state" >/dev/null
-  started_cluster=true
+  started_cluster=true  # before the start: a start that fails half-way is stopped too
+  bash "$starter" start "$state" >/dev/null || fail_start=$?
+  [[ -z ${fail_start:-} ]] || { echo "FAIL: the one-node cluster did not start (exit $fail_start)"; exit 1; }
 fi
 cd "$work"
 
