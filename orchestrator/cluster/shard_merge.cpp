@@ -85,7 +85,7 @@ MergeReport merge_shards(ResultsStore& study, const std::filesystem::path& clust
           const std::filesystem::path copy = copy_shard(shard, scratch.path());
           outcome.why = settle_copy(copy);
           if (outcome.why.empty()) {
-            outcome.fold = study.fold_shard(copy);
+            outcome.fold = study.fold_shard(copy, shard.parent_path());
             outcome.folded = true;
           }
         } catch (const StoreError& e) {

@@ -20,6 +20,11 @@ using sqlite::Durability;
 using sqlite::Statement;
 using sqlite::Transaction;
 
+/// The folder a database's stored paths are relative to: the one it is in.
+std::filesystem::path database_folder(const std::filesystem::path& database) {
+  return std::filesystem::absolute(database).parent_path();
+}
+
 // The columns of a NodeRecord, in the order read_node reads them.
 constexpr const char* kNodeColumns[] = {
     "key",         "kind",         "study",       "label",          "parameters_json", "depends_on",
@@ -98,8 +103,20 @@ void require_study(const Connection& connection, std::string_view study) {
                    fmt::format("no study '{}' in this database (studies: {})", study, known.empty() ? "none" : known));
 }
 
+/// `given` (absolute, or relative to the working directory) relative to `folder`; '' stays ''.
+std::string relative_to(const std::filesystem::path& folder, std::string_view given) {
+  if (given.empty()) return {};
+  const std::filesystem::path target = std::filesystem::weakly_canonical(std::filesystem::absolute(given));
+  const std::filesystem::path relative = target.lexically_relative(std::filesystem::weakly_canonical(folder));
+  return relative.empty() ? target.string() : relative.generic_string();
+}
+
 /// The body of upsert_node, inside the caller's transaction.
-void upsert_in_transaction(Connection& connection, const NodeSpec& node) {
+void upsert_in_transaction(Connection& connection, const NodeSpec& node_given) {
+  NodeSpec node = node_given;
+  const std::filesystem::path folder = database_folder(connection.path());
+  node.output_path = relative_to(folder, node.output_path);
+  node.checkpoint_path = relative_to(folder, node.checkpoint_path);
   if (node.key.empty()) throw StoreError(connection.path(), fmt::format("node '{}' has an empty key", node.label));
   if (node.study.empty()) throw StoreError(connection.path(), fmt::format("node {} names no study", node.key));
   Statement existing = connection.prepare("SELECT kind FROM nodes WHERE key = ?1");
@@ -377,7 +394,7 @@ void ResultsStore::finish_held_node(std::string_view key, std::string_view owner
                      failure = ?6, output_path = coalesce(?7, output_path)
     WHERE key = ?1 AND status = 'running' AND lease_owner = ?2)sql");
   finish.bind(1, key).bind(2, owner).bind(3, status).bind(4, iso_utc(now())).bind(5, wall_seconds);
-  finish.bind_text_or_null(6, failure).bind_text_or_null(7, output_path);
+  finish.bind_text_or_null(6, failure).bind_text_or_null(7, relative_to(database_folder(path()), output_path));
   finish.run();
   if (connection_.changes() != 1) throw_lease_lost(key, owner, status == "failed" ? "mark as failed" : "complete");
 }
@@ -574,12 +591,12 @@ void ResultsStore::mark_done_elsewhere(std::string_view key, std::string_view ou
   Statement mark = connection_.prepare(
       "UPDATE nodes SET status = 'done', output_path = coalesce(?2, output_path) WHERE key = ?1 AND status = "
       "'pending'");
-  mark.bind(1, key).bind_text_or_null(2, output_path);
+  mark.bind(1, key).bind_text_or_null(2, relative_to(database_folder(path()), output_path));
   mark.run();
   transaction.commit();
 }
 
-ShardFold ResultsStore::fold_shard(const std::filesystem::path& shard) {
+ShardFold ResultsStore::fold_shard(const std::filesystem::path& shard, const std::filesystem::path& shard_folder) {
   require_writable(fmt::format("fold the shard {}", shard.string()));
   std::error_code error;
   if (!std::filesystem::is_regular_file(shard, error))
@@ -638,6 +655,20 @@ ShardFold ResultsStore::fold_shard(const std::filesystem::path& shard) {
       INSERT INTO main.case_summaries SELECT * FROM shard.case_summaries WHERE key IN (SELECT key FROM fold_done);
       INSERT INTO main.case_curves SELECT * FROM shard.case_curves WHERE key IN (SELECT key FROM fold_done);
     )sql");
+    // The run's warnings of every folded node (the analysis' verdicts are made again by `triax fit`).
+    const bool shard_has_warnings =
+        connection_.scalar_text("SELECT 1 FROM shard.sqlite_schema WHERE type = 'table' AND name = 'case_warnings'")
+            .has_value();
+    if (shard_has_warnings)
+      connection_.execute(R"sql(
+        DELETE FROM main.case_warnings
+        WHERE source = 'run' AND key IN (SELECT key FROM fold_done UNION SELECT key FROM fold_failed);
+        INSERT INTO main.case_warnings (key, study, source, stage, affects, rule, invalidates, message)
+          SELECT key, study, source, stage, affects, rule, invalidates, message FROM shard.case_warnings
+          WHERE source = 'run' AND key IN (SELECT key FROM fold_done UNION SELECT key FROM fold_failed)
+          ORDER BY rowid;
+      )sql");
+    rebase_folded_paths(shard_folder.empty() ? database_folder(shard) : std::filesystem::absolute(shard_folder));
     fold.done = std::stoll(connection_.scalar_text("SELECT count(*) FROM fold_done").value_or("0"));
     fold.failed = std::stoll(connection_.scalar_text("SELECT count(*) FROM fold_failed").value_or("0"));
     connection_.execute("DROP TABLE temp.fold_done; DROP TABLE temp.fold_failed");
@@ -645,6 +676,40 @@ ShardFold ResultsStore::fold_shard(const std::filesystem::path& shard) {
     if (fold.changed()) transaction.commit();
   }
   return fold;
+}
+
+void ResultsStore::rebase_folded_paths(const std::filesystem::path& shard_folder) {
+  // The shard's paths are relative to its own folder (or absolute); ours to this database's.
+  Statement folded = connection_.prepare(R"sql(
+    SELECT key, output_path, checkpoint_path FROM shard.nodes
+    WHERE key IN (SELECT key FROM fold_done UNION SELECT key FROM fold_failed) ORDER BY key)sql");
+  Statement output = connection_.prepare("UPDATE main.nodes SET output_path = ?2 WHERE key = ?1");
+  Statement checkpoint =
+      connection_.prepare("UPDATE main.nodes SET checkpoint_path = ?2 WHERE key = ?1 AND checkpoint_path = ?3");
+  const std::filesystem::path folder = database_folder(path());
+  const auto rebased = [&](const std::string& stored) {
+    const std::filesystem::path p(stored);
+    return relative_to(folder, (p.is_absolute() ? p : shard_folder / p).string());
+  };
+  while (folded.step()) {
+    const std::string key = folded.column_text(0), output_path = folded.column_text(1),
+                      checkpoint_path = folded.column_text(2);
+    if (!output_path.empty()) {
+      output.reset();
+      output.bind(1, key).bind(2, rebased(output_path));
+      output.run();
+    }
+    if (!checkpoint_path.empty()) {
+      checkpoint.reset();
+      checkpoint.bind(1, key).bind(2, rebased(checkpoint_path)).bind(3, checkpoint_path);
+      checkpoint.run();
+    }
+  }
+}
+
+std::filesystem::path ResultsStore::located(std::string_view stored_path) const {
+  if (stored_path.empty()) return {};
+  return (database_folder(path()) / std::filesystem::path(stored_path)).lexically_normal();
 }
 
 // ---- the analysis stage --------------------------------------------------------------------------

@@ -37,8 +37,9 @@ struct NodeSpec {
   std::string label;            ///< for people, e.g. "loose-G20-p300"
   std::string parameters_json;  ///< canonical parameters; '' stores '{}'
   std::string depends_on;       ///< key of the node it starts from; '' = none
-  std::string output_path;      ///< where its result file goes; '' = none
-  std::string checkpoint_path;  ///< where it checkpoints; '' = none
+  std::string output_path;      ///< where its result file goes (absolute, or relative to the working
+                                ///< directory; stored relative to the database's folder); '' = none
+  std::string checkpoint_path;  ///< where it checkpoints (as output_path); '' = none
 };
 
 /// A row of `nodes`. Empty strings stand for NULL.
@@ -57,14 +58,14 @@ struct NodeRecord {
   std::string started_at;               ///< ISO-8601 UTC, of the last claim
   std::string finished_at;              ///< ISO-8601 UTC
   std::optional<double> wall_seconds;   ///< wall time of the last attempt, s
-  std::string output_path;
-  std::string checkpoint_path;
+  std::string output_path;              ///< relative to the database's folder (located() opens it)
+  std::string checkpoint_path;          ///< relative to the database's folder
 };
 
 /// How an attempt at a node ended well.
 struct NodeOutcome {
   double wall_seconds = 0.0;  ///< s
-  std::string output_path;    ///< '' keeps the stored one
+  std::string output_path;    ///< as NodeSpec::output_path; '' keeps the stored one
 };
 
 /// A row of `fits` (the analysis stage's; see docs/database.md for the conventions).
@@ -206,9 +207,11 @@ class ResultsStore {
   /// shard's failure if the shard's attempt ended after this node's last attempt here ended (or,
   /// unfinished, began). A done node here is never changed; nodes unknown here are added (without
   /// a dependency this database does not know, and in no study). Folding the same shard again changes nothing. `shard`
-  /// must not be written meanwhile: pass a private copy. Throws StoreError when it is not a results database of this
-  /// schema version.
-  ShardFold fold_shard(const std::filesystem::path& shard);
+  /// must not be written meanwhile: pass a private copy, and as `shard_folder` the folder of the
+  /// shard it copies, which the shard's stored paths are relative to (default: `shard`'s own folder);
+  /// they are stored relative to this database's folder. The run's warnings of the folded nodes come
+  /// with them. Throws StoreError when it is not a results database of this schema version.
+  ShardFold fold_shard(const std::filesystem::path& shard, const std::filesystem::path& shard_folder = {});
 
   /// --retry-failed: the failed nodes of `study` become pending again (their failure and
   /// finished_at stay, for people and for fold_shard). Returns how many.
@@ -240,6 +243,10 @@ class ResultsStore {
   /// would write is refused with a StoreError saying so.
   [[nodiscard]] QueryResult query(std::string_view sql) const;
 
+  /// A stored path (output_path, checkpoint_path: relative to the database's folder) as a path
+  /// that opens from the working directory; '' stays ''.
+  [[nodiscard]] std::filesystem::path located(std::string_view stored_path) const;
+
  private:
   ResultsStore(sqlite::Connection connection, StoreOptions options);
   [[nodiscard]] double now() const;
@@ -247,6 +254,9 @@ class ResultsStore {
   /// Ends the holder's lease on `key` with `status`; throws LeaseLost when `owner` does not hold it.
   void finish_held_node(std::string_view key, std::string_view owner, std::string_view status, std::string_view failure,
                         std::optional<double> wall_seconds, std::string_view output_path);
+  /// fold_shard's part: the folded nodes' paths, relative to `shard_folder` in the shard, made
+  /// relative to this database's folder.
+  void rebase_folded_paths(const std::filesystem::path& shard_folder);
   [[noreturn]] void throw_lease_lost(std::string_view key, std::string_view owner, std::string_view doing) const;
   std::optional<NodeRecord> claim_in_transaction(std::string_view key, std::string_view owner, double lease_seconds);
 

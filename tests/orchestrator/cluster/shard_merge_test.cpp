@@ -45,7 +45,8 @@ fs::path failed_shard(const fs::path& path, const ManualClock& clock) {
 
 /// A shard as a cluster task leaves it: the preparation p made elsewhere, case a done, case b
 /// claimed and left running (its task was killed), written with a rollback journal.
-fs::path typical_shard(const fs::path& path, double q_peak = 1.5e6) {
+fs::path typical_shard(const fs::path& path, double q_peak = 1.5e6, fs::path case_file = {}) {
+  if (case_file.empty()) case_file = path.parent_path() / "results/cases/a.h5";
   ResultsStore shard = ResultsStore::open(path, shard_options());
   shard.register_study("s", "s.toml", "", {preparation_node("p"), case_node("a", "p"), case_node("b", "p")});
   shard.mark_done_elsewhere("p", "results/preparations/p.prepared");
@@ -54,7 +55,19 @@ fs::path typical_shard(const fs::path& path, double q_peak = 1.5e6) {
   summary.peak_q_pa = q_peak;
   shard.complete_case("a", "task", example_case_record(), summary,
                       downsample_shear_curve(synthetic_shear(400, 100), 30),
-                      {.wall_seconds = 3.0, .output_path = "results/cases/a.h5"});
+                      {.wall_seconds = 3.0, .output_path = case_file.string()});
+  shard.replace_run_warnings("a", {{.key = "a",
+                                    .stage = "shear",
+                                    .affects = "shear",
+                                    .rule = "quasi_static",
+                                    .invalidates = false,
+                                    .message = "inertial number 2e-3 above 1e-3"},
+                                   {.key = "a",
+                                    .stage = "shear",
+                                    .affects = "critical_state",
+                                    .rule = "stage_budget",
+                                    .invalidates = true,
+                                    .message = "stage budget reached"}});
   EXPECT_TRUE(shard.claim_node("b", "task", 60.0));
   return path;
 }
@@ -79,12 +92,28 @@ TEST(ShardFold, CopiesOnlyTheNodesTheShardRanAndTheirCaseRows) {
                        "SELECT group_concat(key || ' ' || status || ' ' || attempts, ', ') FROM "
                        "(SELECT * FROM nodes ORDER BY key)"),
             "a done 1, b pending 0, p pending 0");  // p was made elsewhere, b never finished
+  // The shard stored it relative to its own folder; this database relative to its own.
   EXPECT_EQ(raw_scalar(database, "SELECT output_path || ' ' || wall_seconds FROM nodes WHERE key = 'a'"),
             "results/cases/a.h5 3.0");
   EXPECT_EQ(raw_scalar(database, "SELECT peak_q_pa FROM case_summaries WHERE key = 'a'"), "1500000.0");
   EXPECT_EQ(raw_scalar(database, "SELECT count(*) FROM case_curves WHERE key = 'a'"), "30");
   EXPECT_EQ(raw_scalar(database, "SELECT density FROM cases WHERE key = 'a'"), "loose");
   EXPECT_EQ(raw_scalar(database, "PRAGMA foreign_key_check"), "");
+}
+
+TEST(ShardFold, CopiesTheWarningsOfTheNodesItFolds) {
+  const ScratchFolder folder;
+  const fs::path shard = typical_shard(folder.file("shard.sqlite"));
+  const fs::path database = folder.file("study.sqlite");
+  ResultsStore study = study_database(database);
+  EXPECT_EQ(study.fold_shard(shard).done, 1);
+  const std::string warnings =
+      "SELECT group_concat(key || ' ' || coalesce(study, '-') || ' ' || source || ' ' || stage || ' ' || affects || "
+      "' ' || rule || ' ' || invalidates || ' ' || message, '; ') FROM (SELECT * FROM case_warnings ORDER BY rowid)";
+  EXPECT_EQ(raw_scalar(database, warnings), raw_scalar(shard, warnings));
+  EXPECT_EQ(raw_scalar(database, "SELECT count(*) FROM case_warnings WHERE key = 'a' AND source = 'run'"), "2");
+  EXPECT_FALSE(study.fold_shard(shard).changed());  // folding again does not repeat them
+  EXPECT_EQ(raw_scalar(database, "SELECT count(*) FROM case_warnings"), "2");
 }
 
 TEST(ShardFold, FoldingAgainChangesNoByte) {
@@ -232,6 +261,17 @@ TEST(ShardFold, AnOldFailureDoesNotReturnOverALaterAttemptThatWasInterrupted) {
   EXPECT_EQ(study.reset_interrupted(), 1);
   EXPECT_FALSE(study.fold_shard(failed).changed());
   EXPECT_EQ(raw_scalar(study.path(), "SELECT status || ' ' || attempts FROM nodes WHERE key = 'c'"), "pending 2");
+}
+
+TEST(ShardMerge, TheFoldedPathsAreRelativeToTheStudyDatabasesFolder) {
+  const ScratchFolder folder;
+  const fs::path results = folder.file("results");
+  const fs::path cluster = results / "s.cluster";
+  const fs::path shard = typical_shard(submission_with_shard(cluster), 1.5e6, results / "cases" / "a.h5");
+  EXPECT_EQ(raw_scalar(shard, "SELECT output_path FROM nodes WHERE key = 'a'"), "../../../cases/a.h5");
+  ResultsStore study = study_database(results / "s.sqlite");
+  EXPECT_EQ(cluster::merge_shards(study, cluster, {}).total.done, 1);  // folded from a private copy
+  EXPECT_EQ(raw_scalar(study.path(), "SELECT output_path FROM nodes WHERE key = 'a'"), "cases/a.h5");
 }
 
 TEST(ShardMerge, LeavesTheShardsOfLiveTasksForLater) {

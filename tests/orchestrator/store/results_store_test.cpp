@@ -150,7 +150,7 @@ TEST(ResultsStore, UpsertNeverClobbersADoneNode) {
   EXPECT_EQ(store.upsert_node(prep).label, "renamed while pending");
 
   ASSERT_TRUE(store.claim_node("prep", "worker", 60.0));
-  store.complete_node("prep", "worker", {.wall_seconds = 12.5, .output_path = "results/prep.h5"});
+  store.complete_node("prep", "worker", {.wall_seconds = 12.5, .output_path = folder.file("results/prep.h5").string()});
   prep.label = "renamed when done";
   prep.output_path = "elsewhere.h5";
   const NodeRecord stored = store.upsert_node(prep);
@@ -395,6 +395,38 @@ TEST(ResultsStoreClaim, ClaimNextWaitsForTheDependency) {
   EXPECT_EQ(second->key, "case");
 }
 
+TEST(ResultsStore, StoresPathsRelativeToItsFolderSoThatTheyOpenAfterTheFolderMoves) {
+  const ScratchFolder folder;
+  const fs::path results = folder.file("results");
+  fs::create_directories(results / "cases");
+  { std::ofstream(results / "cases" / "a.h5") << "case a"; }
+  {
+    ResultsStore store = ResultsStore::open(results / "s.sqlite");
+    NodeSpec a = case_node("a");
+    a.output_path = (results / "cases" / "a.h5").string();  // absolute
+    NodeSpec b = case_node("b");
+    // Relative to the working directory, as `--results` gives it.
+    b.output_path = (fs::relative(results, fs::current_path()) / "cases" / "b.h5").string();
+    store.register_study("s", "s.toml", "", {a, b});
+    EXPECT_EQ(store.node("a")->output_path, "cases/a.h5");
+    EXPECT_EQ(store.node("b")->output_path, "cases/b.h5");
+    ASSERT_TRUE(store.claim_node("a", "w", 60.0));
+    store.complete_case("a", "w", example_case_record(), SummaryRecord{}, {},
+                        {.wall_seconds = 1.0, .output_path = (results / "cases" / "a.h5").string()});
+  }
+  // The results folder moved, with its database.
+  const fs::path moved = folder.file("elsewhere/moved");
+  fs::create_directories(moved.parent_path());
+  fs::rename(results, moved);
+  const fs::path database = moved / "s.sqlite";
+  const std::string stored = raw_scalar(database, "SELECT output_path FROM case_overview WHERE key = 'a'");
+  EXPECT_EQ(stored, "cases/a.h5");
+  std::string text;
+  std::getline(std::ifstream(database.parent_path() / stored), text);  // os.path.join(dirname(db), output_path)
+  EXPECT_EQ(text, "case a");
+  EXPECT_EQ(ResultsStore::open_read_only(database).located(stored), moved / "cases" / "a.h5");
+}
+
 // ---- completions ---------------------------------------------------------------------------------
 
 TEST(ResultsStoreCompletion, CompleteCaseStoresTheWholeResult) {
@@ -412,7 +444,7 @@ TEST(ResultsStoreCompletion, CompleteCaseStoresTheWholeResult) {
   summary.critical_e_slope = std::nan("");  // stored as NULL, without losing the case
   summary.stage_seconds = {1.5, 2.0, 3.0, 4.0, 5.0, 6.25};
   store.complete_case("a", "w", example_case_record(), summary, curve,
-                      {.wall_seconds = 21.75, .output_path = "results/s/a.h5"});
+                      {.wall_seconds = 21.75, .output_path = folder.file("results/s/a.h5").string()});
 
   const fs::path database = store.path();
   const NodeRecord done = *store.node("a");
