@@ -224,7 +224,7 @@ struct CaseFile {
       Handle units = hdf5::create_group(ctx, modules.get(), "units");
       const std::array<std::int32_t, 2> units_version{1, 0};
       hdf5::write_attribute(ctx, units.get(), "version", units_version);
-      hdf5::write_attribute(ctx, units.get(), "system", "SI");
+      hdf5::write_ascii_attribute(ctx, units.get(), "system", "SI");
     }
     parameters = hdf5::create_group(ctx, file.get(), "parameters");
     {
@@ -262,6 +262,10 @@ struct CaseFile {
     load_series();
     load_snapshots();
     load_breaks();
+    // A file closed without snapshots holds the cell of every row as its box; the run that continues
+    // it may add snapshots, whose box edges are another element: it is written again at close.
+    if (snapshots.particles == 0 && hdf5::link_exists(ctx, box.get(), "edges"))
+      hdf5::remove_link(ctx, box.get(), "edges");
     hdf5::flush_file(ctx, file.get());
     write_xdmf();
   }
@@ -545,6 +549,39 @@ struct CaseFile {
     write_xdmf();
   }
 
+  /// A file without snapshots still has a box (H5MD): /particles/all/box/edges as the cell of each
+  /// row of the time series (the columns cell_x, cell_y, cell_z), its step and time hard links to the
+  /// series'. Without those columns or rows, none.
+  void write_box_of_rows() {
+    const SeriesState& s = series_state;
+    if (snapshots.particles != 0 || !s.declared || s.rows_in_file == 0) return;
+    std::array<std::size_t, 3> column{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      const std::string name = std::string("cell_") + "xyz"[k];
+      const auto found =
+          std::find_if(s.columns.begin(), s.columns.end(), [&](const SeriesColumn& c) { return c.name == name; });
+      if (found == s.columns.end()) return;
+      column[k] = static_cast<std::size_t>(found - s.columns.begin());
+    }
+    if (hdf5::link_exists(ctx, box.get(), "edges")) hdf5::remove_link(ctx, box.get(), "edges");
+    Handle group = hdf5::create_group(ctx, box.get(), "edges");
+    hdf5::hard_link(ctx, s.step.get(), group.get(), "step");
+    hdf5::hard_link(ctx, s.time.get(), group.get(), "time");
+    const std::array<hsize_t, 1> edge_shape{3};
+    Handle value = hdf5::create_rows_dataset(ctx, group.get(), "value", H5T_IEEE_F64LE, edge_shape);
+    write_unit(ctx, value.get(), "m");
+    std::array<std::vector<double>, 3> edges;
+    for (std::size_t k = 0; k < 3; ++k) {
+      edges[k] = hdf5::read_double_column(ctx, s.values[column[k]].get());
+      edges[k].resize(s.rows_in_file);
+    }
+    std::vector<double> rows(3 * s.rows_in_file);
+    for (std::size_t r = 0; r < s.rows_in_file; ++r)
+      for (std::size_t k = 0; k < 3; ++k) rows[3 * r + k] = edges[k][r];
+    hdf5::append_rows(ctx, value.get(), H5T_NATIVE_DOUBLE, rows.data(), s.rows_in_file);
+    hdf5::flush_file(ctx, file.get());
+  }
+
   /// The side file mirrors the stored snapshots; with none, there is none.
   void write_xdmf() {
     if (snapshots.steps.empty()) {
@@ -790,6 +827,7 @@ void CaseOutput::close() {
     f.write_everything();
     // The last snapshots' axial strains may need the rows recorded after them.
     if (!f.snapshots.steps.empty()) f.write_xdmf();
+    f.write_box_of_rows();
   } catch (...) {
     file_.reset();
     throw;

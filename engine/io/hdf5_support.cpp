@@ -197,6 +197,10 @@ void hard_link(const Context& ctx, hid_t object, hid_t parent, const std::string
   ctx.check(H5Olink(object, parent, name.c_str(), H5P_DEFAULT, H5P_DEFAULT), fmt::format("cannot link '{}'", name));
 }
 
+void remove_link(const Context& ctx, hid_t parent, const std::string& name) {
+  ctx.check(H5Ldelete(parent, name.c_str(), H5P_DEFAULT), fmt::format("cannot remove '{}'", name));
+}
+
 bool has_attribute(const Context& ctx, hid_t object, const std::string& name) {
   return ctx.check_bool(H5Aexists(object, name.c_str()), fmt::format("cannot look up attribute '{}'", name));
 }

@@ -112,6 +112,8 @@ Handle open_group(const Context& ctx, hid_t parent, const std::string& name);
 Handle open_dataset(const Context& ctx, hid_t parent, const std::string& name);
 /// A second name `name` in `parent` for an open object (an HDF5 hard link: one object, two paths).
 void hard_link(const Context& ctx, hid_t object, hid_t parent, const std::string& name);
+/// Removes the name `name` from `parent` (the object goes when its last name does).
+void remove_link(const Context& ctx, hid_t parent, const std::string& name);
 
 // --- attributes (an existing attribute of the same name is replaced) --------------------------
 enum class StringStorage { fixed_length, variable_length };

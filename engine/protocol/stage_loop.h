@@ -155,7 +155,9 @@ struct StageCursor {
 inline constexpr double kQuasiStaticInertialNumber = 1e-3;
 
 struct StageHooks {
-  std::function<void(const SeriesRow&)> record;        ///< each recorded row
+  std::function<void(const SeriesRow&)> record;  ///< each recorded row
+  /// The cell's edges Lx, Ly, Lz (m) at each recorded row, just before `record` gets the row.
+  std::function<void(const Vec3&)> record_cell;
   std::function<void(const Progress&)> progress;       ///< after each record
   std::function<void(const StageCursor&)> checkpoint;  ///< asked every checkpoint_interval steps
   /// Polled at every record, after the step's record: true = checkpoint now, then throw RunStopped
@@ -173,6 +175,13 @@ struct StageHooks {
 };
 
 namespace stage_detail {
+
+/// Hands a recorded row to the hooks: the cell's edges, then the row.
+template <class Law, Rotation R>
+void record_row(const Simulation<Law, R>& sim, const StageHooks& hooks, const SeriesRow& row) {
+  if (hooks.record_cell) hooks.record_cell(sim.cell().edges());
+  record_row(sim, hooks, row);
+}
 
 /// One step of the scene and of the servo (which sets the cell's strain rates from the step's
 /// stress), and the bonds that broke in it, handed to the hooks with the axial strain.
@@ -285,7 +294,7 @@ bool strain_stage_done(Simulation<Law, R>& sim, const Material& material, StageI
                       "longer quasi-static (lower the strain rate)",
                       stage_name(stage), row.inertial_number, strain, kQuasiStaticInertialNumber));
     }
-    if (hooks.record) hooks.record(row);
+    record_row(sim, hooks, row);
     if (hooks.progress) hooks.progress({stage, cursor.steps, strain, rule.final_axial_strain, &row});
     const bool peak_confirmed = cursor.peak_watch.add(row.axial_strain, row.deviator_stress, rule.peak_confirmation);
     if (peak_confirmed && rule.stop_after_peak) return true;
@@ -308,19 +317,19 @@ bool pressure_stage_done(Simulation<Law, R>& sim, const Material& material, Stag
   if (steps % check_interval == 0 || record_now) {
     const SeriesRow row = checked_row(sim, material, stage, origin);
     if (record_now) {
-      if (hooks.record) hooks.record(row);
+      record_row(sim, hooks, row);
       if (hooks.progress) hooks.progress({stage, steps, 0.0, 0.0, &row});
     }
     if (steps % check_interval == 0) {
       const Steadiness found = check_steadiness(row, rule, cursor, window_samples, coordination_samples);
       if (found.steady() && steps >= rule.min_steps) {
-        if (hooks.record && !record_now) hooks.record(row);
+        if (!record_now) record_row(sim, hooks, row);
         return true;
       }
       if (steps >= rule.max_steps && found.at_pressure && rule.accept_at_budget) {
         // The budget is spent with the stress held: go on, and say what was not yet steady.
         if (hooks.warning) hooks.warning(budget_warning(stage, rule, found, row));
-        if (hooks.record && !record_now) hooks.record(row);
+        if (!record_now) record_row(sim, hooks, row);
         return true;
       }
     }
@@ -337,7 +346,7 @@ bool fixed_steps_done(Simulation<Law, R>& sim, const Material& material, StageId
                       const StrainOrigin& origin, const StageHooks& hooks, StageCursor& cursor, bool record_now) {
   if (record_now) {
     const SeriesRow row = checked_row(sim, material, stage, origin);
-    if (hooks.record) hooks.record(row);
+    record_row(sim, hooks, row);
     if (hooks.progress) hooks.progress({stage, cursor.steps, 0.0, 0.0, &row});
   }
   return cursor.steps >= rule.max_steps;

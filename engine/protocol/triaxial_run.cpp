@@ -145,7 +145,7 @@ struct Run {
     stage_started_at = Clock::now();
     if (row.strain_origin_at_start && cursor.steps == 0) {
       const SeriesRow start = make_row(sim, d.material, row.stage, origin());
-      hooks.record(start);
+      stage_detail::record_row(sim, hooks, start);
       cursor.peak_watch.add(start.axial_strain, start.deviator_stress);  // the rule sees every row
     }
     run_stage(sim, servo, d.material, row.stage, stop, origin(), stage_hooks, cursor);

@@ -1,6 +1,10 @@
 #include "orchestrator/scheduling/case_recording.h"
 
+#include <algorithm>
+#include <cstdlib>
+#include <memory>
 #include <sstream>
+#include <stdexcept>
 
 #include <fmt/format.h>
 
@@ -25,16 +29,38 @@ const std::vector<SeriesColumn>& series_columns() {
                                                     {"Zm", ""},
                                                     {"inertial_number", ""},
                                                     {"kinetic_energy", "J"},
-                                                    {"unbalanced_force_ratio", ""}};
+                                                    {"unbalanced_force_ratio", ""},
+                                                    {"cell_x", "m"},
+                                                    {"cell_y", "m"},
+                                                    {"cell_z", "m"}};
   return columns;
 }
 
 }  // namespace
 
+std::string case_author() {
+  const char* set = std::getenv(kAuthorVariable);
+  if (!set) return "unknown";
+  const std::string author = set;
+  const bool blank = author.find_first_not_of(" \t") == std::string::npos;
+  const bool control = std::any_of(author.begin(), author.end(), [](char c) {
+    const auto byte = static_cast<unsigned char>(c);
+    return byte < 0x20 || byte == 0x7f;
+  });
+  if (blank || control || author.size() > kAuthorMaxBytes)
+    throw std::invalid_argument(fmt::format(
+        "{} = \"{}\": the author of the case files (/h5md/author) must be 1 to {} bytes of text, not "
+        "blank, without control characters (e.g. {}=\"Ada Lovelace <ada@example.org>\"); unset it for "
+        "\"unknown\"",
+        kAuthorVariable, blank || control ? "…" : author.substr(0, 40) + "…", kAuthorMaxBytes, kAuthorVariable));
+  return author;
+}
+
 CaseOutput open_case_output(const std::filesystem::path& path, bool resuming, const CaseDescription& d,
                             const std::vector<std::pair<std::string, std::string>>& extra) {
   CaseOutputOptions options;
   options.creator_version = TRIAX_VERSION;
+  options.author = case_author();
   options.overwrite = true;
   CaseOutput output = resuming ? CaseOutput::open_for_append(path) : CaseOutput::create(path, options);
   if (!resuming) {
@@ -97,12 +123,16 @@ void record_preparation(CaseOutput& output, const PreparationResult& r) {
 }
 
 void record_into(CaseOutput& output, const CaseDescription& d, RunOptions& run) {
-  run.hooks.record = [&output](const SeriesRow& r) {
-    output.series().append(r.step, r.time, stage_name(static_cast<StageId>(r.stage)),
-                           {r.axial_strain, r.volumetric_strain, r.sigma_x, r.sigma_y, r.sigma_z, r.mean_stress,
-                            r.deviator_stress, r.void_ratio, static_cast<double>(r.bonds_intact),
-                            static_cast<double>(r.bonded_contacts), static_cast<double>(r.contacts), r.coordination,
-                            r.mechanical_coordination, r.inertial_number, r.kinetic_energy, r.unbalanced_force_ratio});
+  // The run hands each row's cell just before the row.
+  auto cell = std::make_shared<Vec3>();
+  run.hooks.record_cell = [cell](const Vec3& edges) { *cell = edges; };
+  run.hooks.record = [&output, cell](const SeriesRow& r) {
+    output.series().append(
+        r.step, r.time, stage_name(static_cast<StageId>(r.stage)),
+        {r.axial_strain, r.volumetric_strain, r.sigma_x, r.sigma_y, r.sigma_z, r.mean_stress, r.deviator_stress,
+         r.void_ratio, static_cast<double>(r.bonds_intact), static_cast<double>(r.bonded_contacts),
+         static_cast<double>(r.contacts), r.coordination, r.mechanical_coordination, r.inertial_number,
+         r.kinetic_energy, r.unbalanced_force_ratio, cell->x, cell->y, cell->z});
   };
   run.hooks.bond_break = [&output](const BondBreak& b) { output.append_break(b); };
   run.hooks.snapshot_strains = d.snapshot_strains;

@@ -1,6 +1,7 @@
 #pragma once
 // A triaxial test's HDF5 output (docs/output-format.md), shared by `triax run` and the study
 // runner: the file opened fresh or continued, and the hooks that write the run into it.
+#include <cstddef>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -11,6 +12,15 @@
 #include "engine/protocol/triaxial_run.h"
 
 namespace triax {
+
+/// The environment variable naming the person responsible for the case files (/h5md/author).
+inline constexpr const char* kAuthorVariable = "TRIAX_AUTHOR";
+inline constexpr std::size_t kAuthorMaxBytes = 200;
+
+/// The author of the case files: $TRIAX_AUTHOR, or "unknown" when it is unset. Throws
+/// std::invalid_argument naming the variable when it is blank, holds control characters or is
+/// longer than kAuthorMaxBytes.
+std::string case_author();
 
 /// Creates the case's HDF5 file with its parameters (the canonical ones, plus `extra`), or opens
 /// it to continue a run (`resuming`).

@@ -622,6 +622,7 @@ StudyRunReport final_report(const StudyRunOptions& options, const StudyDefinitio
 StudyRunReport run_unguarded(const StudyRunOptions& options_in) {
   StudyRunOptions options = options_in;
   const StudyDefinition study = read_study_file(options.study_path);  // validates before anything runs
+  (void)case_author();                                                // as does the case files' author
   const StageGraph graph = expand(study);
   if (options.database_path.empty()) options.database_path = options.results_dir / (study.name + ".sqlite");
   const int threads =

@@ -634,6 +634,89 @@ TEST_F(CaseOutputTest, AppendAfterReopenContinuesEveryDataset) {
   EXPECT_EQ(f.int64s("/bonds/breaks/particle_j").size(), 3u);
 }
 
+TEST_F(CaseOutputTest, AFileWithoutSnapshotsHasTheCellOfEveryRowAsItsBox) {
+  const fs::path path = file("no-snapshots.h5");
+  const std::vector<SeriesColumn> columns = {{"q", "Pa"}, {"cell_x", "m"}, {"cell_y", "m"}, {"cell_z", "m"}};
+  // The cell of row r: (1 + r/8, 2 − r/16, 3 − r/4) mm.
+  const auto row = [](std::int64_t r) {
+    const double k = static_cast<double>(r);
+    return std::vector<double>{1e3 * k, 1e-3 * (1.0 + k / 8), 1e-3 * (2.0 - k / 16), 1e-3 * (3.0 - k / 4)};
+  };
+  {
+    CaseOutput out = CaseOutput::create(path, {.rows_per_write = 2});
+    out.series().declare(columns);
+    for (std::int64_t r = 0; r < 3; ++r) out.series().append(10 * r, 0.1 * r, "shear", row(r));
+  }
+  {
+    ReadOnlyFile f(path);
+    EXPECT_EQ(f.shape("/particles/all/box/edges/value"), (std::vector<hsize_t>{3, 3}));
+  }
+  {
+    CaseOutput out = CaseOutput::open_for_append(path, 2);  // continued: the box follows every row
+    out.series().declare(columns);
+    for (std::int64_t r = 3; r < 5; ++r) out.series().append(10 * r, 0.1 * r, "shear", row(r));
+  }
+  ReadOnlyFile f(path);
+  std::vector<double> expected;
+  for (std::int64_t r = 0; r < 5; ++r)
+    for (int k = 1; k <= 3; ++k) expected.push_back(row(r)[k]);
+  EXPECT_EQ(f.shape("/particles/all/box/edges/value"), (std::vector<hsize_t>{5, 3}));
+  EXPECT_EQ(f.doubles("/particles/all/box/edges/value"), expected);
+  EXPECT_EQ(f.address("/particles/all/box/edges/step"), f.address("/observables/stage/step"));
+  EXPECT_EQ(f.address("/particles/all/box/edges/time"), f.address("/observables/stage/time"));
+  EXPECT_EQ(f.string_attribute("/particles/all/box/edges/value", "unit"), std::vector<std::string>{"m"});
+  EXPECT_EQ(f.string_attribute("/particles/all/box", "boundary"),
+            (std::vector<std::string>{"periodic", "periodic", "periodic"}));
+}
+
+TEST_F(CaseOutputTest, UnitAttributesAreFixedLengthAscii) {
+  const fs::path path = file("units.h5");
+  {
+    CaseOutput out = CaseOutput::create(path);
+    write_canonical_parameters(out, "confining_pressure=300000\npsd=0.001:3\n");
+    out.series().declare({{"q", "Pa"}, {"cell_x", "m"}, {"cell_y", "m"}, {"cell_z", "m"}});
+    out.series().append(0, 0.0, "shear", {1.0, 1e-3, 1e-3, 1e-3});
+    BondBreak b{};
+    out.append_break(b);
+  }
+  const hid_t file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(file_id, 0);
+  int checked = 0;
+  // Every attribute named `unit` anywhere, and every attribute of /parameters/units.
+  const auto check = [&](hid_t object, const std::string& where, const std::string& attribute) {
+    const hid_t a = H5Aopen(object, attribute.c_str(), H5P_DEFAULT);
+    const hid_t type = H5Aget_type(a);
+    EXPECT_EQ(H5Tget_class(type), H5T_STRING) << where;
+    EXPECT_EQ(H5Tis_variable_str(type), 0) << where;
+    EXPECT_EQ(H5Tget_cset(type), H5T_CSET_ASCII) << where;
+    H5Tclose(type);
+    H5Aclose(a);
+    ++checked;
+  };
+  struct Walk {
+    decltype(check)* checker;
+  } walk{&check};
+  H5Ovisit2(
+      file_id, H5_INDEX_NAME, H5_ITER_NATIVE,
+      [](hid_t root, const char* name, const H5O_info_t* info, void* data) -> herr_t {
+        auto& w = *static_cast<Walk*>(data);
+        const hid_t object = H5Oopen(root, name, H5P_DEFAULT);
+        const std::string where(name);
+        for (hsize_t k = 0; k < info->num_attrs; ++k) {
+          char attribute[256];
+          H5Aget_name_by_idx(root, name, H5_INDEX_NAME, H5_ITER_NATIVE, k, attribute, sizeof attribute, H5P_DEFAULT);
+          if (std::string(attribute) == "unit" || where == "parameters/units" ||
+              (where == "h5md/modules/units" && std::string(attribute) == "system"))
+            (*w.checker)(object, where + "@" + attribute, attribute);
+        }
+        H5Oclose(object);
+        return 0;
+      },
+      &walk, H5O_INFO_NUM_ATTRS);
+  H5Fclose(file_id);
+  EXPECT_GE(checked, 8);  // confining_pressure, psd_diameter, q, cell_*, time, breaks' units, system
+}
+
 TEST_F(CaseOutputTest, TruncateAfterDropsLaterRowsOfEveryTable) {
   const fs::path path = file("truncated.h5");
   {
