@@ -180,7 +180,7 @@ namespace stage_detail {
 template <class Law, Rotation R>
 void record_row(const Simulation<Law, R>& sim, const StageHooks& hooks, const SeriesRow& row) {
   if (hooks.record_cell) hooks.record_cell(sim.cell().edges());
-  record_row(sim, hooks, row);
+  if (hooks.record) hooks.record(row);
 }
 
 /// One step of the scene and of the servo (which sets the cell's strain rates from the step's
