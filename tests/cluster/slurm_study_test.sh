@@ -49,8 +49,7 @@ finish() {
 trap finish EXIT
 if ! scontrol ping >/dev/null 2>&1; then
   started_cluster=true  # before the start: a start that fails half-way is stopped too
-  bash "$starter" start "$state" >/dev/null || fail_start=$?
-  [[ -z ${fail_start:-} ]] || { echo "FAIL: the one-node cluster did not start (exit $fail_start)"; exit 1; }
+  bash "$starter" start "$state" >/dev/null || { echo "FAIL: the one-node cluster did not start (exit $?)"; exit 1; }
 fi
 cd "$work"
 
