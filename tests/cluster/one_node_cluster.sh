@@ -5,7 +5,9 @@
 #
 #   one_node_cluster.sh start STATE_DIR   writes /etc/slurm/slurm.conf, starts the daemons and
 #                                          returns once the node takes jobs
-#   one_node_cluster.sh stop STATE_DIR    stops the daemons it started and returns only once each
+#   one_node_cluster.sh stop STATE_DIR    stops the daemons it started (a munged that already ran
+#                                          is left running), puts back a slurm.conf of the machine's
+#                                          own that start set aside, and returns only once each
 #                                          has exited (slurmctld writes its state into STATE_DIR
 #                                          as it stops: removing the folder earlier races with it)
 set -euo pipefail
@@ -13,6 +15,11 @@ action=${1:?usage: one_node_cluster.sh start|stop STATE_DIR}
 mkdir -p "${2:?usage: one_node_cluster.sh start|stop STATE_DIR}"
 state_dir=$(cd "$2" && pwd)
 munge_pid=/run/munge/munged.pid
+saved_conf=$state_dir/slurm.conf.of-this-machine
+
+# Whether munge's pid file names a running munged (a file left by an earlier boot may name a process
+# that is no longer munged: it is never signalled).
+munged_runs() { [[ -s $munge_pid && $(cat "/proc/$(<"$munge_pid")/comm" 2>/dev/null) == munged ]]; }
 
 # Sends SIGTERM to the process of each pid file and waits (at most 60 s each) until it is gone.
 stop_daemons() {
@@ -46,11 +53,17 @@ wait_until() {
 case $action in
   stop)
     # slurmd first (it reports to slurmctld), the controller next, munge last.
-    stop_daemons "$state_dir/slurmd.pid" "$state_dir/slurmctld.pid" "$munge_pid"
+    stop_daemons "$state_dir/slurmd.pid" "$state_dir/slurmctld.pid"
+    if [[ -e $state_dir/started-munged ]] && munged_runs; then stop_daemons "$munge_pid"; fi
+    if [[ -e $saved_conf ]]; then mv -f "$saved_conf" /etc/slurm/slurm.conf; fi
     ;;
   start)
     node=$(hostname -s)
     mkdir -p "$state_dir/spool" "$state_dir/saved" /etc/slurm /run/munge /var/log/munge /var/lib/munge
+    # A configuration of the machine's own is set aside, and put back by stop.
+    if [[ -s /etc/slurm/slurm.conf ]] && ! grep -q '^ClusterName=triax-test$' /etc/slurm/slurm.conf; then
+      mv /etc/slurm/slurm.conf "$saved_conf"
+    fi
     cat >/etc/slurm/slurm.conf <<CONF
 ClusterName=triax-test
 SlurmctldHost=$node
@@ -80,8 +93,10 @@ CONF
     fi
     chown -R munge:munge /etc/munge /run/munge /var/log/munge /var/lib/munge
     chmod 0400 /etc/munge/munge.key
-    if ! [[ -s $munge_pid ]] || ! kill -0 "$(<"$munge_pid")" 2>/dev/null; then
+    if ! munged_runs; then
+      rm -f "$munge_pid" /run/munge/munge.socket.2 /run/munge/munge.socket.2.lock
       su -s /bin/sh munge -c /usr/sbin/munged
+      touch "$state_dir/started-munged"
     fi
     slurmctld
     wait_until 60 scontrol ping
