@@ -39,11 +39,19 @@ stop_daemons() {
   done
 }
 
-# Waits up to $1 seconds for the command after it to succeed.
+# Waits up to $1 seconds of wall clock for the command after $3 to succeed (a try of scontrol or
+# sinfo ends within Slurm's message timeout, 10 s); gives up at once, with the end of its log, when
+# the daemon of pid file $2 (log $3) has exited.
 wait_until() {
-  local seconds=$1; shift
-  for _ in $(seq "$seconds"); do
+  local seconds=$1 pid_file=$2 log=$3; shift 3
+  local deadline=$((SECONDS + seconds))
+  while ((SECONDS < deadline)); do
     "$@" >/dev/null 2>&1 && return 0
+    if [[ -s $pid_file ]] && ! kill -0 "$(<"$pid_file")" 2>/dev/null; then
+      echo "one_node_cluster: $(basename "$pid_file" .pid) exited while waiting for: $*; the end of $log:" >&2
+      tail -n 5 "$log" >&2
+      return 1
+    fi
     sleep 1
   done
   echo "one_node_cluster: gave up after $seconds s waiting for: $*" >&2
@@ -99,10 +107,10 @@ CONF
       touch "$state_dir/started-munged"
     fi
     slurmctld
-    wait_until 60 scontrol ping
+    wait_until 60 "$state_dir/slurmctld.pid" "$state_dir/slurmctld.log" scontrol ping
     slurmd
     node_idle() { sinfo -h -n "$node" -o %t | grep -q idle; }
-    wait_until 60 node_idle
+    wait_until 60 "$state_dir/slurmd.pid" "$state_dir/slurmd.log" node_idle
     ;;
   *)
     echo "usage: one_node_cluster.sh start|stop STATE_DIR" >&2
