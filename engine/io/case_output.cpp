@@ -521,11 +521,16 @@ struct CaseFile {
     hdf5::flush_file(ctx, file.get());
   }
 
-  void truncate_after(std::int64_t last_kept) {
+  void truncate_after(std::int64_t last_kept, std::size_t series_rows_at_last_kept) {
     write_everything();
     SeriesState& series_rows = series_state;
     if (series_rows.declared) {
-      const hsize_t rows = rows_through(ctx, series_rows.step.get(), last_kept, series_rows.last_step);
+      const auto steps = hdf5::read_int64_column(ctx, series_rows.step.get());
+      const auto first_at = std::lower_bound(steps.begin(), steps.end(), last_kept);
+      const auto end = std::upper_bound(steps.begin(), steps.end(), last_kept);
+      const auto kept_at = std::min<std::size_t>(static_cast<std::size_t>(end - first_at), series_rows_at_last_kept);
+      const auto rows = static_cast<hsize_t>(first_at - steps.begin()) + kept_at;
+      series_rows.last_step = rows == 0 ? no_step : steps[rows - 1];
       // step and time are one object each, however many columns link them.
       hdf5::resize_rows(ctx, series_rows.step.get(), rows);
       hdf5::resize_rows(ctx, series_rows.time.get(), rows);
@@ -808,10 +813,10 @@ std::size_t CaseOutput::breaks() const {
   return f.breaks.rows_in_file + f.breaks.buffered.size();
 }
 
-void CaseOutput::truncate_after(std::int64_t step) {
+void CaseOutput::truncate_after(std::int64_t step, std::size_t series_rows_at_step) {
   detail::CaseFile& f = file();
   hdf5::Lock lock;
-  f.truncate_after(step);
+  f.truncate_after(step, series_rows_at_step);
 }
 
 void CaseOutput::flush() {

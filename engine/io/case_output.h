@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <initializer_list>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <span>
@@ -136,9 +137,12 @@ class CaseOutput {
   /// Breaks in the file plus breaks still buffered.
   [[nodiscard]] std::size_t breaks() const;
 
-  /// Drops every row (time series, snapshots, breaks) whose step is > `step`: a run resumed from
-  /// a checkpoint at step S calls truncate_after(S) before appending.
-  void truncate_after(std::int64_t step);
+  /// Drops every row (time series, snapshots, breaks) whose step is > `step`, and the time-series
+  /// rows of step `step` itself past the first `series_rows_at_step`: a run resumed from a
+  /// checkpoint at step S, taken when it had recorded N rows of step S, calls truncate_after(S, N)
+  /// before appending.
+  void truncate_after(std::int64_t step,
+                      std::size_t series_rows_at_step = std::numeric_limits<std::size_t>::max());
 
   /// Writes buffered rows and pushes the file to the operating system (H5Fflush).
   void flush();

@@ -104,7 +104,9 @@ struct Run {
 
   template <class Law, Rotation R>
   void checkpoint(const Simulation<Law, R>& sim) {
-    if (!options.checkpoint_path.empty()) save(options.checkpoint_path, sim);
+    if (options.checkpoint_path.empty()) return;
+    if (options.before_checkpoint) options.before_checkpoint();
+    save(options.checkpoint_path, sim);
   }
 
   /// The stage hooks of `row`: the run's, with the row's record interval and the checkpoints.
@@ -438,7 +440,9 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
   const SimulationConfig config = scene_config(d, options.threads);
   Scene scene = open_scene(run, config);
   if (step_count(scene) > 0 || run.progress.bonded_scene) {
-    if (options.resumed) options.resumed(step_count(scene));
+    const std::int64_t step = step_count(scene);
+    const auto rows_at_step = std::count_if(run.rows.begin(), run.rows.end(), [&](const SeriesRow& r) { return r.step == step; });
+    if (options.resumed) options.resumed(step, static_cast<std::size_t>(rows_at_step));
   }
   // A preparation-only run stops at the first row after the prepared sample, while the scene is
   // not yet bonded.

@@ -46,8 +46,14 @@ struct RunOptions {
   StageHooks hooks;
   std::function<void(StageId)> stage_started;
   /// Called once before running when the run continues a checkpoint or a prepared sample, with
-  /// the step it continues from: outputs written past it are stale.
-  std::function<void(std::int64_t step)> resumed;
+  /// the step S it continues from and how many rows it had recorded at step S itself: outputs
+  /// written past S, or past that many rows of step S, are stale. (A checkpoint at a stage's end
+  /// comes before the next stage's first row, of the same step, which the run records again.)
+  std::function<void(std::int64_t step, std::size_t rows_at_step)> resumed;
+  /// Called just before each checkpoint is committed: the outputs must then hold every row
+  /// recorded so far (a checkpoint ahead of its outputs would lose the rows between, were the
+  /// process killed before they reached the disk).
+  std::function<void()> before_checkpoint;
   std::filesystem::path checkpoint_path;  ///< empty: no checkpoints
   std::int64_t checkpoint_interval = 0;   ///< steps between checkpoints (0: stage ends only)
   /// The prepared sample (state at the bonding moment, docs/model.md#protocol, bonding, before bonds): read

@@ -66,7 +66,7 @@ int run_command(const Arguments& args) {
   run.checkpoint_interval = options.integer("checkpoint-interval", 50000);
   // As the study runner does: the case's protocol.record_interval, 0 meaning every 1000 steps.
   run.hooks.record_interval = d.record_interval > 0 ? d.record_interval : 1000;
-  run.resumed = [&](std::int64_t step) {
+  run.resumed = [&](std::int64_t step, std::size_t) {
     if (!quiet) fmt::print(stderr, "continuing {} from its checkpoint at step {}\n", name, step);
   };
   record_into(output, d, run);

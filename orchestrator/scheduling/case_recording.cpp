@@ -139,9 +139,15 @@ void record_into(CaseOutput& output, const CaseDescription& d, RunOptions& run) 
   run.hooks.snapshot = [&output](const Packing& packing, std::int64_t step, double time) {
     output.append_snapshot(step, time, packing);
   };
-  run.resumed = [&output, user = run.resumed](std::int64_t step) {
-    output.truncate_after(step);  // rows written after the checkpoint are recomputed
-    if (user) user(step);
+  // Every row through a checkpoint's step is in the file before the checkpoint: a run killed
+  // right after it continues from a file that lacks nothing before the checkpoint.
+  run.before_checkpoint = [&output, user = run.before_checkpoint] {
+    output.flush();
+    if (user) user();
+  };
+  run.resumed = [&output, user = run.resumed](std::int64_t step, std::size_t rows_at_step) {
+    output.truncate_after(step, rows_at_step);  // rows written after the checkpoint are recomputed
+    if (user) user(step, rows_at_step);
   };
 }
 

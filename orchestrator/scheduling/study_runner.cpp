@@ -223,7 +223,7 @@ void run_node(Shared& shared, ResultsStore& store, const NodeRecord& node) {
       h5_path, run.checkpoint_path, d, {{"name", node.label}, {"study", shared.study.name}, {"key", node.key}},
       [&](const std::string& why) { shared.say(fmt::format("{}: {}", node.label, why), false); }, continuing);
   if (continuing)
-    run.resumed = [&](std::int64_t step) {
+    run.resumed = [&](std::int64_t step, std::size_t) {
       shared.say(fmt::format("{}: continuing from its checkpoint at step {}", node.label, step), false);
     };
   record_into(output, d, run);

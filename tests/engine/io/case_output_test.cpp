@@ -766,6 +766,28 @@ TEST_F(CaseOutputTest, TruncateAfterAlsoDropsBufferedRows) {
   EXPECT_EQ(f.int64s("/observables/stage/step"), (std::vector<std::int64_t>{0, 1, 2, 3, 4}));
 }
 
+// A checkpoint at a stage's end comes before the next stage's first row of the same step: that
+// row is recorded again by the resumed run, so the count of rows of that step at the checkpoint
+// decides, not the step alone.
+TEST_F(CaseOutputTest, TruncateAfterKeepsOnlyTheRowsRecordedBeforeTheCheckpoint) {
+  const fs::path path = file("same-step.h5");
+  {
+    CaseOutput out = CaseOutput::create(path);
+    out.series().declare(triaxial_columns);
+    out.series().append(10, 0.0, "compression to confinement", row_values(10));
+    out.series().append(20, 0.0, "compression to confinement", row_values(20));
+    out.series().append(20, 0.0, "shear", row_values(21));  // the shear's first row, after the checkpoint
+    out.series().append(30, 0.0, "shear", row_values(30));
+    out.flush();
+    out.truncate_after(20, 1);  // the checkpoint at step 20 was taken with 1 row of step 20 recorded
+    EXPECT_EQ(out.series().rows(), 2u);
+    out.series().append(20, 0.0, "shear", row_values(21));  // the resumed run records it again
+  }
+  ReadOnlyFile f(path);
+  EXPECT_EQ(f.int64s("/observables/stage/step"), (std::vector<std::int64_t>{10, 20, 20}));
+  EXPECT_EQ(f.doubles("/observables/sigma_z/value").back(), row_values(21)[1]);
+}
+
 TEST_F(CaseOutputTest, ReopeningCutsATableToItsCommonLength) {
   // A kill between extending one column and the next leaves a table ragged.
   const fs::path path = file("ragged.h5");

@@ -3,6 +3,7 @@
 #include "engine/protocol/triaxial_run.h"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <unistd.h>
 #include <cmath>
@@ -91,7 +92,7 @@ TEST_P(Resume, CutAndResumedRunEqualsTheUninterruptedOneBitForBit) {
   resume.checkpoint_path = checkpoint;
   resume.checkpoint_interval = 3000;
   std::int64_t resumed_from = -1;
-  resume.resumed = [&](std::int64_t step) { resumed_from = step; };
+  resume.resumed = [&](std::int64_t step, std::size_t) { resumed_from = step; };
   std::vector<SeriesRow> rows;
   const CaseSummary got = run_triaxial_test(d, resume, &rows);
   EXPECT_GT(resumed_from, 0);
@@ -106,6 +107,39 @@ TEST_P(Resume, CutAndResumedRunEqualsTheUninterruptedOneBitForBit) {
   EXPECT_EQ(got.bonds_created, expected.bonds_created);
   EXPECT_EQ(got.bonds_broken, expected.bonds_broken);
   EXPECT_EQ(std::memcmp(&got.peak_deviator_stress, &expected.peak_deviator_stress, sizeof(double)), 0);
+}
+
+// A checkpoint is a promise that the outputs hold every row before it: the run asks its outputs to
+// write them out (before_checkpoint) after the last row recorded and before each checkpoint it
+// commits (seen as a new file: a checkpoint is committed by renaming a new file over the old).
+TEST(Checkpoints, EachIsCommittedAfterTheOutputsWereAskedToWriteEveryRowBeforeIt) {
+  const CaseDescription d = small_case(20.0);
+  const std::filesystem::path checkpoint = scratch("flush-order.ckp");
+  std::filesystem::remove(checkpoint);
+  RunOptions options;
+  options.hooks.record_interval = 250;
+  options.checkpoint_path = checkpoint;
+  options.checkpoint_interval = 3000;
+  const auto file_id = [&] {
+    struct stat status {};
+    return ::stat(checkpoint.c_str(), &status) == 0 ? static_cast<std::uint64_t>(status.st_ino) : 0;
+  };
+  bool asked_since_last_row = false;
+  std::uint64_t last_file = 0;
+  int checkpoints_seen = 0;
+  options.before_checkpoint = [&] { asked_since_last_row = true; };
+  options.hooks.record = [&](const SeriesRow& row) {
+    if (const std::uint64_t now = file_id(); now != last_file) {
+      ++checkpoints_seen;
+      EXPECT_TRUE(asked_since_last_row) << "a checkpoint committed before row " << row.step
+                                        << " without the outputs asked to write the rows before it";
+      last_file = now;
+    }
+    asked_since_last_row = false;
+  };
+  run_triaxial_test(d, options);
+  std::filesystem::remove(checkpoint);
+  EXPECT_GT(checkpoints_seen, 3);
 }
 
 // Cut in the first compression, in the later compressions, and in the shear.
@@ -147,7 +181,7 @@ TEST(TriaxialTest, AStopRequestCheckpointsThatStepAndTheResumedRunEqualsTheUnint
   resume.checkpoint_path = checkpoint;
   resume.checkpoint_interval = stopping.checkpoint_interval;
   std::int64_t resumed_from = -1;
-  resume.resumed = [&](std::int64_t step) { resumed_from = step; };
+  resume.resumed = [&](std::int64_t step, std::size_t) { resumed_from = step; };
   std::vector<SeriesRow> after_stop;
   run_triaxial_test(d, resume, &after_stop);
   std::filesystem::remove(checkpoint);
