@@ -43,6 +43,7 @@ add_executable(triax_tests
   orchestrator/fitting/fidelity_trade_test.cpp
   orchestrator/fitting/fits_test.cpp
   orchestrator/fitting/study_groups_test.cpp
+  orchestrator/scheduling/case_file_contents_test.cpp
   orchestrator/scheduling/cost_estimate_test.cpp
   orchestrator/scheduling/study_runner_test.cpp
   orchestrator/scheduling/study_share_test.cpp

@@ -126,9 +126,21 @@ struct SeriesState {
   std::vector<double> buffered_values;  // row-major: buffered rows × columns
 };
 
+/// /connectivity/<name>: the pairs of each snapshot, padded rows ([snapshots][pairs][2], −1 beyond count).
+struct PairTable {
+  Handle value, image, count, normal_force, tangential_force;  // the forces for contacts only
+  std::vector<std::int64_t> counts;
+  [[nodiscard]] std::vector<hid_t> datasets() const {
+    std::vector<hid_t> out{value.get(), image.get(), count.get()};
+    if (normal_force) out.insert(out.end(), {normal_force.get(), tangential_force.get()});
+    return out;
+  }
+};
+
 struct SnapshotState {
   hsize_t particles = 0;  // 0 until the first snapshot creates the datasets
   Handle step, time, position, velocity, radius, id, edges;
+  PairTable bonds, contacts;
   std::vector<std::int64_t> steps;
   std::vector<double> times;
 };
@@ -167,8 +179,22 @@ struct CaseFile {
     std::filesystem::path p = path;
     return p.replace_extension(".xdmf");
   }
-  [[nodiscard]] std::filesystem::path strain_xdmf_path() const {
-    return path.parent_path() / (path.stem().string() + "-strain.xdmf");
+  [[nodiscard]] std::filesystem::path strain_xdmf_path() const { return side_path("-strain.xdmf"); }
+  [[nodiscard]] std::filesystem::path side_path(std::string_view suffix) const {
+    return path.parent_path() / (path.stem().string() + std::string(suffix));
+  }
+  /// Every XDMF side file: <name>.xdmf (time in s), and the shear's, time = εa: the particles, the
+  /// cell, the bonds and the contacts.
+  [[nodiscard]] std::vector<std::filesystem::path> xdmf_paths() const {
+    return {xdmf_path(), strain_xdmf_path(), side_path("-cell.xdmf"), side_path("-bonds.xdmf"),
+            side_path("-contacts.xdmf")};
+  }
+  void remove_xdmf_files(std::size_t from = 0) const {
+    const std::vector<std::filesystem::path> paths = xdmf_paths();
+    for (std::size_t k = from; k < paths.size(); ++k) {
+      std::error_code ignored;
+      std::filesystem::remove(paths[k], ignored);
+    }
   }
 
   /// The axial strain at each snapshot, interpolated in step between the observables rows around
@@ -309,9 +335,29 @@ struct CaseFile {
     if (shape.size() != 3 || shape[1] == 0 || shape[2] != 3)
       ctx.fail("/particles/all/position/value is not [snapshots][particles][3]");
     s.particles = shape[1];
-    const std::array<hid_t, 7> datasets{s.step.get(),   s.time.get(), s.position.get(), s.velocity.get(),
-                                        s.radius.get(), s.id.get(),   s.edges.get()};
+    if (!hdf5::link_exists(ctx, file.get(), "connectivity"))
+      ctx.fail("its snapshots have no /connectivity (a file of an older triax): it cannot be continued");
+    const auto open_pairs = [&](PairTable& table, const std::string& name, bool forces) {
+      Handle group = hdf5::open_group(ctx, file.get(), "connectivity/" + name);
+      table.value = hdf5::open_dataset(ctx, group.get(), "value");
+      table.image = hdf5::open_dataset(ctx, group.get(), "image");
+      table.count = hdf5::open_dataset(ctx, group.get(), "count");
+      if (forces) {
+        table.normal_force = hdf5::open_dataset(ctx, group.get(), "normal_force");
+        table.tangential_force = hdf5::open_dataset(ctx, group.get(), "tangential_force");
+      }
+    };
+    open_pairs(s.bonds, "bonds", false);
+    open_pairs(s.contacts, "contacts", true);
+    std::vector<hid_t> datasets{s.step.get(),   s.time.get(), s.position.get(), s.velocity.get(),
+                                s.radius.get(), s.id.get(),   s.edges.get()};
+    for (const PairTable* table : {&s.bonds, &s.contacts})
+      for (hid_t d : table->datasets()) datasets.push_back(d);
     const hsize_t rows = common_rows(ctx, datasets);
+    for (PairTable* table : {&s.bonds, &s.contacts}) {
+      table->counts = hdf5::read_int64_column(ctx, table->count.get());
+      table->counts.resize(rows);
+    }
     s.steps = hdf5::read_int64_column(ctx, s.step.get());
     s.times = hdf5::read_double_column(ctx, s.time.get());
     s.steps.resize(rows);
@@ -442,14 +488,81 @@ struct CaseFile {
     s.radius = element(particles_all.get(), "radius", H5T_IEEE_F64LE, scalars, "m");
     s.id = element(particles_all.get(), "id", H5T_STD_I64LE, scalars, "");
     s.edges = element(box.get(), "edges", H5T_IEEE_F64LE, edges, "m");
+    // H5MD connectivity (proposal 103): pairs of particle indices, sampled with the positions.
+    Handle connectivity = hdf5::create_group(ctx, file.get(), "connectivity");
+    const auto pair_table = [&](PairTable& table, const char* name, bool forces) {
+      Handle group = hdf5::create_group(ctx, connectivity.get(), name);
+      hdf5::hard_link(ctx, s.step.get(), group.get(), "step");
+      hdf5::hard_link(ctx, s.time.get(), group.get(), "time");
+      hdf5::write_object_reference_attribute(ctx, group.get(), "particles_group", file.get(), "/particles/all");
+      const std::int64_t no_particle = -1;
+      const std::int32_t no_image = 0;
+      const double no_force = std::numeric_limits<double>::quiet_NaN();
+      const std::array<hsize_t, 1> pair{2}, vector{3};
+      table.value = hdf5::create_ragged_rows_dataset(ctx, group.get(), "value", H5T_STD_I64LE, pair, H5T_NATIVE_INT64,
+                                                     &no_particle);
+      table.image = hdf5::create_ragged_rows_dataset(ctx, group.get(), "image", H5T_STD_I32LE, vector, H5T_NATIVE_INT32,
+                                                     &no_image);
+      table.count = hdf5::create_rows_dataset(ctx, group.get(), "count", H5T_STD_I64LE, {});
+      if (!forces) return;
+      table.normal_force = hdf5::create_ragged_rows_dataset(ctx, group.get(), "normal_force", H5T_IEEE_F64LE, vector,
+                                                            H5T_NATIVE_DOUBLE, &no_force);
+      write_unit(ctx, table.normal_force.get(), "N");
+      table.tangential_force = hdf5::create_ragged_rows_dataset(ctx, group.get(), "tangential_force", H5T_IEEE_F64LE,
+                                                                vector, H5T_NATIVE_DOUBLE, &no_force);
+      write_unit(ctx, table.tangential_force.get(), "N");
+    };
+    pair_table(s.bonds, "bonds", false);
+    pair_table(s.contacts, "contacts", true);
     s.particles = particles;
   }
 
+  /// One snapshot's row of a pair table.
+  void append_pairs(PairTable& table, std::span<const ParticlePair> pairs, std::span<const Vec3> normal,
+                    std::span<const Vec3> tangential) {
+    const std::size_t m = pairs.size();
+    std::vector<std::int64_t> indices(2 * m);
+    std::vector<std::int32_t> images(3 * m);
+    for (std::size_t k = 0; k < m; ++k) {
+      indices[2 * k] = pairs[k].first;
+      indices[2 * k + 1] = pairs[k].second;
+      for (int a = 0; a < 3; ++a) images[3 * k + a] = pairs[k].image[a];
+    }
+    hdf5::append_ragged_row(ctx, table.value.get(), H5T_NATIVE_INT64, indices.data(), m);
+    hdf5::append_ragged_row(ctx, table.image.get(), H5T_NATIVE_INT32, images.data(), m);
+    if (table.normal_force) {
+      std::vector<double> xyz(3 * m);
+      for (const auto& [dataset, forces] :
+           {std::pair{table.normal_force.get(), normal}, std::pair{table.tangential_force.get(), tangential}}) {
+        for (std::size_t k = 0; k < m; ++k)
+          for (int a = 0; a < 3; ++a) xyz[3 * k + a] = forces[k][a];
+        hdf5::append_ragged_row(ctx, dataset, H5T_NATIVE_DOUBLE, xyz.data(), m);
+      }
+    }
+    const auto count = static_cast<std::int64_t>(m);
+    hdf5::append_rows(ctx, table.count.get(), H5T_NATIVE_INT64, &count, 1);
+    table.counts.push_back(count);
+  }
+
   void append_snapshot(std::int64_t step, double time, std::span<const Vec3> positions,
-                       std::span<const Vec3> velocities, std::span<const double> radii, const Vec3& box_edges) {
+                       std::span<const Vec3> velocities, std::span<const double> radii, const Vec3& box_edges,
+                       const ContactNetwork* network) {
     SnapshotState& s = snapshots;
     const std::size_t n = radii.size();
     if (n == 0) ctx.fail(fmt::format("snapshot at step {} has no particles", step));
+    if (network) {
+      if (network->normal_forces.size() != network->contacts.size() ||
+          network->tangential_forces.size() != network->contacts.size())
+        ctx.fail(fmt::format("snapshot at step {}: {} contacts with {} normal and {} tangential forces", step,
+                             network->contacts.size(), network->normal_forces.size(),
+                             network->tangential_forces.size()));
+      for (const auto* pairs : {&network->bonds, &network->contacts})
+        for (const ParticlePair& pair : *pairs)
+          if (pair.first < 0 || pair.second < 0 || pair.first >= static_cast<std::int64_t>(n) ||
+              pair.second >= static_cast<std::int64_t>(n))
+            ctx.fail(fmt::format("snapshot at step {}: pair ({}, {}) names a particle outside 0..{}", step, pair.first,
+                                 pair.second, n - 1));
+    }
     if (positions.size() != n || (!velocities.empty() && velocities.size() != n))
       ctx.fail(fmt::format("snapshot at step {}: {} positions, {} velocities, {} radii; they must agree", step,
                            positions.size(), velocities.size(), n));
@@ -475,6 +588,13 @@ struct CaseFile {
     hdf5::append_rows(ctx, s.id.get(), H5T_NATIVE_INT64, ids.data(), 1);
     const std::array<double, 3> edges{box_edges.x, box_edges.y, box_edges.z};
     hdf5::append_rows(ctx, s.edges.get(), H5T_NATIVE_DOUBLE, edges.data(), 1);
+    if (network) {
+      append_pairs(s.bonds, network->bonds, {}, {});
+      append_pairs(s.contacts, network->contacts, network->normal_forces, network->tangential_forces);
+    } else {
+      append_pairs(s.bonds, {}, {}, {});
+      append_pairs(s.contacts, {}, {}, {});
+    }
     // step and time last: a row counts once all of its datasets hold it.
     hdf5::append_rows(ctx, s.time.get(), H5T_NATIVE_DOUBLE, &time, 1);
     hdf5::append_rows(ctx, s.step.get(), H5T_NATIVE_INT64, &step, 1);
@@ -539,6 +659,10 @@ struct CaseFile {
       const hsize_t rows = rows_through(ctx, s.step.get(), last_kept, last_snapshot_step);
       for (const Handle* dataset : {&s.step, &s.time, &s.position, &s.velocity, &s.radius, &s.id, &s.edges})
         hdf5::resize_rows(ctx, dataset->get(), rows);
+      for (PairTable* table : {&s.bonds, &s.contacts}) {
+        for (hid_t dataset : table->datasets()) hdf5::resize_rows(ctx, dataset, rows);
+        table->counts.resize(rows);
+      }
       s.steps.resize(rows);
       s.times.resize(rows);
     }
@@ -582,12 +706,10 @@ struct CaseFile {
     hdf5::flush_file(ctx, file.get());
   }
 
-  /// The side file mirrors the stored snapshots; with none, there is none.
+  /// The side files mirror the stored snapshots; with none, there are none.
   void write_xdmf() {
     if (snapshots.steps.empty()) {
-      std::error_code ignored;
-      std::filesystem::remove(xdmf_path(), ignored);
-      std::filesystem::remove(strain_xdmf_path(), ignored);
+      remove_xdmf_files();
       return;
     }
     XdmfParticleSeries description{.hdf5_file = path.filename().string(),
@@ -597,15 +719,39 @@ struct CaseFile {
                                    .id_dataset = id_value_path,
                                    .particles = snapshots.particles,
                                    .steps = snapshots.steps,
-                                   .times = snapshots.times};
+                                   .times = snapshots.times,
+                                   .time_values = {}};
     write_particle_series_xdmf(description, xdmf_path());
-    // A second file for the shear: time = axial strain, and the cell drawn around the particles.
+    // The shear's files: time = axial strain (known once the series has it at every snapshot).
     description.time_values = snapshot_axial_strains();
-    if (description.time_values.size() == snapshots.steps.size()) {
-      description.box_edges = hdf5::read_double_values(ctx, snapshots.edges.get());
-      description.box_edges.resize(3 * snapshots.steps.size());
-      write_particle_series_xdmf(description, strain_xdmf_path());
+    if (description.time_values.size() != snapshots.steps.size()) {
+      remove_xdmf_files(1);
+      return;
     }
+    write_particle_series_xdmf(description, strain_xdmf_path());
+    std::vector<double> edges = hdf5::read_double_values(ctx, snapshots.edges.get());
+    edges.resize(3 * snapshots.steps.size());
+    write_xdmf_file(cell_series_xdmf(description, edges), side_path("-cell.xdmf"));
+    const auto pairs_file = [&](const PairTable& table, const char* name,
+                                std::vector<std::pair<std::string, std::string>> vectors) {
+      const std::filesystem::path file = side_path(fmt::format("-{}.xdmf", name));
+      if (std::none_of(table.counts.begin(), table.counts.end(), [](std::int64_t c) { return c > 0; })) {
+        std::error_code ignored;
+        std::filesystem::remove(file, ignored);  // none at any snapshot (an uncemented case's bonds)
+        return;
+      }
+      const std::string group = fmt::format("/connectivity/{}/", name);
+      const XdmfPairSeries pairs{.dataset = group + "value",
+                                 .image_dataset = group + "image",
+                                 .width = hdf5::dimensions(ctx, table.value.get())[1],
+                                 .counts = table.counts,
+                                 .vectors = std::move(vectors)};
+      write_xdmf_file(pair_series_xdmf(description, name, pairs), file);
+    };
+    pairs_file(snapshots.bonds, "bonds", {});
+    pairs_file(snapshots.contacts, "contacts",
+               {{"normal_force", "/connectivity/contacts/normal_force"},
+                {"tangential_force", "/connectivity/contacts/tangential_force"}});
   }
 };
 
@@ -666,9 +812,7 @@ CaseOutput CaseOutput::create(const std::filesystem::path& path, const CaseOutpu
   hdf5::Lock lock;
   try {
     file->build_layout(options);
-    std::error_code ignored;
-    std::filesystem::remove(file->xdmf_path(), ignored);  // a stale side file would show old snapshots
-    std::filesystem::remove(file->strain_xdmf_path(), ignored);
+    file->remove_xdmf_files();  // a stale side file would show old snapshots
   } catch (...) {
     const bool created = static_cast<bool>(file->file);
     file.reset();
@@ -783,15 +927,16 @@ std::vector<std::string> CaseOutput::parameter_names() const {
 TimeSeries& CaseOutput::series() { return file().series; }
 
 void CaseOutput::append_snapshot(std::int64_t step, double time, std::span<const Vec3> positions,
-                                 std::span<const Vec3> velocities, std::span<const double> radii,
-                                 const Vec3& box_edges) {
+                                 std::span<const Vec3> velocities, std::span<const double> radii, const Vec3& box_edges,
+                                 const ContactNetwork* network) {
   detail::CaseFile& f = file();
   hdf5::Lock lock;
-  f.append_snapshot(step, time, positions, velocities, radii, box_edges);
+  f.append_snapshot(step, time, positions, velocities, radii, box_edges, network);
 }
 
-void CaseOutput::append_snapshot(std::int64_t step, double time, const Packing& packing) {
-  append_snapshot(step, time, packing.positions, packing.velocities, packing.radii, packing.cell_edges);
+void CaseOutput::append_snapshot(std::int64_t step, double time, const Packing& packing,
+                                 const ContactNetwork* network) {
+  append_snapshot(step, time, packing.positions, packing.velocities, packing.radii, packing.cell_edges, network);
 }
 
 std::size_t CaseOutput::snapshots() const { return file().snapshots.steps.size(); }

@@ -4,8 +4,10 @@
 //   /parameters                 the case parameters, as typed attributes; units in /parameters/units
 //   /observables/<name>         the time series of docs/model.md#protocol (step, time, value), and stage codes
 //   /particles/all              snapshots: position, velocity, radius, id, box/edges
+//   /connectivity/{bonds,contacts}  per snapshot: intact bonds, contacts and their forces (H5MD connectivity)
 //   /bonds/breaks               one row per broken cement bond
-// plus <name>.xdmf beside it, so that ParaView opens the snapshots.
+// plus XDMF side files beside it, so that ParaView opens the snapshots: <name>.xdmf, and with the
+// time in axial strain <name>-strain.xdmf, -cell.xdmf, -bonds.xdmf, -contacts.xdmf.
 //
 // Rows of the time series and of the break log are buffered and written every `rows_per_write`
 // rows and at flush(); every write ends with H5Fflush, so what was written survives a kill -9.
@@ -27,6 +29,7 @@
 #include "engine/contact/bond_break.h"
 #include "engine/core/vec3.h"
 #include "engine/io/output_file_error.h"
+#include "engine/particles/contact_network.h"
 
 namespace triax {
 
@@ -124,12 +127,14 @@ class CaseOutput {
 
   TimeSeries& series();
 
-  /// A snapshot of every particle: positions (m) as given (any periodic image), velocities (m/s;
-  /// empty = at rest), radii (m), cell edges Lx Ly Lz (m). The particle count is fixed by the
+  /// A snapshot of every particle: positions (m) as given (wrapped into the cell), velocities (m/s;
+  /// empty = at rest), radii (m), cell edges Lx Ly Lz (m), and the bonds and contacts of that state
+  /// as /connectivity rows (none when `network` is null). The particle count is fixed by the
   /// first snapshot. Rewrites the XDMF side file.
   void append_snapshot(std::int64_t step, double time, std::span<const Vec3> positions,
-                       std::span<const Vec3> velocities, std::span<const double> radii, const Vec3& box_edges);
-  void append_snapshot(std::int64_t step, double time, const Packing& packing);
+                       std::span<const Vec3> velocities, std::span<const double> radii, const Vec3& box_edges,
+                       const ContactNetwork* network = nullptr);
+  void append_snapshot(std::int64_t step, double time, const Packing& packing, const ContactNetwork* network = nullptr);
   [[nodiscard]] std::size_t snapshots() const;
 
   void append_break(const BondBreak& bond_break);

@@ -352,6 +352,58 @@ Handle create_rows_dataset(const Context& ctx, hid_t parent, const std::string& 
                    H5Dclose, fmt::format("cannot create dataset '{}'", name));
 }
 
+Handle create_ragged_rows_dataset(const Context& ctx, hid_t parent, const std::string& name, hid_t file_type,
+                                  std::span<const hsize_t> item_dims, hid_t fill_type, const void* fill) {
+  std::vector<hsize_t> dims{0, 0}, max_dims{H5S_UNLIMITED, H5S_UNLIMITED}, chunk{1, 0};
+  const hsize_t item_elements = std::accumulate(item_dims.begin(), item_dims.end(), hsize_t{1}, std::multiplies<>());
+  const hsize_t item_bytes = std::max<hsize_t>(1, item_elements * H5Tget_size(file_type));
+  chunk[1] = std::clamp<hsize_t>((hsize_t{64} << 10) / item_bytes, 1, 8192);  // about 64 KiB
+  for (hsize_t d : item_dims) {
+    dims.push_back(d);
+    max_dims.push_back(d);
+    chunk.push_back(std::max<hsize_t>(d, 1));
+  }
+  Handle space = simple_space(ctx, dims, max_dims);
+  Handle properties = ctx.check(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot create dataset properties");
+  ctx.check(H5Pset_chunk(properties.get(), static_cast<int>(chunk.size()), chunk.data()), "cannot set the chunk shape");
+  ctx.check(H5Pset_fill_value(properties.get(), fill_type, fill), "cannot set the fill value");
+  return ctx.check(H5Dcreate2(parent, name.c_str(), file_type, space.get(), H5P_DEFAULT, properties.get(), H5P_DEFAULT),
+                   H5Dclose, fmt::format("cannot create dataset '{}'", name));
+}
+
+void append_ragged_row(const Context& ctx, hid_t dataset, hid_t memory_type, const void* data, hsize_t items) {
+  std::vector<hsize_t> dims = dimensions(ctx, dataset);
+  if (dims.size() < 2) ctx.fail("a ragged row needs a dataset of rank 2 or more");
+  const hsize_t row = dims[0];
+  dims[0] += 1;
+  dims[1] = std::max(dims[1], items);
+  ctx.check(H5Dset_extent(dataset, dims.data()), "cannot extend a dataset");
+  if (items == 0) return;
+  std::vector<hsize_t> start(dims.size(), 0), count = dims;
+  start[0] = row;
+  count[0] = 1;
+  count[1] = items;
+  Handle file_space = ctx.check(H5Dget_space(dataset), H5Sclose, "cannot get a dataset's dataspace");
+  ctx.check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr),
+            "cannot select the new row");
+  Handle memory_space = simple_space(ctx, count);
+  ctx.check(H5Dwrite(dataset, memory_type, memory_space.get(), file_space.get(), H5P_DEFAULT, data),
+            "cannot write a row");
+}
+
+void write_object_reference_attribute(const Context& ctx, hid_t object, const std::string& name, hid_t file,
+                                      const std::string& target) {
+  hobj_ref_t reference;
+  ctx.check(H5Rcreate(&reference, file, target.c_str(), H5R_OBJECT, -1),
+            fmt::format("cannot make a reference to '{}'", target));
+  if (has_attribute(ctx, object, name))
+    ctx.check(H5Adelete(object, name.c_str()), fmt::format("cannot replace attribute '{}'", name));
+  Handle space = scalar_space(ctx);
+  Handle attribute = ctx.check(H5Acreate2(object, name.c_str(), H5T_STD_REF_OBJ, space.get(), H5P_DEFAULT, H5P_DEFAULT),
+                               H5Aclose, fmt::format("cannot create attribute '{}'", name));
+  ctx.check(H5Awrite(attribute.get(), H5T_STD_REF_OBJ, &reference), fmt::format("cannot write attribute '{}'", name));
+}
+
 std::vector<hsize_t> dimensions(const Context& ctx, hid_t dataset) {
   Handle space = ctx.check(H5Dget_space(dataset), H5Sclose, "cannot get a dataset's dataspace");
   const int rank = H5Sget_simple_extent_ndims(space.get());

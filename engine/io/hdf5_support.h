@@ -145,6 +145,16 @@ std::vector<std::string> attribute_names(const Context& ctx, hid_t object);
 /// A chunked dataset of shape [0][item_dims...], unlimited along the first dimension.
 Handle create_rows_dataset(const Context& ctx, hid_t parent, const std::string& name, hid_t file_type,
                            std::span<const hsize_t> item_dims);
+/// A chunked dataset of shape [0][0][item_dims...], unlimited along its first two dimensions: a
+/// row holds a variable number of items, the rest of the row padded with `fill` (of `fill_type`).
+Handle create_ragged_rows_dataset(const Context& ctx, hid_t parent, const std::string& name, hid_t file_type,
+                                  std::span<const hsize_t> item_dims, hid_t fill_type, const void* fill);
+/// Appends one row of `items` items (C order) to a ragged dataset, widening it when they do not fit.
+void append_ragged_row(const Context& ctx, hid_t dataset, hid_t memory_type, const void* data, hsize_t items);
+/// A scalar attribute holding an HDF5 object reference to `target` (a path in `file`), as H5MD
+/// has its particles_group attributes.
+void write_object_reference_attribute(const Context& ctx, hid_t object, const std::string& name, hid_t file,
+                                      const std::string& target);
 std::vector<hsize_t> dimensions(const Context& ctx, hid_t dataset);
 hsize_t row_count(const Context& ctx, hid_t dataset);
 /// Appends `rows` rows (C order, each of the dataset's item shape) read from `data`.

@@ -12,6 +12,7 @@
 
 #include "engine/dynamics/simulation.h"
 #include "engine/material/material.h"
+#include "engine/particles/contact_network.h"
 
 namespace triax {
 
@@ -104,6 +105,40 @@ Observables observe(const Simulation<Law, R>& sim, const Material& material) {
   const double mean_diameter = n ? diameter_sum / static_cast<double>(n) : 0.0;
   out.inertial_number =
       out.mean_stress > 0.0 ? rate * mean_diameter * std::sqrt(material.density / out.mean_stress) : 0.0;
+  return out;
+}
+
+/// The bonds and contacts of the current state, in the order observe() visits them, with the
+/// same definitions: its bonds_intact and contacts are the sizes of the lists.
+template <class Law, Rotation R>
+ContactNetwork observe_network(const Simulation<Law, R>& sim) {
+  ContactNetwork out;
+  const Law& law = sim.law();
+  // The whole cells a scaled coordinate lies beyond [0, 1): what wrapping it removes.
+  const auto cells_of = [](double s) {
+    double n = std::floor(s);
+    if (s - n >= 1.0) n += 1.0;  // as the simulation's wrap, which maps such an s to 0
+    return static_cast<std::int32_t>(n);
+  };
+  sim.for_each_pair([&](std::size_t i, std::uint32_t j, std::uint32_t p, const Vec3& l, double overlap,
+                        const typename Law::History& history) {
+    const ImageShift& shift = sim.neighbours().shift(p);
+    const Vec3 si = sim.scaled(i), sj = sim.scaled(j);
+    const ParticlePair pair{sim.original_index(i),
+                            sim.original_index(j),
+                            {cells_of(sj.x) - cells_of(si.x) + shift.x, cells_of(sj.y) - cells_of(si.y) + shift.y,
+                             cells_of(sj.z) - cells_of(si.z) + shift.z}};
+    bool bonded = false;
+    if constexpr (Law::kHasBonds) bonded = Law::is_bonded(history);
+    if (bonded) out.bonds.push_back(pair);
+    if (!Law::interacts(overlap, history)) return;
+    const Vec3 normal = l * (1.0 / norm(l));
+    const double ri = sim.radius(i), rj = sim.radius(j);
+    const ElasticForce elastic = law.elastic_force(overlap, ri * rj / (ri + rj), history);
+    out.contacts.push_back(pair);
+    out.normal_forces.push_back(normal * (-elastic.normal));
+    out.tangential_forces.push_back(elastic.tangential);
+  });
   return out;
 }
 

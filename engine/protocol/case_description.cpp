@@ -51,10 +51,12 @@ std::string preparation_key_text(const CaseDescription& d) {
                                 target_void_ratio_offset,
                                 bonded_sliding_limit,  // case_key_text: the preparation has no bonds
                                 fidelity,
-                                snapshot_strains,          // outputs only: what is saved, not what is computed
-                                record_interval,           // outputs only: rows of the isotropic stages
-                                shear_record_strain] = d;  // case_key_text
-  [[maybe_unused]] const auto& [preset,                    // a label: the knobs below are what the preset set
+                                snapshot_strains,     // outputs only: what is saved, not what is computed
+                                record_interval,      // outputs only: rows of the isotropic stages
+                                shear_record_strain,  // case_key_text
+                                packing_file,         // where it is, not physics: its hash is
+                                packing_sha256] = d;
+  [[maybe_unused]] const auto& [preset,  // a label: the knobs below are what the preset set
                                 particle_count, time_step_factor,
                                 shear_strain_rate,   // case_key_text
                                 final_axial_strain,  // case_key_text
@@ -82,6 +84,8 @@ std::string preparation_key_text(const CaseDescription& d) {
                       first_compression_min_steps, first_compression_max_steps, equilibration_steps);
   // Only rotating preparations add a line: the keys of the others are those of before the option.
   if (preparation_rotation) text += "preparation_rotation=true\n";
+  // Only a given packing adds a line (the same bytes, the same prepared sample, wherever the file is).
+  if (!packing_sha256.empty()) text += fmt::format("packing_file_sha256={}\n", packing_sha256);
   return text;
 }
 

@@ -85,6 +85,12 @@ struct CaseDescription {
   /// Axial true strain between rows of the shear: the resolution of its curves, its peak and its
   /// critical-state window (docs/analysis.md). Part of the case's key.
   double shear_record_strain = kDefaultShearRecordStrain;
+  /// A packing to start from instead of generating and preparing one (docs/case-file.md,
+  /// packing_file): the path of a CSV or LAMMPS data file as the packing reader reads it, and
+  /// SHA-256 of its bytes. The hash is in the key, the path is not. Empty: the case generates its
+  /// sample.
+  std::string packing_file;
+  std::string packing_sha256;
 
   /// β of docs/model.md#damping
   [[nodiscard]] double damping_beta() const;
@@ -97,6 +103,8 @@ struct CaseDescription {
   [[nodiscard]] std::int64_t shear_record_interval() const;
   /// Neighbour-list skin of the case's scenes, m: kSkinPerMinDiameter of the smallest diameter.
   [[nodiscard]] double neighbour_skin() const;
+  /// The case starts from a given packing (stages 1–3 are not run).
+  [[nodiscard]] bool starts_from_packing() const { return !packing_sha256.empty(); }
   /// The preparation has a void-ratio target (docs/preparation.md).
   [[nodiscard]] bool has_void_ratio_target() const { return target_void_ratio > 0.0; }
   /// The void ratio the friction trim brings the prepared sample to: target + offset.

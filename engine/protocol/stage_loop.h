@@ -169,7 +169,8 @@ struct StageHooks {
   std::function<int()> thread_budget;
   /// Particle snapshots during an axial-strain stage, at these strains (ascending).
   std::vector<double> snapshot_strains;
-  std::function<void(const Packing&, std::int64_t step, double time)> snapshot;
+  /// The particles, their bonds and contacts (observe_network) at each of those strains.
+  std::function<void(const Packing&, const ContactNetwork&, std::int64_t step, double time)> snapshot;
   std::int64_t record_interval = 1000;
   std::int64_t checkpoint_interval = 0;  ///< 0 = never
 };
@@ -280,7 +281,7 @@ bool strain_stage_done(Simulation<Law, R>& sim, const Material& material, StageI
   const bool done = strain >= rule.final_axial_strain;
   while (hooks.snapshot && cursor.next_snapshot < hooks.snapshot_strains.size() &&
          strain >= hooks.snapshot_strains[cursor.next_snapshot]) {
-    hooks.snapshot(sim.packing(), sim.step_count(), sim.time());
+    hooks.snapshot(sim.packing(), observe_network(sim), sim.step_count(), sim.time());
     ++cursor.next_snapshot;
   }
   if (record_now || done) {

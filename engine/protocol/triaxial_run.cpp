@@ -1,6 +1,8 @@
 #include "engine/protocol/triaxial_run.h"
 
 #include <chrono>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -12,8 +14,10 @@
 
 #include "engine/contact/bonded_hertz_mindlin.h"
 #include "engine/contact/hertz_mindlin.h"
+#include "engine/core/content_hash.h"
 #include "engine/io/checkpoint_file.h"
 #include "engine/io/checkpoint_state.h"
+#include "engine/io/packing_io.h"
 #include "engine/protocol/generation.h"
 #include "engine/protocol/stage_plan.h"
 
@@ -298,6 +302,40 @@ Scene new_gas(Run& run, const SimulationConfig& config) {
                                   law_of(run.d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
 }
 
+/// A given packing in place of stages 1–3 (docs/case-file.md, packing_file): the scene starts
+/// where the preparation ends, with the packing's positions, radii, velocities and cell, and the
+/// preparation's result measured on it; it is saved as the prepared sample when one is asked for.
+Scene given_packing(Run& run, const SimulationConfig& config) {
+  const CaseDescription& d = run.d;
+  std::ifstream in(d.packing_file, std::ios::binary);
+  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  if (!in.good() && !in.eof()) throw std::runtime_error(fmt::format("packing_file {}: cannot read it", d.packing_file));
+  if (sha256_hex(bytes) != d.packing_sha256)
+    throw std::runtime_error(fmt::format(
+        "packing_file {} changed since the case was read (its SHA-256 differs): read the case again", d.packing_file));
+  const Packing packing = read_packing(d.packing_file);
+  for (const StagePlan& row : plan_stages(d))
+    if (row.ends_preparation) run.progress.stage = static_cast<int>(row.stage) + 1;
+  Scene scene =
+      make_scene<HertzMindlin>(rotates_at(run), packing, d.material,
+                               law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+  std::visit(
+      [&](const auto& sim) {
+        const Observables o = observe(*sim, d.material);
+        PreparationResult& r = run.progress.preparation;
+        r.generation_friction = d.generation_friction;
+        r.gas_velocity = 0.0;
+        r.trim_friction = d.generation_friction;
+        r.void_ratio = o.void_ratio;
+        r.contacts = o.contacts;
+        r.steps = 0;
+        if (!run.options.prepared_sample_path.empty() && !file_exists(run.options.prepared_sample_path))
+          run.save(run.options.prepared_sample_path, *sim);
+      },
+      scene);
+  return scene;
+}
+
 /// The scene the run continues: its checkpoint, else its prepared sample, else a new gas (stage 1).
 Scene open_scene(Run& run, const SimulationConfig& config) {
   const CaseDescription& d = run.d;
@@ -320,6 +358,7 @@ Scene open_scene(Run& run, const SimulationConfig& config) {
     return make_scene<HertzMindlin>(rotates_at(run), state,
                                     law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
   }
+  if (d.starts_from_packing()) return given_packing(run, config);
   return new_gas(run, config);
 }
 

@@ -1,8 +1,11 @@
 // `triax plot DB` and `triax report DB`: the figures of a finished study (PNG and SVG, drawn by
 // orchestrator/plotting/study_figures.py from the database) and one self-contained HTML report
-// with them, the fits, the correlations and every case's provenance (report.py).
+// with them, the fits, the correlations and every case's provenance (report.py); `triax plot
+// CASE.h5`: one case's shear curves from its HDF5 file (case_curves.py).
 #include <filesystem>
+#include <fstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <fmt/format.h>
@@ -61,6 +64,31 @@ std::filesystem::path beside(const std::filesystem::path& db, const std::string&
   return db.parent_path() / (db.stem().string() + suffix);
 }
 
+/// Whether `path` starts with the HDF5 signature (a case file, not a results database).
+bool is_hdf5_file(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  char signature[8] = {};
+  in.read(signature, sizeof signature);
+  return in && std::string_view(signature, sizeof signature) == std::string_view("\x89HDF\r\n\x1a\n", 8);
+}
+
+/// `triax plot CASE.h5`: one case's shear curves from its HDF5 file (case_curves.py, which draws
+/// them with the study figures' shear panels).
+int plot_case(const OptionReader& options, const std::filesystem::path& case_file) {
+  for (const char* study_option : {"study", "sigma-c", "gamma", "lab"})
+    if (options.value(study_option))
+      throw UsageError(fmt::format("--{} is an option of a study's figures; {} is one case's file", study_option,
+                                   case_file.string()));
+  std::filesystem::path png =
+      options.value("out") ? std::filesystem::path(*options.value("out")) : beside(case_file, "-curves.png");
+  if (png.extension() != ".png")
+    throw UsageError(
+        fmt::format("--out {}: the figure of a case is a .png (an .svg is written beside it)", png.string()));
+  if (!png.parent_path().empty()) std::filesystem::create_directories(png.parent_path());
+  run_plotting_script("case_curves.py", {case_file.string(), "--out", png.string()}, png.string());
+  return 0;
+}
+
 std::filesystem::path existing_database(const OptionReader& options) {
   const std::filesystem::path db = options.positionals()[0];
   if (!std::filesystem::exists(db)) throw UsageError(fmt::format("no database {}", db.string()));
@@ -73,19 +101,24 @@ std::filesystem::path existing_database(const OptionReader& options) {
 int plot_command(const Arguments& args) {
   static const CommandLine line{
       fmt::format("usage: triax plot DB [--out DIR] [--study NAME] [--sigma-c KPA] [--gamma J_M2] [--lab FILE.csv]\n"
+                  "       triax plot CASE.h5 [--out FIGURE.png]\n"
                   "  Draws the study's figures as PNG and SVG into DIR (default: DB's name + '-figures' beside it):\n"
                   "  shear curves by Γ and by σc per density, Mohr–Coulomb envelopes, c'(Γ) with the calibrated\n"
                   "  laboratory points, critical state lines, λ(Γ) and e1(Γ), the contact law. Run `triax fit DB`\n"
-                  "  first for the fitted lines. DIR/figures.json lists them with captions.\n{}",
+                  "  first for the fitted lines. DIR/figures.json lists them with captions.\n"
+                  "  Given one case's HDF5 file, draws its shear curves (q, q/p′, εv, e, intact bonds, contacts\n"
+                  "  against εa in %) into FIGURE.png and .svg (default: CASE's name + '-curves.png' beside it).\n{}",
                   kFigureOptions),
       kFigureValueOptions,
       {},
       1,
       1,
-      "expected one results database"};
+      "expected one results database or one case's HDF5 file"};
   const std::optional<OptionReader> read = read_command_line(args, line);
   if (!read) return 0;
   const OptionReader& options = *read;
+  if (const std::filesystem::path given = options.positionals()[0]; is_hdf5_file(given))
+    return plot_case(options, given);
   const std::filesystem::path db = existing_database(options);
   const std::filesystem::path folder =
       options.value("out") ? std::filesystem::path(*options.value("out")) : beside(db, "-figures");

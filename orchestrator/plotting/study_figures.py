@@ -221,6 +221,39 @@ def pressure_colours(pressures):
 # ---- figures --------------------------------------------------------------------------------------
 
 
+def shear_panels(drawn, label_of, colour_of, title):
+    """The shear-curve figure: q, q/p′, εv, e, intact bonds (only when some case has bonds) and
+    contacts against εa in %, one line per (case, curve) of `drawn`; a curve is a dict of arrays
+    axial_strain, q, p (Pa), volumetric_strain, void_ratio, bonds, contacts. Returns the figure and
+    whether it has the bonds panel."""
+    bonded = any(np.nanmax(k["bonds"]) > 0 for _, k in drawn)
+    panels = [("q", "deviator stress q (kPa)", lambda k: k["q"] / 1e3),
+              ("ratio", "stress ratio q/p′", lambda k: k["q"] / k["p"]),
+              ("ev", "volumetric strain εv (%, contraction +)", lambda k: 100.0 * k["volumetric_strain"]),
+              ("e", "void ratio e", lambda k: k["void_ratio"]),
+              ("contacts", "contacts", lambda k: k["contacts"])]
+    if bonded:  # an uncemented sample has no bonds: no empty panel for them
+        panels.insert(4, ("bonds", "intact bonds", lambda k: k["bonds"]))
+    fig, axes = plt.subplots(2, 3, figsize=(10.0, 5.8), sharex=True, constrained_layout=True)
+    flat = axes.flatten()
+    for ax, (panel, ylabel, value) in zip(flat, panels):
+        for c, k in drawn:
+            if panel == "bonds" and not np.nanmax(k["bonds"]) > 0:
+                continue  # an uncemented case has no bonds to draw
+            ax.plot(100.0 * k["axial_strain"], value(k), color=colour_of(c), label=label_of(c), lw=1.2)
+        ax.set_ylabel(ylabel)
+        ax.set_gid(f"panel-{panel}")  # the panel's name in the SVG, for tests and styling
+    for ax in flat[len(panels):]:
+        ax.remove()
+    for index, ax in enumerate(flat[:len(panels)]):
+        if index + 3 >= len(panels):  # no panel below it
+            ax.set_xlabel("axial strain εa (%)")
+            ax.tick_params(labelbottom=True)
+    flat[0].legend(fontsize=7)
+    fig.suptitle(title)
+    return fig, bonded
+
+
 def shear_curves(db, cases, density, vary, fixed_value, out_dir):
     """q, εv, bonds and contacts against εa for one density, one line per Γ (vary='gamma', σc fixed)
     or per σc (vary='pressure', Γ fixed)."""
@@ -240,30 +273,7 @@ def shear_curves(db, cases, density, vary, fixed_value, out_dir):
     drawn = [(c, k) for c, k in drawn if k is not None]
     if len(drawn) < 2:
         raise NotDrawable(f"fewer than 2 finished cases with curves for {title}")
-    bonded = any(np.nanmax(k["bonds"]) > 0 for _, k in drawn)
-    panels = [("q", "deviator stress q (kPa)", lambda k: k["q"] / 1e3),
-              ("ratio", "stress ratio q/p′", lambda k: k["q"] / k["p"]),
-              ("ev", "volumetric strain εv (%, contraction +)", lambda k: 100.0 * k["volumetric_strain"]),
-              ("e", "void ratio e", lambda k: k["void_ratio"]),
-              ("contacts", "contacts", lambda k: k["contacts"])]
-    if bonded:  # an uncemented sample has no bonds: no empty panel for them
-        panels.insert(4, ("bonds", "intact bonds", lambda k: k["bonds"]))
-    fig, axes = plt.subplots(2, 3, figsize=(10.0, 5.8), sharex=True, constrained_layout=True)
-    flat = axes.flatten()
-    for ax, (panel, ylabel, value) in zip(flat, panels):
-        for c, k in drawn:
-            if panel == "bonds" and not np.nanmax(k["bonds"]) > 0:
-                continue  # an uncemented case has no bonds to draw
-            ax.plot(100.0 * k["axial_strain"], value(k), color=colour_of(c), label=label_of(c), lw=1.2)
-        ax.set_ylabel(ylabel)
-    for ax in flat[len(panels):]:
-        ax.remove()
-    for index, ax in enumerate(flat[:len(panels)]):
-        if index + 3 >= len(panels):  # no panel below it
-            ax.set_xlabel("axial strain εa (%)")
-            ax.tick_params(labelbottom=True)
-    flat[0].legend(fontsize=7)
-    fig.suptitle(title)
+    fig, bonded = shear_panels(drawn, label_of, colour_of, title)
     name = f"shear-{density}-" + (f"p{fixed_value / 1e3:g}-by-gamma" if vary == "gamma" else f"G{fixed_value:g}-by-pressure")
     return save(fig, out_dir, name), title + (": q, q/p′, εv, e, " + ("intact bonds, " if bonded else "") +
                                               "contacts against εa (uncemented samples have no bonds panel).")

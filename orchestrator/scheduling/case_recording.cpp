@@ -136,9 +136,8 @@ void record_into(CaseOutput& output, const CaseDescription& d, RunOptions& run) 
   };
   run.hooks.bond_break = [&output](const BondBreak& b) { output.append_break(b); };
   run.hooks.snapshot_strains = d.snapshot_strains;
-  run.hooks.snapshot = [&output](const Packing& packing, std::int64_t step, double time) {
-    output.append_snapshot(step, time, packing);
-  };
+  run.hooks.snapshot = [&output](const Packing& packing, const ContactNetwork& network, std::int64_t step,
+                                 double time) { output.append_snapshot(step, time, packing, &network); };
   run.resumed = [&output, user = run.resumed](std::int64_t step) {
     output.truncate_after(step);  // rows written after the checkpoint are recomputed
     if (user) user(step);

@@ -8,7 +8,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <optional>
 #include <sstream>
@@ -18,6 +20,8 @@
 #include <fmt/ranges.h>
 
 #include "engine/contact/jkr_bond.h"
+#include "engine/core/content_hash.h"
+#include "engine/io/packing_io.h"
 #include "engine/protocol/fidelity_presets.h"
 
 namespace triax {
@@ -614,6 +618,64 @@ void apply_preparation_targets(const ProtocolNodes& nodes, CaseDescription& d) {
   if (!nodes.sets_gas_velocity) d.gas_velocity = defaults.gas_velocity;
 }
 
+/// packing_file (docs/case-file.md): the file, relative to the case (or study) file's folder, read
+/// by the packing reader; its spheres within the PSD's sizes; no preparation targets; its sphere
+/// count is the case's particle count.
+void apply_packing_file(const toml::node& node, const std::string& key, const std::string& given,
+                        const FidelityNodes& fidelity_nodes, const std::string& particle_count_key,
+                        CaseDescription& description, Diagnostics& diagnostics) {
+  std::filesystem::path path(given);
+  if (path.is_relative()) path = std::filesystem::path(diagnostics.source_name()).parent_path() / path;
+  std::error_code error;
+  if (given.empty() || !std::filesystem::is_regular_file(path, error)) {
+    diagnostics.bad_value(node, key,
+                          fmt::format("no such file {} (a CSV or LAMMPS data file as `triax export` writes; a relative "
+                                      "path is relative to the folder of this file)",
+                                      path.string()));
+    return;
+  }
+  Packing packing;
+  try {
+    packing = read_packing(path);
+  } catch (const std::exception& e) {
+    diagnostics.bad_value(node, key, fmt::format("cannot be read as a packing: {}", e.what()));
+    return;
+  }
+  const double smallest = description.psd.min_diameter(), largest = description.psd.max_diameter();
+  const double slack = 1e-9 * largest;  // the file's decimal digits
+  for (std::size_t i = 0; i < packing.size(); ++i) {
+    const double diameter = 2.0 * packing.radii[i];
+    if (diameter < smallest - slack || diameter > largest + slack) {
+      diagnostics.bad_value(
+          node, key,
+          fmt::format("sphere {} has diameter {:.6g} m, outside the PSD's [{:.6g}, {:.6g}] m: the time step and the "
+                      "neighbour skin come from the PSD's smallest sphere and the cell rules from its largest; set "
+                      "[psd] to the packing's sizes",
+                      i, diameter, smallest, largest));
+      return;
+    }
+  }
+  if (description.has_void_ratio_target() || description.target_bonds > 0) {
+    diagnostics.bad_value(node, key,
+                          "a given packing is not prepared to a target: remove protocol.targets, target_void_ratio "
+                          "and target_bonds");
+    return;
+  }
+  const auto count = static_cast<std::int64_t>(packing.size());
+  if (fidelity_nodes.particle_count && fidelity_nodes.particle_count->value<std::int64_t>() != count) {
+    diagnostics.bad_value(
+        *fidelity_nodes.particle_count, particle_count_key,
+        fmt::format("is {} but packing_file {} holds {} spheres: omit it or set it to {}",
+                    *fidelity_nodes.particle_count->value<std::int64_t>(), path.string(), count, count));
+    return;
+  }
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  description.packing_file = std::filesystem::absolute(path).lexically_normal().string();
+  description.packing_sha256 = sha256_hex(bytes);
+  description.fidelity.particle_count = count;
+}
+
 std::string normalised_prefix(std::string_view key_prefix) {
   while (!key_prefix.empty() && key_prefix.back() == '.') key_prefix.remove_suffix(1);
   return std::string(key_prefix);
@@ -662,6 +724,9 @@ void apply_case_table(const toml::table& table, CaseDescription& description, Di
   const FidelityNodes fidelity_nodes = apply_fidelity(fidelity, description.fidelity);
 
   apply_preparation_targets(protocol_nodes, description);
+  if (const auto packing_file = root.string("packing_file"))
+    apply_packing_file(*table.get("packing_file"), root.key("packing_file"), *packing_file, fidelity_nodes,
+                       fidelity.key("particle_count"), description, diagnostics);
 
   for (TableReader* reader : {&root, &material, &psd, &protocol, &fidelity}) reader->report_unknown_keys();
 

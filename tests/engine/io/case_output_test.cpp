@@ -571,18 +571,27 @@ TEST_F(CaseOutputTest, StrainXdmfTimesSnapshotsByAxialStrainAndDrawsTheCell) {
     out.close();  // rewrites the side files with every row known
   }
   const fs::path strain_xdmf = path.parent_path() / "strain-strain.xdmf";
+  const fs::path cell_xdmf = path.parent_path() / "strain-cell.xdmf";
   ASSERT_TRUE(fs::exists(strain_xdmf));
-  const XmlNode root = XmlReader(read_text(strain_xdmf)).document();
-  const auto snapshots = root.only("Domain").only("Grid").all("Grid");
-  ASSERT_EQ(snapshots.size(), 2u);
+  ASSERT_TRUE(fs::exists(cell_xdmf));
+  // No pairs were given: no bonds or contacts files.
+  EXPECT_FALSE(fs::exists(path.parent_path() / "strain-bonds.xdmf"));
+  EXPECT_FALSE(fs::exists(path.parent_path() / "strain-contacts.xdmf"));
+  const XmlNode particles = XmlReader(read_text(strain_xdmf)).document();
+  const XmlNode cells = XmlReader(read_text(cell_xdmf)).document();
+  const auto particle_grids = particles.only("Domain").only("Grid").all("Grid");
+  const auto cell_grids = cells.only("Domain").only("Grid").all("Grid");
+  ASSERT_EQ(particle_grids.size(), 2u);
+  ASSERT_EQ(cell_grids.size(), 2u);
   const std::vector<double> strains{15e-6, 40e-6};
   for (std::size_t k = 0; k < 2; ++k) {
-    EXPECT_EQ(snapshots[k]->attributes.at("CollectionType"), "Spatial");
-    EXPECT_NEAR(std::stod(snapshots[k]->only("Time").attributes.at("Value")), strains[k], 1e-18);
-    const auto grids = snapshots[k]->all("Grid");
-    ASSERT_EQ(grids.size(), 2u);  // the cell, then the particles
-    EXPECT_EQ(grids[0]->only("Topology").attributes.at("TopologyType"), "Hexahedron");
-    std::stringstream corners(grids[0]->only("Geometry").only("DataItem").text);
+    for (const XmlNode* grid : {particle_grids[k], cell_grids[k]}) {
+      EXPECT_EQ(grid->attributes.at("GridType"), "Uniform");
+      EXPECT_NEAR(std::stod(grid->only("Time").attributes.at("Value")), strains[k], 1e-18);
+    }
+    EXPECT_EQ(particle_grids[k]->only("Topology").attributes.at("TopologyType"), "Polyvertex");
+    EXPECT_EQ(cell_grids[k]->only("Topology").attributes.at("TopologyType"), "Hexahedron");
+    std::stringstream corners(cell_grids[k]->only("Geometry").only("DataItem").text);
     std::vector<double> xyz;
     for (double v; corners >> v;) xyz.push_back(v);
     ASSERT_EQ(xyz.size(), 24u);
