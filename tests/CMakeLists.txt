@@ -78,6 +78,13 @@ add_test(NAME fault.FullDiskSignalsAndMalformedStudies
           $<TARGET_FILE:hdf5_same_datasets>)
 set_tests_properties(fault.FullDiskSignalsAndMalformedStudies PROPERTIES TIMEOUT 1500)
 
+# The ParaView recipe of docs/output-format.md run as written by pvpython under Xvfb. Skipped
+# (exit 77) where pvpython or Xvfb is missing, a failure under CI=true: scripts/packages.txt
+# installs both (python3-paraview, xvfb).
+add_test(NAME interop.ParaViewRecipe
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/interop/paraview_recipe_test.sh $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR})
+set_tests_properties(interop.ParaViewRecipe PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+
 # Nothing tracked refers to material outside the repository: a user's clone has nothing beside it.
 add_test(NAME project.SelfContained COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/project/self_contained_test.sh ${PROJECT_SOURCE_DIR})
 # Every C++ file formatted as .clang-format says.
