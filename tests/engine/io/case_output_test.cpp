@@ -10,6 +10,7 @@
 #include <atomic>
 #include <cctype>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -600,6 +601,99 @@ TEST_F(CaseOutputTest, StrainXdmfTimesSnapshotsByAxialStrainAndDrawsTheCell) {
     EXPECT_EQ(xyz[3 * 6 + 1], p.edges.y);
     EXPECT_EQ(xyz[3 * 6 + 2], p.edges.z);
   }
+}
+
+TEST_F(CaseOutputTest, ConnectivityRowsArePaddedAndASnapshotWithoutPairsDrawsOnePlaceholder) {
+  // Snapshot 0: two bonds and three contacts; snapshot 1: no bond, one contact (the rows widen
+  // and narrow); the stored rows hold exactly what was given, padded with −1 and NaN.
+  const fs::path path = file("pairs.h5");
+  const auto pair = [](std::int64_t a, std::int64_t b, std::int32_t image_z) {
+    return ParticlePair{a, b, {0, 0, image_z}};
+  };
+  ContactNetwork first{.bonds = {pair(0, 1, 0), pair(2, 3, -1)},
+                       .contacts = {pair(0, 1, 0), pair(1, 2, 0), pair(2, 3, -1)},
+                       .normal_forces = {{1, 2, 3}, {4, 5, 6}, {7, 8, 9}},
+                       .tangential_forces = {{-1, 0, 0}, {0, -1, 0}, {0, 0, -1}}};
+  ContactNetwork second{
+      .bonds = {}, .contacts = {pair(3, 0, 1)}, .normal_forces = {{0.5, 0, 0}}, .tangential_forces = {{0, 0.25, 0}}};
+  {
+    CaseOutput out = CaseOutput::create(path);
+    out.series().declare(triaxial_columns);
+    for (std::int64_t step = 0; step <= 50; step += 10) {
+      out.series().append(step, 0.1 * step, "shear", row_values(step));
+      for (const int at : {15, 40})
+        if (step == at - at % 10) {
+          const Particles p = particles_at(at, 4);
+          out.append_snapshot(at, 0.1 * at, p.positions, p.velocities, p.radii, p.edges, at == 15 ? &first : &second);
+        }
+    }
+    out.close();
+  }
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(f, 0);
+  const auto read = [&](const char* name, hid_t type, auto* values, std::size_t size) {
+    const hid_t d = H5Dopen2(f, name, H5P_DEFAULT);
+    ASSERT_GE(d, 0) << name;
+    const hid_t space = H5Dget_space(d);
+    EXPECT_EQ(static_cast<std::size_t>(H5Sget_simple_extent_npoints(space)), size) << name;
+    H5Dread(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, values);
+    H5Sclose(space);
+    H5Dclose(d);
+  };
+  std::int64_t bond_counts[2], bonds[2][2][2], contact_counts[2], contacts[2][3][2];
+  std::int32_t images[2][3][3];
+  double normal[2][3][3];
+  read("/connectivity/bonds/count", H5T_NATIVE_INT64, bond_counts, 2);
+  read("/connectivity/bonds/value", H5T_NATIVE_INT64, bonds, 8);
+  read("/connectivity/contacts/count", H5T_NATIVE_INT64, contact_counts, 2);
+  read("/connectivity/contacts/value", H5T_NATIVE_INT64, contacts, 12);
+  read("/connectivity/contacts/image", H5T_NATIVE_INT32, images, 18);
+  read("/connectivity/contacts/normal_force", H5T_NATIVE_DOUBLE, normal, 18);
+  H5Fclose(f);
+  EXPECT_EQ(bond_counts[0], 2);
+  EXPECT_EQ(bond_counts[1], 0);
+  EXPECT_EQ(contact_counts[0], 3);
+  EXPECT_EQ(contact_counts[1], 1);
+  EXPECT_EQ(bonds[0][1][0], 2);
+  EXPECT_EQ(bonds[0][1][1], 3);
+  for (int k = 0; k < 2; ++k)
+    for (int a = 0; a < 2; ++a) EXPECT_EQ(bonds[1][k][a], -1);  // snapshot 1 has no bonds
+  EXPECT_EQ(contacts[1][0][0], 3);
+  EXPECT_EQ(contacts[1][0][1], 0);
+  EXPECT_EQ(contacts[1][2][0], -1);
+  EXPECT_EQ(images[0][2][2], -1);
+  EXPECT_EQ(images[1][0][2], 1);
+  EXPECT_EQ(normal[0][2][1], 8.0);
+  EXPECT_EQ(normal[1][0][0], 0.5);
+  EXPECT_TRUE(std::isnan(normal[1][1][0]));
+
+  // The bonds' file: snapshot 0 two segments of its row, snapshot 1 one placeholder segment.
+  const XmlNode document = XmlReader(read_text(path.parent_path() / "pairs-bonds.xdmf")).document();
+  const auto grids = document.only("Domain").only("Grid").all("Grid");
+  ASSERT_EQ(grids.size(), 2u);
+  EXPECT_EQ(grids[0]->only("Topology").attributes.at("NumberOfElements"), "2");
+  EXPECT_NE(grids[0]
+                ->only("Topology")
+                .only("DataItem")
+                .text.find("pairs.h5:/connectivity/bonds/value|0 0 0:1 1 1:1 2 2:2 2 2"),
+            std::string::npos)
+      << grids[0]->only("Topology").only("DataItem").text;
+  EXPECT_EQ(grids[1]->only("Topology").attributes.at("NumberOfElements"), "1");
+  EXPECT_EQ(grids[1]->only("Topology").only("DataItem").attributes.at("Format"), "XML");
+  EXPECT_EQ(grids[1]->only("Topology").only("DataItem").text, "0 0");
+  const auto attributes = grids[1]->all("Attribute");
+  ASSERT_EQ(attributes.size(), 1u);
+  EXPECT_EQ(attributes[0]->attributes.at("Name"), "image");
+  EXPECT_EQ(attributes[0]->only("DataItem").text, "0 0 0");
+  // The contacts' file: one segment at snapshot 1, from its row, with both forces.
+  const XmlNode contact_document = XmlReader(read_text(path.parent_path() / "pairs-contacts.xdmf")).document();
+  const auto contact_grids = contact_document.only("Domain").only("Grid").all("Grid");
+  ASSERT_EQ(contact_grids.size(), 2u);
+  EXPECT_EQ(contact_grids[1]->only("Topology").attributes.at("NumberOfElements"), "1");
+  EXPECT_EQ(contact_grids[1]->only("Topology").only("DataItem").attributes.at("Format"), "HDF");
+  std::vector<std::string> names;
+  for (const XmlNode* a : contact_grids[1]->all("Attribute")) names.push_back(a->attributes.at("Name"));
+  EXPECT_EQ(names, (std::vector<std::string>{"image", "normal_force", "tangential_force"}));
 }
 
 TEST_F(CaseOutputTest, AppendAfterReopenContinuesEveryDataset) {

@@ -252,7 +252,8 @@ TEST_F(CaseFileContents, TriaxPlotDrawsTheCaseCurvesWithEveryPanel) {
 }
 
 /// A case file of the fixture's case that starts from `packing`, with `extra` lines in its [protocol].
-std::string case_from_packing(const std::string& packing, const std::string& extra = {}) {
+std::string case_from_packing(const std::string& packing, const std::string& extra = {},
+                              const std::string& extra_fidelity = {}) {
   return fmt::format(R"(density = "loose"
 bond_strength = 20
 confining_pressure_kpa = 300
@@ -263,11 +264,12 @@ final_axial_strain = 0.02
 first_compression_min_steps = 1000
 first_compression_max_steps = 20000
 equilibration_steps = 500
+{}
 [protocol]
 shear_record_strain = 1e-4
 {}
 )",
-                     packing, extra);
+                     packing, extra_fidelity, extra);
 }
 
 TEST_F(CaseFileContents, ACaseStartsFromAnExportedPreparedSampleInTheSamePreparedState) {
@@ -331,6 +333,9 @@ TEST_F(CaseFileContents, APackingFileIsCheckedBeforeAnythingRuns) {
   std::ofstream(folder_ / "one.csv") << "# cell 0.01 0.01 0.01\nx,y,z,radius\n0.001,0.001,0.001,0.0001\n";
   EXPECT_NE(error_of(case_from_packing("one.csv", "targets = \"paper\"")).find("not prepared to a target"),
             std::string::npos);
+  const std::string count = error_of(case_from_packing("one.csv", {}, "particle_count = 160"));
+  EXPECT_NE(count.find("fidelity.particle_count = 160: is 160 but packing_file"), std::string::npos) << count;
+  EXPECT_NE(count.find("holds 1 spheres"), std::string::npos) << count;
 }
 
 TEST(CaseAuthor, FromTheEnvironmentChecked) {
