@@ -850,7 +850,10 @@ TEST_F(CaseOutputTest, TruncateAfterDropsLaterRowsOfEveryTable) {
   EXPECT_EQ(f.int64s("/particles/all/position/step"), (std::vector<std::int64_t>{0, 500}));
   for (const char* dataset :
        {"/particles/all/position/value", "/particles/all/velocity/value", "/particles/all/radius/value",
-        "/particles/all/id/value", "/particles/all/box/edges/value"})
+        "/particles/all/id/value", "/particles/all/box/edges/value", "/connectivity/bonds/value",
+        "/connectivity/bonds/image", "/connectivity/bonds/count", "/connectivity/contacts/value",
+        "/connectivity/contacts/image", "/connectivity/contacts/count", "/connectivity/contacts/normal_force",
+        "/connectivity/contacts/tangential_force"})
     EXPECT_EQ(f.shape(dataset)[0], 2u) << dataset;
   EXPECT_EQ(f.int64s("/bonds/breaks/step"), (std::vector<std::int64_t>{150, 450, 500, 550}));
   EXPECT_EQ(f.doubles("/bonds/breaks/overlap_m").size(), 4u);
