@@ -310,6 +310,19 @@ TEST_F(CaseFileContents, ACaseStartsFromAnExportedPreparedSampleInTheSamePrepare
         parse_case_toml(case_from_packing(exported.filename().string()), (folder_ / "results" / "moved.toml").string());
     EXPECT_EQ(preparation_key(moved), preparation_key(d));
     EXPECT_NE(preparation_key(d).size(), 0u);
+    // A file changed after the case was read is refused when the run starts.
+    std::ofstream(exported, std::ios::app) << "\n";
+    RunOptions again;
+    again.stop_after_preparation = true;
+    try {
+      (void)run_triaxial_test(d, again);
+      ADD_FAILURE() << format << ": a changed packing_file was run";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("changed since the case was read"), std::string::npos) << e.what();
+    }
+    EXPECT_NE(parse_case_toml(case_from_packing(exported.filename().string()), (folder_ / "again.toml").string())
+                  .packing_sha256,
+              d.packing_sha256);
   }
 }
 
