@@ -43,6 +43,7 @@ add_executable(triax_tests
   orchestrator/fitting/fidelity_trade_test.cpp
   orchestrator/fitting/fits_test.cpp
   orchestrator/fitting/study_groups_test.cpp
+  orchestrator/scheduling/case_file_contents_test.cpp
   orchestrator/scheduling/cost_estimate_test.cpp
   orchestrator/scheduling/study_runner_test.cpp
   orchestrator/scheduling/study_share_test.cpp
@@ -76,6 +77,13 @@ add_test(NAME fault.FullDiskSignalsAndMalformedStudies
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault/fault_injection_test.sh $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR}
           $<TARGET_FILE:hdf5_same_datasets>)
 set_tests_properties(fault.FullDiskSignalsAndMalformedStudies PROPERTIES TIMEOUT 1500)
+
+# The ParaView recipe of docs/output-format.md run as written by pvpython under Xvfb. Skipped
+# (exit 77) where pvpython or Xvfb is missing, a failure under CI=true: scripts/packages.txt
+# installs both (python3-paraview, xvfb).
+add_test(NAME interop.ParaViewRecipe
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/interop/paraview_recipe_test.sh $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR})
+set_tests_properties(interop.ParaViewRecipe PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 
 # Nothing tracked refers to material outside the repository: a user's clone has nothing beside it.
 add_test(NAME project.SelfContained COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/project/self_contained_test.sh ${PROJECT_SOURCE_DIR})

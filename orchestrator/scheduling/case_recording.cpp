@@ -136,9 +136,8 @@ void record_into(CaseOutput& output, const CaseDescription& d, RunOptions& run) 
   };
   run.hooks.bond_break = [&output](const BondBreak& b) { output.append_break(b); };
   run.hooks.snapshot_strains = d.snapshot_strains;
-  run.hooks.snapshot = [&output](const Packing& packing, std::int64_t step, double time) {
-    output.append_snapshot(step, time, packing);
-  };
+  run.hooks.snapshot = [&output](const Packing& packing, const ContactNetwork& network, std::int64_t step,
+                                 double time) { output.append_snapshot(step, time, packing, &network); };
   // Every row through a checkpoint's step is in the file before the checkpoint: a run killed
   // right after it continues from a file that lacks nothing before the checkpoint.
   run.before_checkpoint = [&output, user = run.before_checkpoint] {
