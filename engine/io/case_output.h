@@ -146,8 +146,7 @@ class CaseOutput {
   /// rows of step `step` itself past the first `series_rows_at_step`: a run resumed from a
   /// checkpoint at step S, taken when it had recorded N rows of step S, calls truncate_after(S, N)
   /// before appending.
-  void truncate_after(std::int64_t step,
-                      std::size_t series_rows_at_step = std::numeric_limits<std::size_t>::max());
+  void truncate_after(std::int64_t step, std::size_t series_rows_at_step = std::numeric_limits<std::size_t>::max());
 
   /// Writes buffered rows and pushes the file to the operating system (H5Fflush).
   void flush();

@@ -480,7 +480,8 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
   Scene scene = open_scene(run, config);
   if (step_count(scene) > 0 || run.progress.bonded_scene) {
     const std::int64_t step = step_count(scene);
-    const auto rows_at_step = std::count_if(run.rows.begin(), run.rows.end(), [&](const SeriesRow& r) { return r.step == step; });
+    const auto rows_at_step =
+        std::count_if(run.rows.begin(), run.rows.end(), [&](const SeriesRow& r) { return r.step == step; });
     if (options.resumed) options.resumed(step, static_cast<std::size_t>(rows_at_step));
   }
   // A preparation-only run stops at the first row after the prepared sample, while the scene is
