@@ -110,7 +110,7 @@ struct BondedHertzMindlin {
   explicit BondedHertzMindlin(const Params& p)
       : params(p),
         unbonded({p.effective_modulus, p.effective_shear_modulus, p.friction, p.damping}),
-        bonded_slot(p.bond_strength) {}
+        bonded_slot(p.effective_modulus, p.bond_strength) {}
 
   Params params;
   /// The unbonded law of these parameters (set with them: the law is a value, never mutated).
@@ -180,8 +180,7 @@ struct BondedHertzMindlin {
                                select(contact.overlap > zero, hertz_contact.servo_stiffness, zero)};
     Real limit = unbonded.sliding_limit(hertz_contact);
     if (any_lane(bonded)) {
-      const Real overlap_scale = select(bonded, Real(-3.0) * state.break_overlap, Real(1.0));
-      const JkrNormal::Contact<Real> bond = bonded_slot.at(contact, overlap_scale);
+      const JkrNormal::Contact<Real> bond = bonded_slot.at(contact, state.break_overlap);
       normal.contact_radius = select(bonded, bond.contact_radius, normal.contact_radius);
       // kn = 2 E* a of the law's contact radius: the same bits as 2 E* select(a).
       normal.normal_stiffness =

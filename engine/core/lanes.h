@@ -36,6 +36,27 @@ inline LaneReal rounded_product(const LaneReal& a, const LaneReal& b) {
 #endif
   return a * b;
 }
+/// a·b + c, rounded once where the target has FMA (twice where it has none), on one contact and on
+/// lanes alike: where a kernel's scalar and lane forms must round the same, since the compiler's
+/// own contraction of a plain a·b + c may differ between the two.
+inline double multiply_add(double a, double b, double c) {
+#if defined(__FMA__)
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
+inline LaneReal multiply_add(const LaneReal& a, const LaneReal& b, const LaneReal& c) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8)
+    return LaneReal(_mm512_fmadd_pd(static_cast<__m512d>(a), static_cast<__m512d>(b), static_cast<__m512d>(c)));
+#endif
+#if defined(__FMA__)
+  return stdx::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
 /// True when the condition holds in at least one lane.
 inline bool any_lane(bool mask) { return mask; }
 inline bool any_lane(const LaneMask& mask) { return stdx::any_of(mask); }

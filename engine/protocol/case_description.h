@@ -126,6 +126,6 @@ std::string case_key(const CaseDescription& description);
 inline constexpr double kSkinPerMinDiameter = 0.05;
 
 /// The version of the model: part of every cache key; bump when results would change.
-inline constexpr const char* kModelVersion = "triax-model-4";
+inline constexpr const char* kModelVersion = "triax-model-5";
 
 }  // namespace triax

@@ -144,6 +144,60 @@ TEST(JkrBond, AccurateFiniteMonotoneAndContinuousAtTheExtremes) {
   }
 }
 
+/// a ≥ a_c with α(a) = `alpha` (eq. jkr-overlap), by bisection in long double (64-bit significand), and Fn(a) (eq.
+/// jkr-force) there: a reference ~2000× finer than a double, independent of the force loop's form in sqrt(a).
+struct LongDoubleRoot {
+  long double contact_radius, normal_force;
+};
+LongDoubleRoot long_double_root(const test::JkrReference& ref, double alpha) {
+  const long double pi_l = 3.141592653589793238462643383279502884L;
+  const long double e = ref.E(), r = ref.R(), g = ref.gamma();
+  auto overlap = [&](long double a) { return a * a / r - std::sqrt(2.0L * pi_l * g * a / e); };
+  const long double critical = std::cbrt(3.0L * r * (1.5L * pi_l * g * r) / (4.0L * e));
+  long double lo = critical, hi = 2.0L * critical + 2.0L * std::sqrt(r * std::abs(static_cast<long double>(alpha)));
+  while (overlap(hi) < alpha) hi *= 2.0L;
+  for (int k = 0; k < 20000; ++k) {
+    const long double mid = 0.5L * (lo + hi);
+    if (mid <= lo || mid >= hi) break;
+    (overlap(mid) < alpha ? lo : hi) = mid;
+  }
+  const long double a = 0.5L * (lo + hi);
+  return {a, 4.0L * e * a * a * a / (3.0L * r) - std::sqrt(8.0L * pi_l * g * e * a * a * a)};
+}
+
+// The force loop's root (jkr_stable_root through JkrNormal, as a bond stores α_break) to rounding over the whole
+// stable branch: from the break point to 10% of the radius, for Γ over nine decades and radii over four.
+TEST(JkrNormal, RootToRoundingOverTheWholeStableBranch) {
+  double worst_radius = 0.0, worst_force = 0.0;
+  for (double gamma : {1e-6, 1e-3, 1.0, 20.0, 1e3}) {
+    for (double radius : {7.5e-7, 7.5e-5, 1.775e-4, 1.775e-2}) {
+      const Reference ref = Reference::of(radius, 0.75 * radius, gamma);
+      const double break_overlap = ref.law().jkr(ref.R()).break_overlap();  // as bond() stores it
+      const JkrNormal slot(ref.E(), ref.gamma());
+      std::vector<double> overlaps;
+      for (int k = 0; k <= 400; ++k) overlaps.push_back(break_overlap * (1.0 - std::pow(k / 400.0, 2.0)));
+      for (double overlap = 1e-16; overlap < 0.1 * radius; overlap *= 1.1) overlaps.push_back(overlap);
+      for (double overlap : overlaps) {
+        const JkrNormal::Contact<double> state = slot.at<double>(overlap, ref.R(), break_overlap);
+        const LongDoubleRoot reference = long_double_root(ref, overlap);
+        const std::string where = ::testing::PrintToString(std::vector<double>{gamma, radius, overlap});
+        const double radius_error =
+            static_cast<double>(std::abs(state.contact_radius - reference.contact_radius) / reference.contact_radius);
+        const double force_error = static_cast<double>(
+            std::abs(state.normal_force - reference.normal_force) /
+            std::max(std::abs(reference.normal_force), static_cast<long double>(ref.critical_force())));
+        EXPECT_LT(radius_error, 1e-15) << where;
+        EXPECT_LT(force_error, 2e-15) << where;
+        EXPECT_EQ(state.critical_force, ref.critical_force()) << where;
+        worst_radius = std::max(worst_radius, radius_error);
+        worst_force = std::max(worst_force, force_error);
+      }
+    }
+  }
+  RecordProperty("worst_relative_error_contact_radius", ::testing::PrintToString(worst_radius));
+  RecordProperty("worst_relative_error_normal_force", ::testing::PrintToString(worst_force));
+}
+
 TEST(BondedHertzMindlin, BreaksJustBeyondTheMaximumTensionNeverBefore) {
   const Reference& ref = reference_pair;
   const BondedHertzMindlin law = ref.law();
