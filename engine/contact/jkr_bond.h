@@ -34,7 +34,7 @@ namespace triax {
 template <class Real>
 inline Real jkr_stable_root(const Real& overlap_radius, const Real& adhesion, const Real& break_overlap_radius) {
   // Every product feeds a sum through multiply_add (or none): one contact and a lane round alike.
-  Real b = square_root(square_root(multiply_add(Real(-4.0), break_overlap_radius, overlap_radius)));
+  Real b = approximate_fourth_root(multiply_add(Real(-4.0), break_overlap_radius, overlap_radius));
   for (int step = 0; step < 2; ++step) {
     const Real b2 = b * b;
     const Real f = multiply_add(b2, b2, -multiply_add(adhesion, b, overlap_radius));

@@ -57,6 +57,25 @@ inline LaneReal multiply_add(const LaneReal& a, const LaneReal& b, const LaneRea
   return a * b + c;
 #endif
 }
+/// An approximation of x^(1/4) (x ≥ 0; 0 at 0) to ~1e-4 relative, for the start of an iteration
+/// that converges from there: two 14-bit reciprocal square roots where the target has AVX-512 (a
+/// few cycles; the instruction's result is specified to the bit, the same on one contact and on
+/// lanes), else two square roots.
+inline double approximate_fourth_root(double x) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    const __m128d inverse_root = _mm_rsqrt14_sd(_mm_setzero_pd(), _mm_set_sd(x));
+    return _mm_cvtsd_f64(_mm_rsqrt14_sd(_mm_setzero_pd(), inverse_root));
+  }
+#endif
+  return std::sqrt(std::sqrt(x));
+}
+inline LaneReal approximate_fourth_root(const LaneReal& x) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) return LaneReal(_mm512_rsqrt14_pd(_mm512_rsqrt14_pd(static_cast<__m512d>(x))));
+#endif
+  return stdx::sqrt(stdx::sqrt(x));
+}
 /// True when the condition holds in at least one lane.
 inline bool any_lane(bool mask) { return mask; }
 inline bool any_lane(const LaneMask& mask) { return stdx::any_of(mask); }
