@@ -24,8 +24,9 @@ namespace triax {
 /// in t = b/b_c: no division by α_c, and a = b² without a square root). `overlap_radius` R* α and
 /// `break_overlap_radius` R* α_break (m², < 0 for a bond; the branch end, b = b_c) must satisfy
 /// R* α ≥ R* α_break (the caller clamps). f is convex and increasing on b ≥ b_c. From the lower
-/// bound b0 = (R* α − 4 R* α_break)^(1/4) (t0 = (α/α_c + 4/3)^(1/4)), two Householder steps of
-/// order 3 (convergence of order four, one division each):
+/// bound b0 = (R* α − 4 R* α_break)^(1/4) (t0 = (α/α_c + 4/3)^(1/4); approximate_fourth_root),
+/// two Householder steps of order 3 (convergence of order four; one division each, the first
+/// by approximate_reciprocal):
 ///     b ← b − f (2f'² − f f″) / (2f'³ − 2 f f' f″ + f² f‴/3)
 /// Worst relative error in b over the whole branch after 1, 2 steps: 3.5e-6, 2.8e-22 (60-digit
 /// arithmetic), so two steps reach rounding; a fixed count keeps the force loop free of
@@ -44,7 +45,8 @@ inline Real jkr_stable_root(const Real& overlap_radius, const Real& adhesion, co
     const Real numerator = f * multiply_add(-f, curvature, twice_slope2);
     const Real denominator =
         multiply_add(slope, multiply_add(Real(-2.0) * f, curvature, twice_slope2), Real(8.0) * f * f * b);
-    b = b - numerator / denominator;
+    // The first step's result is good to 3.5e-6 only: a reciprocal to 1e-8 changes it by < 1e-9 of that.
+    b = b - (step == 0 ? numerator * approximate_reciprocal(denominator) : numerator / denominator);
   }
   return b;
 }

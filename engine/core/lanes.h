@@ -76,6 +76,27 @@ inline LaneReal approximate_fourth_root(const LaneReal& x) {
 #endif
   return stdx::sqrt(stdx::sqrt(x));
 }
+/// An approximation of 1/x to ~1e-8 relative (x finite, non-zero), for a step whose own error is
+/// far larger: a 14-bit reciprocal refined by one Newton step where the target has AVX-512 (it
+/// keeps the divider free), else the division.
+inline double approximate_reciprocal(double x) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    const double estimate = _mm_cvtsd_f64(_mm_rcp14_sd(_mm_setzero_pd(), _mm_set_sd(x)));
+    return multiply_add(estimate, multiply_add(-x, estimate, 1.0), estimate);
+  }
+#endif
+  return 1.0 / x;
+}
+inline LaneReal approximate_reciprocal(const LaneReal& x) {
+#if defined(__AVX512F__)
+  if constexpr (kLanes == 8) {
+    const LaneReal estimate(_mm512_rcp14_pd(static_cast<__m512d>(x)));
+    return multiply_add(estimate, multiply_add(-x, estimate, LaneReal(1.0)), estimate);
+  }
+#endif
+  return LaneReal(1.0) / x;
+}
 /// True when the condition holds in at least one lane.
 inline bool any_lane(bool mask) { return mask; }
 inline bool any_lane(const LaneMask& mask) { return stdx::any_of(mask); }
