@@ -40,7 +40,7 @@ inline Real jkr_stable_root(const Real& overlap_radius, const Real& adhesion, co
     const Real b2 = b * b;
     const Real f = multiply_add(b2, b2, -multiply_add(adhesion, b, overlap_radius));
     const Real slope = multiply_add(Real(4.0) * b2, b, -adhesion);  // f'
-    const Real curvature = Real(12.0) * b2;                          // f″ (f‴/3 = 8 b)
+    const Real curvature = Real(12.0) * b2;                         // f″ (f‴/3 = 8 b)
     const Real twice_slope2 = Real(2.0) * slope * slope;
     const Real numerator = f * multiply_add(-f, curvature, twice_slope2);
     const Real denominator =
