@@ -104,6 +104,7 @@ class Simulation {
     position_.resize(n);
     velocity_.resize(n);
     force_.assign(n, Vec3{});
+    image_.assign(n, {0, 0, 0});
     inverse_mass_.resize(n);
     original_index_ = order;
     for (std::size_t k = 0; k < n; ++k) {
@@ -154,6 +155,7 @@ class Simulation {
     state.rebuild_count = old.rebuild_count;
     state.list_range = old.list_range;
     state.scaled_position = old.scaled_position;
+    state.image = old.image;
     state.radius = old.radius;
     state.mass = old.mass;
     state.velocity = old.velocity;
@@ -193,6 +195,7 @@ class Simulation {
     s.radius.resize(n);
     s.mass.resize(n);
     s.velocity.resize(n);
+    s.image = image_;
     for (std::size_t i = 0; i < n; ++i) {
       s.scaled_position[i] = {position_[i].x, position_[i].y, position_[i].z};
       s.radius[i] = position_[i].radius;
@@ -251,6 +254,14 @@ class Simulation {
   [[nodiscard]] std::int64_t candidate_build_count() const { return upkeep_.candidate_build_count(); }
   /// Real position in [0, L), m
   [[nodiscard]] Vec3 position(std::size_t i) const { return hadamard(wrap(scaled(i)), cell_.edges()); }
+  /// The cell edges particle i has crossed since the scene began, per axis (H5MD image): its
+  /// unwrapped position is position(i) + image(i) · edges.
+  [[nodiscard]] std::array<std::int32_t, 3> image(std::size_t i) const {
+    std::array<std::int32_t, 3> out = image_[i];
+    const Vec3 s = scaled(i);
+    for (int k = 0; k < 3; ++k) out[k] += image_offset(s[k]);
+    return out;
+  }
   [[nodiscard]] Vec3 scaled(std::size_t i) const { return {position_[i].x, position_[i].y, position_[i].z}; }
   [[nodiscard]] double radius(std::size_t i) const { return position_[i].radius; }
   /// Fluctuating velocity (affine field removed) at the last half step, m/s
@@ -314,11 +325,13 @@ class Simulation {
     out.positions.resize(n);
     out.radii.resize(n);
     out.velocities.resize(n);
+    out.images.resize(n);
     for (std::size_t k = 0; k < n; ++k) {
       const std::uint32_t i = original_index_[k];
       out.positions[i] = position(k);
       out.radii[i] = radius(k);
       out.velocities[i] = velocity(k);
+      out.images[i] = image(k);
     }
     return out;
   }
@@ -340,6 +353,9 @@ class Simulation {
     last_deformation_rate_ = s.last_deformation_rate;
     step_count_ = s.step_count;
     broken_bonds_ = s.broken_bonds;
+    if (!s.image.empty() && s.image.size() != n)
+      throw std::invalid_argument("simulation state: images differ from the particles in count");
+    image_ = s.image.empty() ? std::vector<std::array<std::int32_t, 3>>(n, {0, 0, 0}) : s.image;
     position_.resize(n);
     velocity_.resize(n);
     inverse_mass_.resize(n);
@@ -394,6 +410,12 @@ class Simulation {
       if (s[k] >= 1.0) s[k] = 0.0;
     }
     return s;
+  }
+  /// The edges wrap() moves a scaled coordinate across: floor(s), one more where s − floor(s)
+  /// rounds to 1 and wrap() sets it to 0.
+  static std::int32_t image_offset(double s) {
+    const double whole = std::floor(s);
+    return static_cast<std::int32_t>(whole) + (s - whole >= 1.0 ? 1 : 0);
   }
 
   void advance_one_step() {
@@ -616,7 +638,9 @@ class Simulation {
     radii.resize(n);
     for_ranges(n, [&](std::size_t begin, std::size_t end) {
       for (std::size_t i = begin; i < end; ++i) {
-        const Vec3 s = wrap({position_[i].x, position_[i].y, position_[i].z});
+        const Vec3 unwrapped{position_[i].x, position_[i].y, position_[i].z};
+        for (int k = 0; k < 3; ++k) image_[i][k] += image_offset(unwrapped[k]);
+        const Vec3 s = wrap(unwrapped);
         position_[i].x = s.x;
         position_[i].y = s.y;
         position_[i].z = s.z;
@@ -837,6 +861,7 @@ class Simulation {
   std::vector<SpinInertia> spin_;  ///< Rotation::free only (empty otherwise)
   // cold particle state
   std::vector<std::uint32_t> original_index_;
+  std::vector<std::array<std::int32_t, 3>> image_;  ///< edges crossed up to the last rebuild (image())
 
   // pairs
   NeighbourUpkeep upkeep_;  ///< the list, its reference and its rebuilds

@@ -2,6 +2,7 @@
 // What configures a scene and what a scene is: SimulationConfig (time step, skins, threads) and
 // SimulationState, everything needed to continue with identical bits (saved in checkpoints, and
 // the bridge between laws at the bonding event).
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -38,9 +39,12 @@ struct SimulationState {
   std::int64_t broken_bonds = 0;
   double list_range = 0.0;            ///< 2 R_max + bond reach of the last rebuild, m
   std::vector<Vec3> scaled_position;  ///< cell units (not wrapped since the last rebuild)
-  std::vector<double> radius;         ///< m
-  std::vector<double> mass;           ///< kg
-  std::vector<Vec3> velocity;         ///< fluctuating, m/s
+  /// Cell edges each particle has crossed since the scene began (H5MD image, at the last rebuild):
+  /// its unwrapped position is (scaled_position + image) · edges. Empty: none crossed.
+  std::vector<std::array<std::int32_t, 3>> image;
+  std::vector<double> radius;  ///< m
+  std::vector<double> mass;    ///< kg
+  std::vector<Vec3> velocity;  ///< fluctuating, m/s
   /// ω, rad/s, of a scene whose rotations are free; empty for one whose rotations are locked.
   std::vector<Vec3> angular_velocity;
   std::vector<Vec3> force;  ///< net force of the last step, N

@@ -139,7 +139,7 @@ struct PairTable {
 
 struct SnapshotState {
   hsize_t particles = 0;  // 0 until the first snapshot creates the datasets
-  Handle step, time, position, velocity, radius, id, edges;
+  Handle step, time, position, velocity, radius, id, image, edges;
   PairTable bonds, contacts;
   std::vector<std::int64_t> steps;
   std::vector<double> times;
@@ -330,6 +330,9 @@ struct CaseFile {
     s.velocity = hdf5::open_dataset(ctx, particles_all.get(), "velocity/value");
     s.radius = hdf5::open_dataset(ctx, particles_all.get(), "radius/value");
     s.id = hdf5::open_dataset(ctx, particles_all.get(), "id/value");
+    if (!hdf5::link_exists(ctx, particles_all.get(), "image"))
+      ctx.fail("its snapshots have no /particles/all/image (a file of an older triax): it cannot be continued");
+    s.image = hdf5::open_dataset(ctx, particles_all.get(), "image/value");
     s.edges = hdf5::open_dataset(ctx, box.get(), "edges/value");
     const auto shape = hdf5::dimensions(ctx, s.position.get());
     if (shape.size() != 3 || shape[1] == 0 || shape[2] != 3)
@@ -487,6 +490,9 @@ struct CaseFile {
     s.velocity = element(particles_all.get(), "velocity", H5T_IEEE_F64LE, vectors, "m s-1");
     s.radius = element(particles_all.get(), "radius", H5T_IEEE_F64LE, scalars, "m");
     s.id = element(particles_all.get(), "id", H5T_STD_I64LE, scalars, "");
+    // H5MD image: the cell edges each particle crossed since the scene began (unwrapped
+    // position = position + image · edges).
+    s.image = element(particles_all.get(), "image", H5T_STD_I32LE, vectors, "");
     s.edges = element(box.get(), "edges", H5T_IEEE_F64LE, edges, "m");
     // H5MD connectivity (proposal 103): pairs of particle indices, sampled with the positions.
     Handle connectivity = hdf5::create_group(ctx, file.get(), "connectivity");
@@ -546,9 +552,11 @@ struct CaseFile {
 
   void append_snapshot(std::int64_t step, double time, std::span<const Vec3> positions,
                        std::span<const Vec3> velocities, std::span<const double> radii, const Vec3& box_edges,
-                       const ContactNetwork* network) {
+                       const ContactNetwork* network, std::span<const std::array<std::int32_t, 3>> images) {
     SnapshotState& s = snapshots;
     const std::size_t n = radii.size();
+    if (!images.empty() && images.size() != n)
+      ctx.fail(fmt::format("snapshot at step {}: {} images for {} particles", step, images.size(), n));
     if (n == 0) ctx.fail(fmt::format("snapshot at step {} has no particles", step));
     if (network) {
       if (network->normal_forces.size() != network->contacts.size() ||
@@ -586,6 +594,10 @@ struct CaseFile {
     std::vector<std::int64_t> ids(n);
     for (std::size_t i = 0; i < n; ++i) ids[i] = static_cast<std::int64_t>(i);
     hdf5::append_rows(ctx, s.id.get(), H5T_NATIVE_INT64, ids.data(), 1);
+    std::vector<std::int32_t> crossed(3 * n, 0);
+    for (std::size_t i = 0; i < images.size(); ++i)
+      for (int k = 0; k < 3; ++k) crossed[3 * i + k] = images[i][k];
+    hdf5::append_rows(ctx, s.image.get(), H5T_NATIVE_INT32, crossed.data(), 1);
     const std::array<double, 3> edges{box_edges.x, box_edges.y, box_edges.z};
     hdf5::append_rows(ctx, s.edges.get(), H5T_NATIVE_DOUBLE, edges.data(), 1);
     if (network) {
@@ -662,7 +674,7 @@ struct CaseFile {
     if (s.particles != 0) {
       std::int64_t last_snapshot_step = no_step;
       const hsize_t rows = rows_through(ctx, s.step.get(), last_kept, last_snapshot_step);
-      for (const Handle* dataset : {&s.step, &s.time, &s.position, &s.velocity, &s.radius, &s.id, &s.edges})
+      for (const Handle* dataset : {&s.step, &s.time, &s.position, &s.velocity, &s.radius, &s.id, &s.image, &s.edges})
         hdf5::resize_rows(ctx, dataset->get(), rows);
       for (PairTable* table : {&s.bonds, &s.contacts}) {
         for (hid_t dataset : table->datasets()) hdf5::resize_rows(ctx, dataset, rows);
@@ -933,15 +945,16 @@ TimeSeries& CaseOutput::series() { return file().series; }
 
 void CaseOutput::append_snapshot(std::int64_t step, double time, std::span<const Vec3> positions,
                                  std::span<const Vec3> velocities, std::span<const double> radii, const Vec3& box_edges,
-                                 const ContactNetwork* network) {
+                                 const ContactNetwork* network, std::span<const std::array<std::int32_t, 3>> images) {
   detail::CaseFile& f = file();
   hdf5::Lock lock;
-  f.append_snapshot(step, time, positions, velocities, radii, box_edges, network);
+  f.append_snapshot(step, time, positions, velocities, radii, box_edges, network, images);
 }
 
 void CaseOutput::append_snapshot(std::int64_t step, double time, const Packing& packing,
                                  const ContactNetwork* network) {
-  append_snapshot(step, time, packing.positions, packing.velocities, packing.radii, packing.cell_edges, network);
+  append_snapshot(step, time, packing.positions, packing.velocities, packing.radii, packing.cell_edges, network,
+                  packing.images);
 }
 
 std::size_t CaseOutput::snapshots() const { return file().snapshots.steps.size(); }

@@ -13,6 +13,7 @@
 // rows and at flush(); every write ends with H5Fflush, so what was written survives a kill -9.
 // Thread safety: different CaseOutput objects may be used from different threads at once (every
 // HDF5 call holds hdf5::library_mutex()); one object is not to be shared between threads.
+#include <array>
 #include <concepts>
 #include <cstddef>
 #include <cstdint>
@@ -129,12 +130,14 @@ class CaseOutput {
   TimeSeries& series();
 
   /// A snapshot of every particle: positions (m) as given (wrapped into the cell), velocities (m/s;
-  /// empty = at rest), radii (m), cell edges Lx Ly Lz (m), and the bonds and contacts of that state
-  /// as /connectivity rows (none when `network` is null). The particle count is fixed by the
-  /// first snapshot. Rewrites the XDMF side file.
+  /// empty = at rest), radii (m), cell edges Lx Ly Lz (m), the bonds and contacts of that state
+  /// as /connectivity rows (none when `network` is null) and the cell edges each particle has
+  /// crossed (H5MD image; empty = none). The particle count is fixed by the first snapshot.
+  /// Rewrites the XDMF side file.
   void append_snapshot(std::int64_t step, double time, std::span<const Vec3> positions,
                        std::span<const Vec3> velocities, std::span<const double> radii, const Vec3& box_edges,
-                       const ContactNetwork* network = nullptr);
+                       const ContactNetwork* network = nullptr,
+                       std::span<const std::array<std::int32_t, 3>> images = {});
   void append_snapshot(std::int64_t step, double time, const Packing& packing, const ContactNetwork* network = nullptr);
   [[nodiscard]] std::size_t snapshots() const;
 

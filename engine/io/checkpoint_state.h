@@ -1,6 +1,7 @@
 #pragma once
 // A SimulationState in a checkpoint: one record per field, named "<prefix>/<field>", so that one
 // file can hold several states (or a state beside the stage's own records).
+#include <array>
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -26,7 +27,7 @@ inline std::string record_name(std::string_view prefix, std::string_view field) 
 template <class History>
 inline constexpr bool kStateFieldsCovered = sizeof(SimulationState<History>) ==
                                             4 * sizeof(Vec3) + 3 * sizeof(std::int64_t) + sizeof(double) +
-                                                12 * sizeof(std::vector<History>);
+                                                13 * sizeof(std::vector<History>);
 
 template <class History>
 void put_state(CheckpointWriter& writer, std::string_view prefix, const SimulationState<History>& state) {
@@ -42,6 +43,7 @@ void put_state(CheckpointWriter& writer, std::string_view prefix, const Simulati
   writer.put_value(name("broken_bonds"), state.broken_bonds);
   writer.put_value(name("list_range"), state.list_range);
   writer.put(name("scaled_position"), state.scaled_position);
+  writer.put(name("image"), state.image);
   writer.put(name("radius"), state.radius);
   writer.put(name("mass"), state.mass);
   writer.put(name("velocity"), state.velocity);
@@ -71,6 +73,8 @@ SimulationState<History> get_state(const CheckpointReader& reader, std::string_v
   state.broken_bonds = reader.get_value<std::int64_t>(name("broken_bonds"));
   state.list_range = reader.get_value<double>(name("list_range"));
   state.scaled_position = reader.get<Vec3>(name("scaled_position"));
+  // Checkpoints written before the images were counted have none: counted from there on.
+  if (reader.has(name("image"))) state.image = reader.get<std::array<std::int32_t, 3>>(name("image"));
   state.radius = reader.get<double>(name("radius"));
   state.mass = reader.get<double>(name("mass"));
   state.velocity = reader.get<Vec3>(name("velocity"));

@@ -1,6 +1,8 @@
 #pragma once
 // A packing as files hold it: the cell and the spheres, in real coordinates.
+#include <array>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "engine/core/vec3.h"
@@ -12,6 +14,9 @@ struct Packing {
   std::vector<Vec3> positions;   ///< sphere centres, m (any image; wrapped on use)
   std::vector<double> radii;     ///< sphere radii, m
   std::vector<Vec3> velocities;  ///< optional, m/s (empty = at rest)
+  /// Optional: the cell edges each sphere has crossed since its scene began, per axis (H5MD
+  /// image; a scene's packing() fills it, files read leave it empty).
+  std::vector<std::array<std::int32_t, 3>> images;
 
   [[nodiscard]] std::size_t size() const { return radii.size(); }
 };

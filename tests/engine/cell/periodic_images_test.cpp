@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include "engine/contact/hertz_mindlin.h"
 #include "engine/dynamics/simulation.h"
@@ -93,6 +94,45 @@ TEST(PeriodicImages, PairAcrossEveryFaceEdgeAndCornerActsAsInInterior) {
         ++cases;
       }
   EXPECT_EQ(cases, 26);
+}
+
+// Image flags (H5MD image): two spheres in free flight, far apart and moving together (no contact,
+// no force), cross the cell's faces several times; the unwrapped position position + image · L is
+// the straight line x0 + v t, and the image is the number of edges crossed, floor((x0 + v t) / L),
+// through a checkpoint-like copy of the state too.
+TEST(PeriodicImages, ImageFlagsCountTheEdgesEachSphereCrosses) {
+  const Material material;
+  Packing packing;
+  packing.cell_edges = kEdges;
+  packing.radii = {kRadius1, kRadius2};
+  const std::vector<Vec3> start{{0.9e-3, 0.05e-3, 0.6e-3}, {0.4e-3, 0.6e-3, 0.1e-3}};  // m
+  packing.positions = start;
+  const Vec3 velocity{2.31, -1.7, 3.1};  // m/s: a few edges in 2000 steps of 1e-6 s (never on a face at a check)
+  packing.velocities = {velocity, velocity};
+  const double dt = 1e-6;  // s
+  const SimulationConfig config{dt, 0.05 * kRadius2, 1, false};
+  const HertzMindlin law{HertzMindlin::Params::from(material, 0.3, 0.0)};
+  Simulation<HertzMindlin> sim(packing, material, law, config);
+  const auto check = [&](const Simulation<HertzMindlin>& scene, int steps) {
+    const double t = steps * dt;
+    for (std::size_t i = 0; i < 2; ++i) {
+      const Packing now = scene.packing();
+      ASSERT_EQ(now.images.size(), 2u);
+      for (int k = 0; k < 3; ++k) {
+        const double straight = start[i][k] + velocity[k] * t;
+        EXPECT_NEAR(now.positions[i][k] + now.images[i][k] * kEdges[k], straight, 1e-12) << i << " " << k;
+        EXPECT_EQ(now.images[i][k], static_cast<int>(std::floor(straight / kEdges[k]))) << i << " " << k;
+      }
+    }
+  };
+  for (int step = 1; step <= 1000; ++step) sim.step();
+  check(sim, 1000);
+  Simulation<HertzMindlin> continued(sim.state(), law, config);
+  for (int step = 1001; step <= 2000; ++step) continued.step();
+  check(continued, 2000);
+  EXPECT_GT(continued.rebuild_count(), 10);
+  const Packing end = continued.packing();
+  EXPECT_NE(end.images[0][2], 0);  // it crossed the upper z face at least once
 }
 
 }  // namespace

@@ -197,6 +197,36 @@ std::size_t occurrences(const std::string& text, const std::string& needle) {
   return count;
 }
 
+// The image flags as the file holds them: counted since the gas, so spheres that crossed faces
+// while the sample formed carry non-zero images, and the unwrapped positions position + image ·
+// edges move by a small part of the cell between consecutive snapshots of the shear (a wrapped
+// one would jump by L where a sphere crossed a face; the crossings themselves are tested on the
+// engine, tests/engine/cell/periodic_images_test.cpp).
+TEST_F(CaseFileContents, ImageFlagsMakeTheTrajectoriesBetweenSnapshotsContinuous) {
+  std::vector<hsize_t> shape;
+  const auto positions = read_all<double>(file_, "/particles/all/position/value", H5T_NATIVE_DOUBLE, &shape);
+  std::vector<hsize_t> image_shape;
+  const auto images = read_all<std::int32_t>(file_, "/particles/all/image/value", H5T_NATIVE_INT32, &image_shape);
+  const auto edges = read_all<double>(file_, "/particles/all/box/edges/value", H5T_NATIVE_DOUBLE);
+  ASSERT_EQ(image_shape, shape);
+  ASSERT_GE(shape[0], 2u);
+  const std::size_t n = shape[1];
+  int crossed = 0;
+  for (const std::int32_t image : images) crossed += image != 0 ? 1 : 0;
+  double largest_move = 0.0;  // in units of the cell's smallest edge
+  for (std::size_t k = 1; k < shape[0]; ++k)
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t a = 0; a < 3; ++a) {
+        const std::size_t now = (k * n + i) * 3 + a, before = ((k - 1) * n + i) * 3 + a;
+        const double unwrapped_now = positions[now] + images[now] * edges[3 * k + a];
+        const double unwrapped_before = positions[before] + images[before] * edges[3 * (k - 1) + a];
+        const double smallest = std::min({edges[3 * k], edges[3 * k + 1], edges[3 * k + 2]});
+        largest_move = std::max(largest_move, std::abs(unwrapped_now - unwrapped_before) / smallest);
+      }
+  EXPECT_LT(largest_move, 0.3);
+  EXPECT_GT(crossed, 0) << "no sphere crossed a face since the gas: the images show nothing";
+}
+
 TEST_F(CaseFileContents, TheXdmfDrawsTheBondsAndContactsAsPolylinesOfEachSnapshot) {
   const fs::path folder = case_file_.parent_path();
   const std::string stem = case_file_.stem().string();
