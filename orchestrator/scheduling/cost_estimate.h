@@ -15,8 +15,8 @@ namespace triax {
 /// The engine's cost of one particle-step on one core, s, for the law a stage runs (measured with
 /// `triax bench` on the development machine; docs/performance.md).
 struct EngineCost {
-  double hertz_seconds = 35e-9;     ///< Hertz–Mindlin scene, ~5000 spheres
-  double bonded_seconds = 59e-9;    ///< bonded (JKR) scene, ~5000 spheres
+  double hertz_seconds = 25e-9;     ///< Hertz–Mindlin scene, ~5000 spheres
+  double bonded_seconds = 34e-9;    ///< bonded (JKR) scene, ~5000 spheres
   double large_scene_factor = 1.6;  ///< × beyond ~20 000 spheres (caches), measured on a 41 648-sphere tiling
 };
 
