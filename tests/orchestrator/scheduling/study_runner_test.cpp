@@ -77,7 +77,12 @@ std::map<std::string, std::string> summaries(const fs::path& db) {
 TEST(StudyRunner, KilledAtRandomMomentsAndResumedEqualsTheUninterruptedRun) {
   const fs::path reference_dir = scratch("reference");
   const fs::path study = write_study(reference_dir, kStudy);
+  const auto started = std::chrono::steady_clock::now();
   ASSERT_EQ(wait_exit(start_runner(study, reference_dir)), 0);
+  // The kills fall inside the run's own duration on this machine (a fixed delay can come after
+  // the end on a fast one).
+  const auto reference_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - started).count();
   const auto expected = summaries(reference_dir / "tiny.sqlite");
   ASSERT_EQ(expected.size(), 4u);
 
@@ -88,7 +93,8 @@ TEST(StudyRunner, KilledAtRandomMomentsAndResumedEqualsTheUninterruptedRun) {
   for (int attempt = 0; attempt < 12; ++attempt) {
     const pid_t pid = start_runner(killed_study, killed_dir);
     if (kills < 4) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(150 + rng() % 700));
+      // Between 10% and 80% of an uninterrupted run's time after the start.
+      std::this_thread::sleep_for(std::chrono::milliseconds(reference_ms / 10 + rng() % (7 * reference_ms / 10 + 1)));
       if (kill(pid, SIGKILL) == 0) ++kills;
       const int code = wait_exit(pid);
       if (code == 0) {
