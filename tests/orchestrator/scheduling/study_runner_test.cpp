@@ -74,12 +74,22 @@ std::map<std::string, std::string> summaries(const fs::path& db) {
   return out;
 }
 
+/// Whether the study's database shows a node running (false while it does not exist yet).
+bool node_running(const fs::path& db) {
+  try {
+    const ResultsStore store = ResultsStore::open_read_only(db);
+    return store.query("SELECT count(*) FROM nodes WHERE status = 'running'").rows.at(0).at(0) != "0";
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 TEST(StudyRunner, KilledAtRandomMomentsAndResumedEqualsTheUninterruptedRun) {
   const fs::path reference_dir = scratch("reference");
   const fs::path study = write_study(reference_dir, kStudy);
   const auto started = std::chrono::steady_clock::now();
   ASSERT_EQ(wait_exit(start_runner(study, reference_dir)), 0);
-  // The kills fall inside the run's own duration on this machine (a fixed delay can come after
+  // The kills fall inside a run's own duration on this machine (a fixed delay can come after
   // the end on a fast one).
   const auto reference_ms =
       std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - started).count();
@@ -93,8 +103,12 @@ TEST(StudyRunner, KilledAtRandomMomentsAndResumedEqualsTheUninterruptedRun) {
   for (int attempt = 0; attempt < 12; ++attempt) {
     const pid_t pid = start_runner(killed_study, killed_dir);
     if (kills < 4) {
-      // Between 10% and 80% of an uninterrupted run's time after the start.
-      std::this_thread::sleep_for(std::chrono::milliseconds(reference_ms / 10 + rng() % (7 * reference_ms / 10 + 1)));
+      // Once a node runs (past the runner's start-up), then up to a quarter of an uninterrupted
+      // run's time later, so that the kill interrupts real work.
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(2 * reference_ms);
+      while (std::chrono::steady_clock::now() < deadline && !node_running(killed_dir / "tiny.sqlite"))
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      std::this_thread::sleep_for(std::chrono::milliseconds(rng() % (reference_ms / 4 + 1)));
       if (kill(pid, SIGKILL) == 0) ++kills;
       const int code = wait_exit(pid);
       if (code == 0) {
