@@ -333,13 +333,18 @@ std::vector<std::string> attribute_names(const Context& ctx, hid_t object) {
   return names;
 }
 
-Handle create_rows_dataset(const Context& ctx, hid_t parent, const std::string& name, hid_t file_type,
-                           std::span<const hsize_t> item_dims) {
-  std::vector<hsize_t> dims{0}, max_dims{H5S_UNLIMITED}, chunk{0};
+namespace {
+
+/// A chunked dataset of `leading` unlimited dimensions (starting empty) followed by `item_dims`,
+/// of about 64 KiB a chunk along the last unlimited dimension (at most `max_chunk_items` items),
+/// one along the others; filled with `fill` (of `fill_type`) when given.
+Handle create_extensible_dataset(const Context& ctx, hid_t parent, const std::string& name, hid_t file_type,
+                                 std::size_t leading, std::span<const hsize_t> item_dims, hsize_t max_chunk_items,
+                                 hid_t fill_type = -1, const void* fill = nullptr) {
+  std::vector<hsize_t> dims(leading, 0), max_dims(leading, H5S_UNLIMITED), chunk(leading, 1);
   const hsize_t item_elements = std::accumulate(item_dims.begin(), item_dims.end(), hsize_t{1}, std::multiplies<>());
-  const hsize_t row_bytes = std::max<hsize_t>(1, item_elements * H5Tget_size(file_type));
-  // About 64 KiB a chunk: one snapshot row of a few thousand particles, thousands of scalar rows.
-  chunk[0] = std::clamp<hsize_t>((hsize_t{64} << 10) / row_bytes, 1, 4096);
+  const hsize_t item_bytes = std::max<hsize_t>(1, item_elements * H5Tget_size(file_type));
+  chunk.back() = std::clamp<hsize_t>((hsize_t{64} << 10) / item_bytes, 1, max_chunk_items);
   for (hsize_t d : item_dims) {
     dims.push_back(d);
     max_dims.push_back(d);
@@ -348,27 +353,22 @@ Handle create_rows_dataset(const Context& ctx, hid_t parent, const std::string& 
   Handle space = simple_space(ctx, dims, max_dims);
   Handle properties = ctx.check(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot create dataset properties");
   ctx.check(H5Pset_chunk(properties.get(), static_cast<int>(chunk.size()), chunk.data()), "cannot set the chunk shape");
+  if (fill != nullptr) ctx.check(H5Pset_fill_value(properties.get(), fill_type, fill), "cannot set the fill value");
   return ctx.check(H5Dcreate2(parent, name.c_str(), file_type, space.get(), H5P_DEFAULT, properties.get(), H5P_DEFAULT),
                    H5Dclose, fmt::format("cannot create dataset '{}'", name));
 }
 
+}  // namespace
+
+Handle create_rows_dataset(const Context& ctx, hid_t parent, const std::string& name, hid_t file_type,
+                           std::span<const hsize_t> item_dims) {
+  // About 64 KiB a chunk: one snapshot row of a few thousand particles, thousands of scalar rows.
+  return create_extensible_dataset(ctx, parent, name, file_type, 1, item_dims, 4096);
+}
+
 Handle create_ragged_rows_dataset(const Context& ctx, hid_t parent, const std::string& name, hid_t file_type,
                                   std::span<const hsize_t> item_dims, hid_t fill_type, const void* fill) {
-  std::vector<hsize_t> dims{0, 0}, max_dims{H5S_UNLIMITED, H5S_UNLIMITED}, chunk{1, 0};
-  const hsize_t item_elements = std::accumulate(item_dims.begin(), item_dims.end(), hsize_t{1}, std::multiplies<>());
-  const hsize_t item_bytes = std::max<hsize_t>(1, item_elements * H5Tget_size(file_type));
-  chunk[1] = std::clamp<hsize_t>((hsize_t{64} << 10) / item_bytes, 1, 8192);  // about 64 KiB
-  for (hsize_t d : item_dims) {
-    dims.push_back(d);
-    max_dims.push_back(d);
-    chunk.push_back(std::max<hsize_t>(d, 1));
-  }
-  Handle space = simple_space(ctx, dims, max_dims);
-  Handle properties = ctx.check(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot create dataset properties");
-  ctx.check(H5Pset_chunk(properties.get(), static_cast<int>(chunk.size()), chunk.data()), "cannot set the chunk shape");
-  ctx.check(H5Pset_fill_value(properties.get(), fill_type, fill), "cannot set the fill value");
-  return ctx.check(H5Dcreate2(parent, name.c_str(), file_type, space.get(), H5P_DEFAULT, properties.get(), H5P_DEFAULT),
-                   H5Dclose, fmt::format("cannot create dataset '{}'", name));
+  return create_extensible_dataset(ctx, parent, name, file_type, 2, item_dims, 8192, fill_type, fill);
 }
 
 void append_ragged_row(const Context& ctx, hid_t dataset, hid_t memory_type, const void* data, hsize_t items) {
