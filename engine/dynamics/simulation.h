@@ -152,6 +152,9 @@ class Simulation {
     state.last_deformation_rate = old.last_deformation_rate;
     state.reference_edges = old.reference_edges;
     state.step_count = old.step_count;
+    state.time_origin = old.time_origin;
+    state.time_origin_step = old.time_origin_step;
+    state.clock_time_step = old.clock_time_step;
     state.rebuild_count = old.rebuild_count;
     state.list_range = old.list_range;
     state.scaled_position = old.scaled_position;
@@ -187,6 +190,9 @@ class Simulation {
     s.last_deformation_rate = last_deformation_rate_;
     s.reference_edges = upkeep_.reference_edges();
     s.step_count = step_count_;
+    s.time_origin = time_origin_;
+    s.time_origin_step = time_origin_step_;
+    s.clock_time_step = config_.time_step;
     s.rebuild_count = upkeep_.rebuild_count();
     s.broken_bonds = broken_bonds_;
     s.list_range = upkeep_.list_range();
@@ -222,6 +228,14 @@ class Simulation {
   void set_law(const Law& law) { law_ = law; }
   [[nodiscard]] const Law& law() const { return law_; }
   [[nodiscard]] double time_step() const { return config_.time_step; }
+  /// Δt from the next step on, s; the time so far is kept (time()).
+  void set_time_step(double time_step) {
+    if (!(time_step > 0.0)) throw std::invalid_argument("time step must be positive");
+    if (time_step == config_.time_step) return;
+    time_origin_ = time();
+    time_origin_step_ = step_count_;
+    config_.time_step = time_step;
+  }
   /// Where a step throws NumericalBlowUp (defaults: BlowUpBounds{}).
   void set_blow_up_bounds(const BlowUpBounds& bounds) { blow_up_ = bounds; }
   [[nodiscard]] const BlowUpBounds& blow_up_bounds() const { return blow_up_; }
@@ -248,7 +262,10 @@ class Simulation {
   [[nodiscard]] std::size_t size() const { return position_.size(); }
   [[nodiscard]] const PeriodicCell& cell() const { return cell_; }
   [[nodiscard]] std::int64_t step_count() const { return step_count_; }
-  [[nodiscard]] double time() const { return static_cast<double>(step_count_) * config_.time_step; }
+  /// Simulated time, s
+  [[nodiscard]] double time() const {
+    return time_origin_ + static_cast<double>(step_count_ - time_origin_step_) * config_.time_step;
+  }
   [[nodiscard]] std::int64_t rebuild_count() const { return upkeep_.rebuild_count(); }
   /// Searches of the bins for the candidate list since construction (not checkpointed).
   [[nodiscard]] std::int64_t candidate_build_count() const { return upkeep_.candidate_build_count(); }
@@ -352,6 +369,12 @@ class Simulation {
     cell_.set_true_strain_rates(s.true_strain_rates);
     last_deformation_rate_ = s.last_deformation_rate;
     step_count_ = s.step_count;
+    time_origin_ = s.time_origin;
+    time_origin_step_ = s.time_origin_step;
+    if (s.clock_time_step > 0.0 && s.clock_time_step != config_.time_step) {  // the state's time, on at this Δt
+      time_origin_ += static_cast<double>(s.step_count - s.time_origin_step) * s.clock_time_step;
+      time_origin_step_ = s.step_count;
+    }
     broken_bonds_ = s.broken_bonds;
     if (!s.image.empty() && s.image.size() != n)
       throw std::invalid_argument("simulation state: images differ from the particles in count");
@@ -884,6 +907,8 @@ class Simulation {
   std::vector<double> displacement_chunk_max_;
   Vec3 last_deformation_rate_;
   std::int64_t step_count_ = 0;
+  double time_origin_ = 0.0;           ///< s: time() at time_origin_step_
+  std::int64_t time_origin_step_ = 0;  ///< the step from which Δt has been config_.time_step
 
   // bond accounting (laws that can break)
   std::vector<BondBreak> breaks_;

@@ -35,6 +35,13 @@ struct SimulationState {
   Vec3 last_deformation_rate;  ///< D of the last step, 1/s
   Vec3 reference_edges;        ///< cell edges at the last neighbour rebuild, m
   std::int64_t step_count = 0;
+  /// The clock: the simulated time is time_origin + (step_count − time_origin_step) clock_time_step,
+  /// so that a scene whose Δt changed (the shear's own, docs/model.md#time-step) keeps its time,
+  /// and a scene continued at another Δt than the state's starts from the state's time. s, steps;
+  /// clock_time_step 0: the Δt the scene is continued at (a state saved before Δt could change).
+  double time_origin = 0.0;
+  std::int64_t time_origin_step = 0;
+  double clock_time_step = 0.0;
   std::int64_t rebuild_count = 0;
   std::int64_t broken_bonds = 0;
   double list_range = 0.0;            ///< 2 R_max + bond reach of the last rebuild, m

@@ -26,7 +26,7 @@ inline std::string record_name(std::string_view prefix, std::string_view field) 
 /// are brought up to date with it.
 template <class History>
 inline constexpr bool kStateFieldsCovered = sizeof(SimulationState<History>) ==
-                                            4 * sizeof(Vec3) + 3 * sizeof(std::int64_t) + sizeof(double) +
+                                            4 * sizeof(Vec3) + 4 * sizeof(std::int64_t) + 3 * sizeof(double) +
                                                 13 * sizeof(std::vector<History>);
 
 template <class History>
@@ -39,6 +39,9 @@ void put_state(CheckpointWriter& writer, std::string_view prefix, const Simulati
   writer.put_value(name("last_deformation_rate"), state.last_deformation_rate);
   writer.put_value(name("reference_edges"), state.reference_edges);
   writer.put_value(name("step_count"), state.step_count);
+  writer.put_value(name("time_origin"), state.time_origin);
+  writer.put_value(name("time_origin_step"), state.time_origin_step);
+  writer.put_value(name("clock_time_step"), state.clock_time_step);
   writer.put_value(name("rebuild_count"), state.rebuild_count);
   writer.put_value(name("broken_bonds"), state.broken_bonds);
   writer.put_value(name("list_range"), state.list_range);
@@ -69,6 +72,12 @@ SimulationState<History> get_state(const CheckpointReader& reader, std::string_v
   state.last_deformation_rate = reader.get_value<Vec3>(name("last_deformation_rate"));
   state.reference_edges = reader.get_value<Vec3>(name("reference_edges"));
   state.step_count = reader.get_value<std::int64_t>(name("step_count"));
+  // Checkpoints written before Δt could change within a run have no clock origin: t = step Δt.
+  if (reader.has(name("time_origin"))) {
+    state.time_origin = reader.get_value<double>(name("time_origin"));
+    state.time_origin_step = reader.get_value<std::int64_t>(name("time_origin_step"));
+    state.clock_time_step = reader.get_value<double>(name("clock_time_step"));
+  }
   state.rebuild_count = reader.get_value<std::int64_t>(name("rebuild_count"));
   state.broken_bonds = reader.get_value<std::int64_t>(name("broken_bonds"));
   state.list_range = reader.get_value<double>(name("list_range"));

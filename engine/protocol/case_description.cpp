@@ -31,8 +31,15 @@ double CaseDescription::time_step() const {
   return fidelity.time_step_factor * material.rayleigh_time(0.5 * psd.min_diameter());
 }
 
+double CaseDescription::shear_time_step() const {
+  const double factor =
+      fidelity.shear_time_step_factor > 0.0 ? fidelity.shear_time_step_factor : fidelity.time_step_factor;
+  return factor * material.rayleigh_time(0.5 * psd.min_diameter());
+}
+
 std::int64_t CaseDescription::shear_record_interval() const {
-  return std::max<std::int64_t>(1, std::llround(shear_record_strain / (fidelity.shear_strain_rate * time_step())));
+  return std::max<std::int64_t>(1,
+                                std::llround(shear_record_strain / (fidelity.shear_strain_rate * shear_time_step())));
 }
 
 double CaseDescription::neighbour_skin() const { return kSkinPerMinDiameter * psd.min_diameter(); }
@@ -58,7 +65,8 @@ std::string preparation_key_text(const CaseDescription& d) {
                                 packing_sha256] = d;
   [[maybe_unused]] const auto& [preset,  // a label: the knobs below are what the preset set
                                 particle_count, time_step_factor,
-                                shear_strain_rate,   // case_key_text
+                                shear_time_step_factor,  // case_key_text
+                                shear_strain_rate,       // case_key_text
                                 final_axial_strain,  // case_key_text
                                 preparation_inertial_number, first_compression_min_steps, first_compression_max_steps,
                                 equilibration_steps,
@@ -93,6 +101,11 @@ std::string case_key_text(const CaseDescription& d) {
   std::string text = preparation_key_text(d);
   text += fmt::format("bond_strength={:.17g}\nconfining_pressure={:.17g}\n", d.bond_strength, d.confining_pressure);
   text += fmt::format("bonded_sliding_limit={}\n", to_string(d.bonded_sliding_limit));
+  // Only a shear of its own Δt adds a line: a case sheared at the preparation's c keeps the text
+  // (and the cache key) it had before the knob existed.
+  const double shear_factor = d.fidelity.shear_time_step_factor;
+  if (shear_factor > 0.0 && shear_factor != d.fidelity.time_step_factor)
+    text += fmt::format("shear_time_step_factor={:.17g}\n", shear_factor);
   text += fmt::format("shear_strain_rate={:.17g}\nfinal_axial_strain={:.17g}\nshear_record_strain={:.17g}\n",
                       d.fidelity.shear_strain_rate, d.fidelity.final_axial_strain, d.shear_record_strain);
   // Only the early stop adds a line, with the rule's numbers: a case run to its final strain keeps

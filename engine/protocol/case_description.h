@@ -30,7 +30,10 @@ const char* to_string(ShearStop stop);
 struct Fidelity {
   std::string preset = "paper";        ///< name of the preset the knobs came from
   std::int64_t particle_count = 5206;  ///< spheres in the cell
-  double time_step_factor = 0.2;       ///< c in Δt = c · Δt_R, dimensionless
+  double time_step_factor = 0.2;       ///< c in Δt = c · Δt_R of stages 1–5, dimensionless
+  /// c of the shear (stage 6), dimensionless; 0: time_step_factor. The prepared sample and the
+  /// isotropic stages do not depend on it (docs/fidelity.md#the-time-step-factor).
+  double shear_time_step_factor = 0.0;
   double shear_strain_rate = 1e-4;     ///< axial true strain rate of the shear, 1/s
   double final_axial_strain = 0.46;    ///< true axial strain where the shear stops
   /// Preparation (stages 2–5): the servo's strain-rate cap comes from this inertial number.
@@ -98,6 +101,8 @@ struct CaseDescription {
   [[nodiscard]] double generation_cell_edge() const;
   /// Δt = c · Δt_R of the smallest sphere, s
   [[nodiscard]] double time_step() const;
+  /// Δt of the shear, s: shear_time_step_factor's (time_step_factor's when it is 0).
+  [[nodiscard]] double shear_time_step() const;
   /// Steps between rows of the shear: shear_record_strain / (ε̇ Δt), at least 1. The axial strain
   /// grows by exactly ε̇ Δt per step, so the rows fall on a grid of strain.
   [[nodiscard]] std::int64_t shear_record_interval() const;

@@ -19,6 +19,7 @@ StagePlan isotropic_stage(const CaseDescription& d, StageId stage, double pressu
   StagePlan row;
   row.stage = stage;
   row.friction = friction;
+  row.time_step = d.time_step();
   row.rotation = d.preparation_rotation;  // every stage before the shear (docs/model.md#rotation)
   row.axes = isotropic(pressure);
   row.servo = preparation_servo(d, pressure);
@@ -66,6 +67,7 @@ std::vector<StagePlan> plan_stages(const CaseDescription& d) {
   StagePlan shear;
   shear.stage = StageId::shear;
   shear.friction = d.shear_friction;
+  shear.time_step = d.shear_time_step();
   shear.rotation = false;  // the paper's shear: rotations locked
   shear.axes = {AxisControl::stress(d.confining_pressure), AxisControl::stress(d.confining_pressure),
                 AxisControl::strain_rate(d.fidelity.shear_strain_rate)};

@@ -275,6 +275,19 @@ bool rotates_at(const Run& run) {
   return false;
 }
 
+/// `config` with the Δt of the stage the run is in (or starts): a scene continued in the shear
+/// continues at the shear's Δt, which its saved clock counts in.
+SimulationConfig config_at(const Run& run, SimulationConfig config) {
+  for (const StagePlan& row : plan_stages(run.d))
+    if (static_cast<int>(row.stage) == run.progress.stage) config.time_step = row.time_step;
+  return config;
+}
+
+/// The scene at the Δt of `row` from its next step on (the shear's own, docs/model.md#time-step).
+void match_time_step(Scene& scene, const StagePlan& row) {
+  std::visit([&](auto& sim) { sim->set_time_step(row.time_step); }, scene);
+}
+
 /// The scene with the rotation policy of `row`: the same state continued by the other policy when
 /// they differ (a locked scene drops the spins; a free one starts them from rest). A resumed run
 /// builds its scene from the same state, so both take the same steps.
@@ -284,7 +297,9 @@ void match_rotation(Scene& scene, const StagePlan& row, const CaseDescription& d
         using Sim = std::remove_reference_t<decltype(*sim)>;
         if (Sim::kRotates == row.rotation) return;
         using Law = std::remove_cvref_t<decltype(sim->law())>;
-        scene = make_scene<Law>(row.rotation, sim->state(), sim->law(), scene_config(d, sim->threads()));
+        SimulationConfig config = scene_config(d, sim->threads());
+        config.time_step = sim->time_step();
+        scene = make_scene<Law>(row.rotation, sim->state(), sim->law(), config);
       },
       scene);
 }
@@ -348,11 +363,13 @@ Scene open_scene(Run& run, const SimulationConfig& config) {
     if (reader.get_value<RunProgress>("progress").bonded_scene) {
       auto state = load<BondedHertzMindlin::History>(reader, run, d.case_canonical_text(), options.checkpoint_path);
       return make_scene<BondedHertzMindlin>(
-          rotates_at(run), state, law_of(d, d.shear_friction, static_cast<const BondedHertzMindlin*>(nullptr)), config);
+          rotates_at(run), state, law_of(d, d.shear_friction, static_cast<const BondedHertzMindlin*>(nullptr)),
+          config_at(run, config));
     }
     auto state = load<HertzMindlin::History>(reader, run, d.case_canonical_text(), options.checkpoint_path);
     return make_scene<HertzMindlin>(rotates_at(run), state,
-                                    law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)), config);
+                                    law_of(d, friction_at(run), static_cast<const HertzMindlin*>(nullptr)),
+                                    config_at(run, config));
   }
   if (file_exists(options.prepared_sample_path)) {
     const CheckpointReader reader(options.prepared_sample_path);
@@ -494,6 +511,7 @@ CaseSummary run_triaxial_test(const CaseDescription& d, const RunOptions& option
       if (stop_here(prepared)) return preparation_summary(run, scene, rows_out);
       if (row.bonding_event_before) bonding_event(run, scene);
       match_rotation(scene, row, d);
+      match_time_step(scene, row);
       std::visit([&](auto& sim) { run.run_row(row, *sim); }, scene);
       if (row.ends_preparation) {
         const std::string miss = std::visit([&](const auto& sim) { return run.finish_preparation(row, *sim); }, scene);

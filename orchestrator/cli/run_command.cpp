@@ -81,10 +81,10 @@ int run_command(const Arguments& args) {
     const double rate = static_cast<double>(r.step) / std::max(elapsed, 1e-9);
     // The shear's length is known; a preparation stage ends at its steady state, at the latest at
     // its step budget: before the shear the ETA is an upper bound.
-    const double shear_steps = d.fidelity.final_axial_strain / d.fidelity.shear_strain_rate / d.time_step();
+    const double shear_steps = d.fidelity.final_axial_strain / d.fidelity.shear_strain_rate / d.shear_time_step();
     std::string eta;
     if (p.stage == StageId::shear) {
-      const double remaining = (p.final_axial_strain - p.axial_strain) / d.fidelity.shear_strain_rate / d.time_step();
+      const double remaining = (p.final_axial_strain - p.axial_strain) / d.fidelity.shear_strain_rate / d.shear_time_step();
       eta = duration_text(remaining / std::max(rate, 1e-9));
     } else {
       const double budget =

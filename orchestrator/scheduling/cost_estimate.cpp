@@ -54,7 +54,7 @@ StepRange preparation_steps(const CaseDescription& d) {
 }
 
 StepRange case_steps(const CaseDescription& d) {
-  const double shear = d.fidelity.final_axial_strain / (d.fidelity.shear_strain_rate * d.time_step());
+  const double shear = d.fidelity.final_axial_strain / (d.fidelity.shear_strain_rate * d.shear_time_step());
   // Bonding and compression to σc: 2–9 steadiness windows measured at paper fidelity.
   const double window = static_cast<double>(d.fidelity.equilibration_steps);
   return {shear + 2.0 * window, shear + 5.0 * window, shear + 12.0 * window};

@@ -433,7 +433,7 @@ bool validate_memory(const CaseDescription& description, Diagnostics& diagnostic
 void validate_shear_steps(const CaseDescription& description, Diagnostics& diagnostics, const std::string& rate_key,
                           const std::string& strain_key, const toml::source_region& where) {
   if (description.psd.classes.empty() || description.fidelity.shear_strain_rate <= 0.0) return;
-  const double time_step = description.time_step();
+  const double time_step = description.shear_time_step();
   const double steps = description.fidelity.final_axial_strain / (description.fidelity.shear_strain_rate * time_step);
   if (!(time_step > 0.0) || steps <= kStepBound) return;
   diagnostics.error(where, fmt::format("{} = {:g} with {} = {:g} makes a shear of {:.3g} time steps (Δt = {:.3g} s), "
@@ -568,6 +568,11 @@ FidelityNodes apply_fidelity(TableReader& table, Fidelity& fidelity) {
                                         "Γ = 100 J/m², sheared) is stable to c = 0.8 and unstable from 0.85–0.9; "
                                         "0.5 keeps a margin of 1.7 (docs/stability.md)")))
     fidelity.time_step_factor = *v;
+  if (auto v = table.number("shear_time_step_factor",
+                            open_closed(0.0, 0.5,
+                                        "c of the shear alone, Δt = c·Δt_R from the start of shear; the bound is "
+                                        "time_step_factor's (docs/stability.md)")))
+    fidelity.shear_time_step_factor = *v;
   if (auto v = table.number("shear_strain_rate",
                             open_closed(0.0, 0.1, "axial true strain rate, 1/s; faster is far from quasi-static")))
     fidelity.shear_strain_rate = *v;

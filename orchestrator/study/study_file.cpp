@@ -290,6 +290,7 @@ std::string name_prefix(std::string_view path) {
       {"fidelity.particle_count", "n"},
       {"fidelity.shear_strain_rate", "rate"},
       {"fidelity.time_step_factor", "c"},
+      {"fidelity.shear_time_step_factor", "cs"},
       {"fidelity.final_axial_strain", "ea"},
   };
   if (const auto found = kPrefixes.find(path); found != kPrefixes.end()) return std::string(found->second);
@@ -609,6 +610,7 @@ const std::vector<std::string>& case_parameter_keys() {
       "fidelity.preset",
       "fidelity.particle_count",
       "fidelity.time_step_factor",
+      "fidelity.shear_time_step_factor",
       "fidelity.shear_strain_rate",
       "fidelity.final_axial_strain",
       "fidelity.preparation_inertial_number",

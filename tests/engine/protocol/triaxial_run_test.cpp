@@ -6,6 +6,7 @@
 #include <sys/stat.h>
 
 #include <unistd.h>
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -223,6 +224,75 @@ TEST(TriaxialTest, CaseFromAPreparedSampleEqualsTheCaseFromScratch) {
   foreign.seed = 12;
   EXPECT_THROW(run_triaxial_test(foreign, from_sample), std::runtime_error);
   std::filesystem::remove(prepared);
+}
+
+// The shear at a Δt of its own (fidelity.shear_time_step_factor): every stage before it is the
+// case at the preparation's c, bit for bit; the shear's clock runs on at the new Δt; the case cut in
+// its shear resumes to the same bits (its saved clock counts in the shear's Δt).
+TEST(TriaxialTest, AShearAtItsOwnTimeStepKeepsTheStagesBeforeItAndTheClock) {
+  const CaseDescription base = small_case(20.0);
+  CaseDescription own = base;
+  own.fidelity.shear_time_step_factor = 0.45;
+  EXPECT_EQ(own.preparation_canonical_text(), base.preparation_canonical_text());
+  EXPECT_NE(own.case_canonical_text(), base.case_canonical_text());
+  ASSERT_NEAR(own.shear_time_step() / base.time_step(), 1.5, 1e-12);
+
+  RunOptions plain;
+  plain.hooks.record_interval = 250;
+  std::vector<SeriesRow> base_rows, rows;
+  const CaseSummary base_summary = run_triaxial_test(base, plain, &base_rows);
+  const CaseSummary summary = run_triaxial_test(own, plain, &rows);
+  const auto shear = static_cast<int>(StageId::shear);
+  const auto first_shear = [&](const std::vector<SeriesRow>& r) {
+    return std::find_if(r.begin(), r.end(), [&](const SeriesRow& row) { return row.stage == shear; }) - r.begin();
+  };
+  const std::ptrdiff_t start = first_shear(rows);
+  ASSERT_EQ(start, first_shear(base_rows));
+  ASSERT_LT(start + 2, static_cast<std::ptrdiff_t>(rows.size()));
+  for (std::ptrdiff_t k = 0; k <= start; ++k)  // up to the shear's first row, taken before its first step
+    ASSERT_EQ(std::memcmp(&rows[k], &base_rows[k], sizeof(SeriesRow)), 0) << "row " << k;
+  for (std::size_t k = 1; k < rows.size(); ++k) {
+    if (rows[k].step == rows[k - 1].step) continue;  // a stage's last row and the next one's first
+    const double dt = (rows[k].time - rows[k - 1].time) / static_cast<double>(rows[k].step - rows[k - 1].step);
+    const double expected = static_cast<std::ptrdiff_t>(k) > start ? own.shear_time_step() : own.time_step();
+    ASSERT_NEAR(dt / expected, 1.0, 1e-9) << "row " << k << " of stage " << rows[k].stage;
+  }
+  // The same strain in two thirds of the steps (rounding of the stop to a whole step aside).
+  EXPECT_NEAR(static_cast<double>(summary.shear_steps) / static_cast<double>(base_summary.shear_steps), 1.0 / 1.5,
+              1e-3);
+
+  // Cut in the shear; resumed from the checkpoint of the shear's start (a state at the
+  // preparation's Δt, continued at the shear's) and from one inside the shear.
+  const auto cut_and_resume = [&](std::int64_t checkpoint_interval, bool from_inside) {
+    const std::filesystem::path checkpoint = scratch("own-shear-step.ckp");
+    std::filesystem::remove(checkpoint);
+    RunOptions cut = plain;
+    cut.checkpoint_path = checkpoint;
+    cut.checkpoint_interval = checkpoint_interval;
+    const std::int64_t stop_at = middle_of_stages(rows, shear, shear);
+    cut.hooks.record = [&](const SeriesRow& row) {
+      if (row.step >= stop_at) throw Interrupt{};
+    };
+    EXPECT_THROW(run_triaxial_test(own, cut), Interrupt);
+    RunOptions resume = plain;
+    resume.checkpoint_path = checkpoint;
+    resume.checkpoint_interval = checkpoint_interval;
+    std::int64_t resumed_from = -1;
+    resume.resumed = [&](std::int64_t step, std::size_t) { resumed_from = step; };
+    std::vector<SeriesRow> resumed_rows;
+    run_triaxial_test(own, resume, &resumed_rows);
+    std::filesystem::remove(checkpoint);
+    if (from_inside)
+      EXPECT_GT(resumed_from, rows[start].step);
+    else
+      EXPECT_EQ(resumed_from, rows[start].step);
+    std::vector<SeriesRow> merged;
+    for (const SeriesRow& r : resumed_rows)
+      if (merged.empty() || r.step > merged.back().step || r.stage != merged.back().stage) merged.push_back(r);
+    expect_same_rows(rows, merged);
+  };
+  cut_and_resume(0, false);                             // stage ends only
+  cut_and_resume(own.shear_record_interval(), true);  // and at every shear row
 }
 
 TEST(TriaxialTest, CementedSampleIsStifferAndStrongerAndUncementedDenseSampleDilates) {

@@ -337,6 +337,9 @@ INSTANTIATE_TEST_SUITE_P(
         Malformed{"zero time step factor",
                   with("[fidelity]\ntime_step_factor = 0\n"),
                   {"case.toml:6:", "fidelity.time_step_factor", "= 0", "(0, 0.5]"}},
+        Malformed{"shear time step factor above the stability bound",
+                  with("[fidelity]\nshear_time_step_factor = 0.55\n"),
+                  {"case.toml:6:", "fidelity.shear_time_step_factor", "0.55", "(0, 0.5]", "stability"}},
         Malformed{"final strain beyond 0.7",
                   with("[fidelity]\nfinal_axial_strain = 0.8\n"),
                   {"case.toml:6:", "fidelity.final_axial_strain", "0.8", "(0, 0.7]"}},
@@ -480,6 +483,15 @@ TEST(CaseFile, PresetAppliesAndExplicitKnobsOverrideIt) {
   EXPECT_EQ(tuned.fidelity.equilibration_steps, 1500);
   EXPECT_EQ(tuned.fidelity.shear_strain_rate, 1e-3);  // from the preset
   EXPECT_EQ(tuned.fidelity.time_step_factor, 0.3);
+
+  // The shear's own c: read, and only in the case's key, not in the prepared sample's.
+  const CaseDescription own_shear = parse_case_toml(with("[fidelity]\nshear_time_step_factor = 0.4\n"), "case.toml");
+  const CaseDescription plain = parse_case_toml(with(""), "case.toml");
+  EXPECT_EQ(own_shear.fidelity.shear_time_step_factor, 0.4);
+  EXPECT_DOUBLE_EQ(own_shear.shear_time_step() / own_shear.time_step(), 0.4 / own_shear.fidelity.time_step_factor);
+  EXPECT_EQ(own_shear.preparation_canonical_text(), plain.preparation_canonical_text());
+  EXPECT_NE(own_shear.case_canonical_text().find("shear_time_step_factor=0.4"), std::string::npos);
+  EXPECT_EQ(plain.case_canonical_text().find("shear_time_step_factor"), std::string::npos);
 }
 
 TEST(CaseFile, CellThicknessBoundFollowsTheGeometry) {
