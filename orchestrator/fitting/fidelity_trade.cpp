@@ -1,5 +1,6 @@
 #include "orchestrator/fitting/fidelity_trade.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -61,11 +62,27 @@ double sample_sd(const std::vector<double>& values) {
   return std::sqrt(std::max(0.0, (sum2 - n * mean * mean) / (n - 1)));
 }
 
-int preset_rank(const std::string& preset) {
+/// The place of a variant's preset in the presets' order (a variant "paper, shear c = 0.3" is paper's).
+int preset_rank(const std::string& variant) {
+  const std::string preset = variant.substr(0, variant.find(','));
   for (std::size_t k = 0; k < kFidelityPresetNames.size(); ++k)
     if (kFidelityPresetNames[k] == preset) return static_cast<int>(k);
   return static_cast<int>(kFidelityPresetNames.size());
 }
+
+/// The curve's value at strain x by linear interpolation; NaN outside it.
+double at_strain(const std::vector<std::pair<double, double>>& curve, double x) {
+  if (curve.empty() || !(x >= curve.front().first && x <= curve.back().first)) return nan;
+  const auto above = std::lower_bound(curve.begin(), curve.end(), x,
+                                      [](const std::pair<double, double>& point, double s) { return point.first < s; });
+  if (above->first == x) return above->second;
+  const auto below = above - 1;
+  const double t = (x - below->first) / (above->first - below->first);
+  return below->second + t * (above->second - below->second);
+}
+
+/// The strains where the bond curves are compared.
+double bond_curve_strain(int k) { return kBondCurveStrainStep * (k + 1); }
 
 }  // namespace
 
@@ -74,7 +91,8 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
       "SELECT n.label, c.density, c.bond_strength_j_m2, c.confining_pressure_pa, s.peak_sigma1_pa, s.peak_sigma3_pa, "
       "s.critical_p_pa, s.critical_void_ratio, c.fidelity, c.seed, c.particle_count, s.peak_q_pa, "
       "s.peak_axial_strain, n.wall_seconds, p.wall_seconds, "
-      "(SELECT count(*) FROM nodes x WHERE x.depends_on = n.depends_on AND x.status = 'done') "
+      "(SELECT count(*) FROM nodes x WHERE x.depends_on = n.depends_on AND x.status = 'done'), "
+      "json_extract(n.parameters_json, '$.parameters.shear_time_step_factor'), m.key, s.bonds_created "
       "FROM study_nodes m JOIN nodes n ON n.key = m.key JOIN cases c ON c.key = m.key "
       "JOIN case_summaries s ON s.key = m.key LEFT JOIN nodes p ON p.key = n.depends_on "
       "WHERE m.study = " +
@@ -91,6 +109,8 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
                 number_or_nan(r[6]),
                 number_or_nan(r[7])};
     c.preset = r[8];
+    // A shear at a c of its own is a variant of its preset (docs/fidelity.md#the-time-step-factor).
+    if (!r[16].empty()) c.preset += fmt::format(", shear c = {:g}", number_or_nan(r[16]));
     c.seed = std::strtoll(r[9].c_str(), nullptr, 10);
     c.particles = std::strtoll(r[10].c_str(), nullptr, 10);
     c.peak_q_pa = number_or_nan(r[11]);
@@ -98,6 +118,13 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
     const double sharing = std::max(1.0, number_or_nan(r[15]));
     const double preparation = number_or_nan(r[14]);
     c.core_seconds = number_or_nan(r[13]) + (std::isfinite(preparation) ? preparation / sharing : 0.0);
+    const double created = number_or_nan(r[18]);
+    if (created > 0.0)
+      for (const auto& point :
+           store.query("SELECT axial_strain, bonds_intact FROM case_curves WHERE key = " + quoted_sql(r[17]) +
+                       " AND axial_strain IS NOT NULL ORDER BY row")
+               .rows)
+        c.intact_bonds.emplace_back(number_or_nan(point[0]), number_or_nan(point[1]) / created);
     cases.push_back(c);
   }
   return cases;
@@ -125,8 +152,10 @@ std::vector<TradeRow> fidelity_trade(const std::vector<TradeCase>& cases) {
       derived[preset][seed] = derive(results);
     }
 
-  const std::vector<std::string> quantities = {"peak_q_relative", "peak_axial_strain", "critical_void_ratio",
-                                               "phi_deg",         "c_prime_pa",        "lambda"};
+  const std::vector<std::string> quantities = {"peak_q_relative", "peak_axial_strain",
+                                               "critical_void_ratio", "phi_deg",
+                                               "c_prime_pa",          "lambda",
+                                               "intact_bonds_fraction"};
   // The yardstick: seed scatter at paper fidelity.
   std::map<std::string, Rms> scatter;
   if (groups.count("paper")) {
@@ -145,6 +174,16 @@ std::vector<TradeRow> fidelity_trade(const std::vector<TradeCase>& cases) {
       scatter["peak_q_relative"].add(sample_sd(q) / mean_q);
       scatter["peak_axial_strain"].add(sample_sd(strain));
       scatter["critical_void_ratio"].add(sample_sd(e));
+      // The bond curve's scatter: at each strain the standard deviation over the seeds.
+      Rms along;
+      for (int k = 0; k < kBondCurveStrains; ++k) {
+        std::vector<double> fraction;
+        for (const auto& [seed, map] : paper_cells)
+          if (const auto at = map.find(cell); at != map.end() && !at->second->intact_bonds.empty())
+            fraction.push_back(at_strain(at->second->intact_bonds, bond_curve_strain(k)));
+        along.add(sample_sd(fraction));
+      }
+      if (along.n > 0) scatter["intact_bonds_fraction"].add(along.value());
     }
     std::map<std::string, std::vector<double>> phi;
     std::map<std::pair<std::string, double>, std::vector<double>> cohesion;
@@ -182,6 +221,13 @@ std::vector<TradeRow> fidelity_trade(const std::vector<TradeCase>& cases) {
           error["peak_q_relative"].add((c->peak_q_pa - p.peak_q_pa) / p.peak_q_pa);
           error["peak_axial_strain"].add(c->peak_axial_strain - p.peak_axial_strain);
           error["critical_void_ratio"].add(c->result.critical_void_ratio - p.result.critical_void_ratio);
+          if (!c->intact_bonds.empty() && !p.intact_bonds.empty()) {
+            Rms along;
+            for (int k = 0; k < kBondCurveStrains; ++k)
+              along.add(at_strain(c->intact_bonds, bond_curve_strain(k)) -
+                        at_strain(p.intact_bonds, bond_curve_strain(k)));
+            if (along.n > 0) error["intact_bonds_fraction"].add(along.value());
+          }
         }
         const auto reference = derived["paper"].find(seed);
         if (reference == derived["paper"].end()) continue;

@@ -15,18 +15,24 @@ namespace triax::fitting {
 /// A finished case with what the trade compares it by.
 struct TradeCase {
   CaseResult result;
-  std::string preset;  ///< fidelity preset name
+  /// Fidelity preset name, followed by ", shear c = C" for a shear at a time-step factor of its own.
+  std::string preset;
   std::int64_t seed = 0;
   std::int64_t particles = 0;
   double peak_q_pa = 0.0;  ///< NaN when NULL
   double peak_axial_strain = 0.0;
   double core_seconds = 0.0;  ///< its own wall time plus its share of its preparation's, s
+  /// The bond breakage curve of a cemented test: (εa, intact bonds / bonds created) along the
+  /// shear, in strain order; empty for an uncemented one.
+  std::vector<std::pair<double, double>> intact_bonds;
 };
 
 std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::string& study);
 
 /// The quantities compared, with their units: "peak_q_relative" (dimensionless), "peak_axial_strain",
-/// "critical_void_ratio", "phi_deg" (degrees), "c_prime_pa" (Pa), "lambda".
+/// "critical_void_ratio", "phi_deg" (degrees), "c_prime_pa" (Pa), "lambda", and
+/// "intact_bonds_fraction": the bond breakage curve, the RMS over the shear (kBondCurveStrains) of
+/// the difference in the fraction of the created bonds still intact (cemented tests).
 struct TradeRow {
   std::string preset;
   std::string quantity;
@@ -49,5 +55,9 @@ std::vector<TradeRow> fidelity_trade(const std::vector<TradeCase>& cases);
 std::vector<FitRecord> trade_fit_records(const std::vector<TradeRow>& rows);
 
 inline constexpr const char* kFidelityTrade = "fidelity_trade";
+
+/// Where the bond breakage curves are compared: εa = 0.01, 0.02, … 0.45, those both curves reach.
+inline constexpr double kBondCurveStrainStep = 0.01;
+inline constexpr int kBondCurveStrains = 45;
 
 }  // namespace triax::fitting

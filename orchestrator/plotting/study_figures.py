@@ -449,7 +449,7 @@ def csl_parameters(db, study, out_dir):
 
 TRADE_QUANTITIES = [("peak_q_relative", "peak q (relative)"), ("peak_axial_strain", "εa at peak"),
                     ("critical_void_ratio", "critical e"), ("phi_deg", "φ′ (°)"), ("c_prime_pa", "c′ (Pa)"),
-                    ("lambda", "λ")]
+                    ("lambda", "λ"), ("intact_bonds_fraction", "bond curve")]
 
 
 def trade_rows(db, study):

@@ -36,6 +36,14 @@ std::vector<TradeCase> synthetic_cases() {
             c.peak_q_pa = q;
             c.peak_axial_strain = strain;
             c.core_seconds = preset == "paper" ? 100.0 : 5.0;
+            // Cemented: a bond curve e^(−εa/0.1) on a coarse grid the comparison interpolates
+            // (exactly, as the offsets are constant), shifted by the seed and by +0.03 for "fast".
+            if (gamma > 0.0)
+              for (int k = 0; k <= 50; ++k) {
+                const double ea = 0.0093 * k;
+                c.intact_bonds.emplace_back(ea, std::exp(-ea / 0.1) + seed_offset[seed - 1] +
+                                                    (preset == "fast" ? 0.03 : 0.0));
+              }
             cases.push_back(c);
           }
   return cases;
@@ -51,7 +59,7 @@ TEST(FidelityTrade, RecoversKnownErrorsAndSeedScatter) {
   const std::vector<TradeCase> cases = synthetic_cases();
   ASSERT_TRUE(has_fidelity_trade(cases));
   const std::vector<TradeRow> rows = fidelity_trade(cases);
-  ASSERT_EQ(rows.size(), 12u);              // 2 presets × 6 quantities
+  ASSERT_EQ(rows.size(), 14u);              // 2 presets × 7 quantities
   EXPECT_EQ(rows.front().preset, "paper");  // most faithful first
   EXPECT_NEAR(row(rows, "fast", "peak_q_relative").error_rms, 0.05, 1e-12);
   EXPECT_EQ(row(rows, "fast", "peak_q_relative").matched, 24);
@@ -70,6 +78,33 @@ TEST(FidelityTrade, RecoversKnownErrorsAndSeedScatter) {
   EXPECT_EQ(row(rows, "fast", "lambda").matched, 6);       // 2 Γ × 3 seeds, pooled densities
   EXPECT_DOUBLE_EQ(row(rows, "fast", "lambda").core_seconds_per_case, 5.0);
   EXPECT_DOUBLE_EQ(row(rows, "paper", "lambda").particles, 5206.0);
+  // The bond curves: +0.03 along the whole shear, the seeds 0.01 apart at every strain; only the
+  // cemented tests have one (2 densities × 2 σc × 3 seeds).
+  EXPECT_NEAR(row(rows, "fast", "intact_bonds_fraction").error_rms, 0.03, 1e-9);
+  EXPECT_EQ(row(rows, "fast", "intact_bonds_fraction").matched, 12);
+  EXPECT_NEAR(row(rows, "paper", "intact_bonds_fraction").seed_scatter_rms, 0.01, 1e-9);
+}
+
+// A shear at a time-step factor of its own is a variant of the paper preset, compared with paper's
+// own c on the same seed, and listed right after it (not after the reduced presets).
+TEST(FidelityTrade, AShearTimeStepVariantIsComparedWithItsPreset) {
+  std::vector<TradeCase> cases = synthetic_cases();
+  for (TradeCase& c : std::vector<TradeCase>(cases)) {
+    if (c.preset != "paper") continue;
+    TradeCase variant = c;
+    variant.preset = "paper, shear c = 0.3";
+    variant.peak_q_pa *= 1.02;
+    variant.core_seconds = 70.0;
+    cases.push_back(variant);
+  }
+  const std::vector<TradeRow> rows = fidelity_trade(cases);
+  ASSERT_EQ(rows.size(), 21u);
+  EXPECT_EQ(rows[0].preset, "paper");
+  EXPECT_EQ(rows[7].preset, "paper, shear c = 0.3");
+  EXPECT_EQ(rows[14].preset, "fast");
+  EXPECT_NEAR(row(rows, "paper, shear c = 0.3", "peak_q_relative").error_rms, 0.02, 1e-12);
+  EXPECT_NEAR(row(rows, "paper, shear c = 0.3", "critical_void_ratio").error_rms, 0.0, 1e-15);
+  EXPECT_DOUBLE_EQ(row(rows, "paper, shear c = 0.3", "lambda").core_seconds_per_case, 70.0);
 }
 
 TEST(FidelityTrade, OnePresetIsNoTrade) {
@@ -80,11 +115,11 @@ TEST(FidelityTrade, OnePresetIsNoTrade) {
 
 TEST(FidelityTrade, StoredRowsCarryPresetScatterAndCost) {
   const std::vector<FitRecord> records = trade_fit_records(fidelity_trade(synthetic_cases()));
-  ASSERT_EQ(records.size(), 12u);
-  EXPECT_EQ(records[6].density, "pooled");
-  EXPECT_NE(records[6].details_json.find("\"preset\": \"fast\""), std::string::npos) << records[6].details_json;
+  ASSERT_EQ(records.size(), 14u);
+  EXPECT_EQ(records[7].density, "pooled");
+  EXPECT_NE(records[7].details_json.find("\"preset\": \"fast\""), std::string::npos) << records[7].details_json;
   EXPECT_NEAR(json_number(records[0].details_json, "seed_scatter_at_paper"), 0.01, 1e-12);
-  EXPECT_NEAR(json_number(records[6].details_json, "core_seconds_per_case"), 5.0, 1e-12);
+  EXPECT_NEAR(json_number(records[7].details_json, "core_seconds_per_case"), 5.0, 1e-12);
 }
 
 }  // namespace
