@@ -42,14 +42,15 @@ const FidelityErrorBand* measured_error_band(std::string_view preset) {
 const FidelityErrorBand* paper_seed_scatter() { return kPaperSeedScatter.empty() ? nullptr : kPaperSeedScatter.data(); }
 
 StepRange preparation_steps(const CaseDescription& d) {
-  // Stage 2 (to the first pressure) runs between its floor and its budget; loose samples settle
-  // slowly and typically use the budget (paper fidelity, loose: 1.05e6 of 1e6 + the floors of the
-  // other stages; medium dense: ~3e5). Stage 3 and the bonding-pressure hold: a few windows each.
+  // Stage 2 (to the first pressure) runs between its floor and its budget, stage 3 and the
+  // bonding-pressure hold a few windows each, the friction trim a few more. The samples prepared
+  // to the paper's targets (studies/time-step.toml, 3 seeds, triax-model-5) took 2.2e5 (loose:
+  // 2.15–2.40e5) and 4.2e5 (medium dense: 3.8–4.4e5) of the 1.04e6 steps between floor and budget.
   const auto& f = d.fidelity;
   const double windows = 4.0 * static_cast<double>(f.equilibration_steps);
   const double low = static_cast<double>(f.first_compression_min_steps) + windows;
   const double high = static_cast<double>(f.first_compression_max_steps) + 4.0 * windows;
-  const double typical = d.density == DensityClass::loose ? high : 0.3 * (low + high);
+  const double typical = low + (d.density == DensityClass::loose ? 0.18 : 0.37) * (high - low);
   return {low, typical, high};
 }
 
