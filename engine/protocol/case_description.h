@@ -32,8 +32,9 @@ struct Fidelity {
   std::int64_t particle_count = 5206;  ///< spheres in the cell
   double time_step_factor = 0.2;       ///< c in Δt = c · Δt_R of stages 1–5, dimensionless
   /// c of the shear (stage 6), dimensionless; 0: time_step_factor. The prepared sample and the
-  /// isotropic stages do not depend on it (docs/fidelity.md#the-time-step-factor).
-  double shear_time_step_factor = 0.0;
+  /// isotropic stages do not depend on it. The paper preset's is chosen by the measured time-step
+  /// study (docs/fidelity.md#the-time-step-factor).
+  double shear_time_step_factor = 0.5;
   double shear_strain_rate = 1e-4;     ///< axial true strain rate of the shear, 1/s
   double final_axial_strain = 0.46;    ///< true axial strain where the shear stops
   /// Preparation (stages 2–5): the servo's strain-rate cap comes from this inertial number.

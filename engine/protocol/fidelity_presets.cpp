@@ -38,6 +38,7 @@ Fidelity fidelity_preset(std::string_view name) {
     fidelity.particle_count = knobs.particle_count;
     fidelity.shear_strain_rate = knobs.shear_strain_rate;
     fidelity.time_step_factor = knobs.time_step_factor;
+    fidelity.shear_time_step_factor = 0.0;  // the shear at the preset's own c, as the preset was measured
     fidelity.first_compression_min_steps = knobs.first_compression_min_steps;
     fidelity.first_compression_max_steps = knobs.first_compression_max_steps;
     fidelity.equilibration_steps = knobs.equilibration_steps;

@@ -246,6 +246,12 @@ void print_fidelity_error_bands(const StageGraph& graph) {
             "φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}\n",
             100.0 * scatter->peak_q_relative, scatter->peak_strain, scatter->critical_void_ratio, scatter->phi_deg,
             scatter->c_prime_kpa, scatter->lambda);
+      const FidelityErrorBand& step = paper_shear_step_error();
+      fmt::print(
+          "fidelity paper: its shear at c = {:g} differs from c = 0.2 on the same samples by (RMS) peak q {:.1f}%, "
+          "εa at peak {:.3f}, critical e {:.4f}, φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f} (docs/fidelity.md)\n",
+          Fidelity{}.shear_time_step_factor, 100.0 * step.peak_q_relative, step.peak_strain, step.critical_void_ratio,
+          step.phi_deg, step.c_prime_kpa, step.lambda);
       continue;
     }
     if (const FidelityErrorBand* band = measured_error_band(preset)) {

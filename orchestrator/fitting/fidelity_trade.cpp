@@ -92,12 +92,14 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
       "s.critical_p_pa, s.critical_void_ratio, c.fidelity, c.seed, c.particle_count, s.peak_q_pa, "
       "s.peak_axial_strain, n.wall_seconds, p.wall_seconds, "
       "(SELECT count(*) FROM nodes x WHERE x.depends_on = n.depends_on AND x.status = 'done'), "
-      "json_extract(n.parameters_json, '$.parameters.shear_time_step_factor'), m.key, s.bonds_created "
+      "coalesce(json_extract(n.parameters_json, '$.parameters.shear_time_step_factor'), "
+      "json_extract(n.parameters_json, '$.parameters.time_step_factor')), m.key, s.bonds_created "
       "FROM study_nodes m JOIN nodes n ON n.key = m.key JOIN cases c ON c.key = m.key "
       "JOIN case_summaries s ON s.key = m.key LEFT JOIN nodes p ON p.key = n.depends_on "
       "WHERE m.study = " +
       quoted_sql(study) + " ORDER BY m.position");
   std::vector<TradeCase> cases;
+  std::vector<double> shear_factors;  // the shear's c of each case
   for (const auto& r : result.rows) {
     TradeCase c;
     c.result = {r[0],
@@ -109,8 +111,7 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
                 number_or_nan(r[6]),
                 number_or_nan(r[7])};
     c.preset = r[8];
-    // A shear at a c of its own is a variant of its preset (docs/fidelity.md#the-time-step-factor).
-    if (!r[16].empty()) c.preset += fmt::format(", shear c = {:g}", number_or_nan(r[16]));
+    shear_factors.push_back(number_or_nan(r[16]));
     c.seed = std::strtoll(r[9].c_str(), nullptr, 10);
     c.particles = std::strtoll(r[10].c_str(), nullptr, 10);
     c.peak_q_pa = number_or_nan(r[11]);
@@ -127,6 +128,15 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
         c.intact_bonds.emplace_back(number_or_nan(point[0]), number_or_nan(point[1]) / created);
     cases.push_back(c);
   }
+  // Paper-preset shears at several c (studies/time-step.toml): the smallest c is the reference,
+  // "paper"; the others are its variants, "paper, shear c = 0.3" (docs/fidelity.md#the-time-step-factor).
+  std::set<double> paper_factors;
+  for (std::size_t k = 0; k < cases.size(); ++k)
+    if (cases[k].preset == "paper") paper_factors.insert(shear_factors[k]);
+  if (paper_factors.size() > 1)
+    for (std::size_t k = 0; k < cases.size(); ++k)
+      if (cases[k].preset == "paper" && shear_factors[k] != *paper_factors.begin())
+        cases[k].preset += fmt::format(", shear c = {:g}", shear_factors[k]);
   return cases;
 }
 

@@ -15,7 +15,8 @@ namespace triax::fitting {
 /// A finished case with what the trade compares it by.
 struct TradeCase {
   CaseResult result;
-  /// Fidelity preset name, followed by ", shear c = C" for a shear at a time-step factor of its own.
+  /// Fidelity preset name; where the paper preset's shears run at several c, those above the
+  /// smallest are its variants, named "paper, shear c = C".
   std::string preset;
   std::int64_t seed = 0;
   std::int64_t particles = 0;

@@ -28,8 +28,12 @@ constexpr std::array<FidelityErrorBand, 3> kMeasuredBands{{
     {"fast", 0.644, 0.107, 0.0173, 1.23, 60.5, 0.00675},
     {"draft", 2.06, 0.173, 0.0365, 14.2, 617.0, 0.0142},
 }};
+// Measured by studies/time-step.toml (docs/fidelity.md#the-time-step-factor, `triax fit`, triax-model-5):
+// the seed scatter of the paper's samples sheared at c = 0.2 (8 cells × 3 seeds), and the difference
+// of the paper preset's shear at c = 0.5 from c = 0.2 on the same samples.
 constexpr std::array<FidelityErrorBand, 1> kPaperSeedScatter{
-    {{"paper", 0.0170, 0.0448, 0.00453, 0.198, 3.73, 0.00108}}};
+    {{"paper", 0.0283, 0.0206, 0.00427, 0.320, 6.14, 0.00169}}};
+constexpr FidelityErrorBand kPaperShearStepError{"paper", 0.0104, 0.0174, 0.00321, 0.159, 3.09, 0.00101};
 
 }  // namespace
 
@@ -40,6 +44,8 @@ const FidelityErrorBand* measured_error_band(std::string_view preset) {
 }
 
 const FidelityErrorBand* paper_seed_scatter() { return kPaperSeedScatter.empty() ? nullptr : kPaperSeedScatter.data(); }
+
+const FidelityErrorBand& paper_shear_step_error() { return kPaperShearStepError; }
 
 StepRange preparation_steps(const CaseDescription& d) {
   // Stage 2 (to the first pressure) runs between its floor and its budget, stage 3 and the

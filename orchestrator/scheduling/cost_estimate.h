@@ -62,6 +62,8 @@ const FidelityErrorBand* measured_error_band(std::string_view preset);
 /// The seed-to-seed scatter at paper fidelity, the yardstick of the bands (same fields; the
 /// preset is "paper"), or nullptr when it was not measured.
 const FidelityErrorBand* paper_seed_scatter();
+/// The difference of the paper preset's shear at its own c from c = 0.2 on the same samples.
+const FidelityErrorBand& paper_shear_step_error();
 
 /// Steps of a preparation (docs/model.md#protocol, generation to compression to bonding) of `description`.
 StepRange preparation_steps(const CaseDescription& description);

@@ -28,6 +28,7 @@ CaseDescription small_case(double bond_strength, DensityClass density = DensityC
   d.fidelity.preset = "test";
   d.fidelity.particle_count = 300;
   d.fidelity.time_step_factor = 0.3;
+  d.fidelity.shear_time_step_factor = 0.0;  // the shear at the same c
   d.fidelity.shear_strain_rate = 2e-3;
   d.fidelity.final_axial_strain = 0.08;
   d.fidelity.first_compression_min_steps = 1000;

@@ -27,12 +27,13 @@ double rayleigh_time(double radius, double young, double poisson, double density
 TEST(CostEstimate, ShearStepsAreTheStrainOverRateTimesStep) {
   const StageGraph graph = expand(read_study_file(kStudies / "paper.toml"));
   const CaseDescription& d = *graph.of_kind(NodeKind::triaxial_case).front()->description;
-  // The reference PSD's smallest diameter is 0.15 mm; paper fidelity: c = 0.2, ε̇ = 1e-4 1/s, εa = 0.46.
-  const double dt = 0.2 * rayleigh_time(0.075e-3, 70e9, 0.3, 2.605e15);
+  // The reference PSD's smallest diameter is 0.15 mm; paper fidelity: the shear at c = 0.5,
+  // ε̇ = 1e-4 1/s, εa = 0.46.
+  const double dt = 0.5 * rayleigh_time(0.075e-3, 70e9, 0.3, 2.605e15);
   const double shear = 0.46 / (1e-4 * dt);
   const StepRange steps = case_steps(d);
   EXPECT_GT(steps.low, shear);
-  EXPECT_LT(steps.high, shear * 1.25);  // the other stages of a case are short beside the shear
+  EXPECT_LT(steps.high, shear * 1.6);  // the other stages of a case are shorter than the shear
   EXPECT_NEAR(steps.low - shear, 2.0 * 5000.0, 1e-6 * shear);
 }
 

@@ -134,16 +134,20 @@ TEST(CaseFile, DefaultShearStopKeepsTheCanonicalTextOfBefore) {
                              "shear_strain_rate=0.0001\n"
                              "final_axial_strain=0.46000000000000002\n"
                              "shear_record_strain=0.001\n";
-  const std::string minimal = "density = \"medium_dense\"\nbond_strength = 0\nconfining_pressure_kpa = 100\n";
+  // (A shear at the preparation's c, 0.2, as every shear was before the shear had a c of its own;
+  // the lines added below go on in its [fidelity] table.)
+  const std::string minimal =
+      "density = \"medium_dense\"\nbond_strength = 0\nconfining_pressure_kpa = 100\n"
+      "[fidelity]\nshear_time_step_factor = 0.2\n";
   const CaseDescription by_default = parse_case_toml(minimal, "case.toml");
   EXPECT_EQ(by_default.fidelity.shear_stop, ShearStop::final_strain);
   EXPECT_EQ(by_default.case_canonical_text(), before);
-  const CaseDescription spelled = parse_case_toml(minimal + "[fidelity]\nshear_stop = \"final_strain\"\n", "case.toml");
+  const CaseDescription spelled = parse_case_toml(minimal + "shear_stop = \"final_strain\"\n", "case.toml");
   EXPECT_EQ(spelled.case_canonical_text(), before);
 
   // after_peak is another test: its text adds the rule and its numbers, after the old text; the
   // prepared sample is the same (the stop plays no part before the shear).
-  const CaseDescription early = parse_case_toml(minimal + "[fidelity]\nshear_stop = \"after_peak\"\n", "case.toml");
+  const CaseDescription early = parse_case_toml(minimal + "shear_stop = \"after_peak\"\n", "case.toml");
   EXPECT_EQ(early.fidelity.shear_stop, ShearStop::after_peak);
   const std::string text = early.case_canonical_text();
   ASSERT_TRUE(text.starts_with(before)) << text;
@@ -153,7 +157,7 @@ TEST(CaseFile, DefaultShearStopKeepsTheCanonicalTextOfBefore) {
   EXPECT_EQ(early.preparation_canonical_text(), by_default.preparation_canonical_text());
   // A preset replaces the knobs, the explicit shear_stop beside it still applies.
   const CaseDescription preset =
-      parse_case_toml(minimal + "[fidelity]\nshear_stop = \"after_peak\"\npreset = \"draft\"\n", "case.toml");
+      parse_case_toml(minimal + "shear_stop = \"after_peak\"\npreset = \"draft\"\n", "case.toml");
   EXPECT_EQ(preset.fidelity.shear_stop, ShearStop::after_peak);
 }
 
@@ -486,7 +490,7 @@ TEST(CaseFile, PresetAppliesAndExplicitKnobsOverrideIt) {
 
   // The shear's own c: read, and only in the case's key, not in the prepared sample's.
   const CaseDescription own_shear = parse_case_toml(with("[fidelity]\nshear_time_step_factor = 0.4\n"), "case.toml");
-  const CaseDescription plain = parse_case_toml(with(""), "case.toml");
+  const CaseDescription plain = parse_case_toml(with("[fidelity]\nshear_time_step_factor = 0.2\n"), "case.toml");
   EXPECT_EQ(own_shear.fidelity.shear_time_step_factor, 0.4);
   EXPECT_DOUBLE_EQ(own_shear.shear_time_step() / own_shear.time_step(), 0.4 / own_shear.fidelity.time_step_factor);
   EXPECT_EQ(own_shear.preparation_canonical_text(), plain.preparation_canonical_text());
