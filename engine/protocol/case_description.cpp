@@ -67,7 +67,7 @@ std::string preparation_key_text(const CaseDescription& d) {
                                 particle_count, time_step_factor,
                                 shear_time_step_factor,  // case_key_text
                                 shear_strain_rate,       // case_key_text
-                                final_axial_strain,  // case_key_text
+                                final_axial_strain,      // case_key_text
                                 preparation_inertial_number, first_compression_min_steps, first_compression_max_steps,
                                 equilibration_steps,
                                 shear_stop] = fidelity;  // case_key_text

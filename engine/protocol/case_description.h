@@ -35,8 +35,8 @@ struct Fidelity {
   /// isotropic stages do not depend on it. The paper preset's is chosen by the measured time-step
   /// study (docs/fidelity.md#the-time-step-factor).
   double shear_time_step_factor = 0.5;
-  double shear_strain_rate = 1e-4;     ///< axial true strain rate of the shear, 1/s
-  double final_axial_strain = 0.46;    ///< true axial strain where the shear stops
+  double shear_strain_rate = 1e-4;   ///< axial true strain rate of the shear, 1/s
+  double final_axial_strain = 0.46;  ///< true axial strain where the shear stops
   /// Preparation (stages 2–5): the servo's strain-rate cap comes from this inertial number.
   double preparation_inertial_number = 1e-2;           ///< dimensionless
   std::int64_t first_compression_min_steps = 20000;    ///< stage 2 runs at least this many steps

@@ -16,7 +16,7 @@ namespace triax {
 
 struct StagePlan {
   StageId stage = StageId::first_compression;
-  double friction = 0.0;  ///< Coulomb μ of the contact law during the stage, dimensionless
+  double friction = 0.0;   ///< Coulomb μ of the contact law during the stage, dimensionless
   double time_step = 0.0;  ///< Δt of the stage, s
   /// The spheres rotate during the stage: it runs a scene of Rotation::free (docs/model.md#rotation).
   bool rotation = false;

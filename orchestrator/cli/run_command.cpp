@@ -84,7 +84,8 @@ int run_command(const Arguments& args) {
     const double shear_steps = d.fidelity.final_axial_strain / d.fidelity.shear_strain_rate / d.shear_time_step();
     std::string eta;
     if (p.stage == StageId::shear) {
-      const double remaining = (p.final_axial_strain - p.axial_strain) / d.fidelity.shear_strain_rate / d.shear_time_step();
+      const double remaining =
+          (p.final_axial_strain - p.axial_strain) / d.fidelity.shear_strain_rate / d.shear_time_step();
       eta = duration_text(remaining / std::max(rate, 1e-9));
     } else {
       const double budget =

@@ -121,10 +121,10 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
     c.core_seconds = number_or_nan(r[13]) + (std::isfinite(preparation) ? preparation / sharing : 0.0);
     const double created = number_or_nan(r[18]);
     if (created > 0.0)
-      for (const auto& point :
-           store.query("SELECT axial_strain, bonds_intact FROM case_curves WHERE key = " + quoted_sql(r[17]) +
-                       " AND axial_strain IS NOT NULL ORDER BY row")
-               .rows)
+      for (const auto& point : store
+                                   .query("SELECT axial_strain, bonds_intact FROM case_curves WHERE key = " +
+                                          quoted_sql(r[17]) + " AND axial_strain IS NOT NULL ORDER BY row")
+                                   .rows)
         c.intact_bonds.emplace_back(number_or_nan(point[0]), number_or_nan(point[1]) / created);
     cases.push_back(c);
   }
@@ -162,10 +162,9 @@ std::vector<TradeRow> fidelity_trade(const std::vector<TradeCase>& cases) {
       derived[preset][seed] = derive(results);
     }
 
-  const std::vector<std::string> quantities = {"peak_q_relative", "peak_axial_strain",
-                                               "critical_void_ratio", "phi_deg",
-                                               "c_prime_pa",          "lambda",
-                                               "intact_bonds_fraction"};
+  const std::vector<std::string> quantities = {
+      "peak_q_relative", "peak_axial_strain",    "critical_void_ratio", "phi_deg", "c_prime_pa",
+      "lambda",          "intact_bonds_fraction"};
   // The yardstick: seed scatter at paper fidelity.
   std::map<std::string, Rms> scatter;
   if (groups.count("paper")) {

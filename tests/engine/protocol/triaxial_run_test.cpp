@@ -292,7 +292,7 @@ TEST(TriaxialTest, AShearAtItsOwnTimeStepKeepsTheStagesBeforeItAndTheClock) {
       if (merged.empty() || r.step > merged.back().step || r.stage != merged.back().stage) merged.push_back(r);
     expect_same_rows(rows, merged);
   };
-  cut_and_resume(0, false);                             // stage ends only
+  cut_and_resume(0, false);                           // stage ends only
   cut_and_resume(own.shear_record_interval(), true);  // and at every shear row
 }
 

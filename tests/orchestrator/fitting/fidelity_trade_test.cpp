@@ -41,8 +41,8 @@ std::vector<TradeCase> synthetic_cases() {
             if (gamma > 0.0)
               for (int k = 0; k <= 50; ++k) {
                 const double ea = 0.0093 * k;
-                c.intact_bonds.emplace_back(ea, std::exp(-ea / 0.1) + seed_offset[seed - 1] +
-                                                    (preset == "fast" ? 0.03 : 0.0));
+                c.intact_bonds.emplace_back(
+                    ea, std::exp(-ea / 0.1) + seed_offset[seed - 1] + (preset == "fast" ? 0.03 : 0.0));
               }
             cases.push_back(c);
           }
