@@ -50,7 +50,7 @@ void plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& 
       for (std::size_t p = begin; p < end; ++p)
         for (const std::uint32_t i : {pair_first[p], pair_second[p]})
           if (remote_particle(i) && !std::exchange(seen[i], 1)) chunk.pair_phase.reads.push_back(i);
-      chunk.pair_phase.close_unit();
+      chunk.pair_phase.close_reads();
     }
     const std::size_t own_begin = pair_range(chunk.block_begin).first, own_end = pair_range(chunk.block_end - 1).second;
     std::vector<std::uint8_t> seen_line(lines, 0);
@@ -65,7 +65,7 @@ void plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& 
         for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) add_force(p);
         for (std::uint32_t k = column_begin[i]; k < column_begin[i + 1]; ++k) add_force(column[k]);
       }
-      chunk.integration.close_unit();
+      chunk.integration.close_reads();
     }
   });
   // Writes: the records each unit writes that another chunk reads.
@@ -85,13 +85,13 @@ void plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& 
         for (std::uint32_t line = first; line <= last; ++line)
           if (line_read_elsewhere[line] && (writes.empty() || writes.back() < line)) writes.push_back(line);
       }
-      chunk.pair_phase.close_unit();
+      chunk.pair_phase.close_writes();
     }
     for (std::size_t u = 0; u < chunk.spans(); ++u) {
       const auto [begin, end] = chunk.span(u);
       for (std::size_t i = begin; i < end; ++i)
         if (read_elsewhere[i]) chunk.integration.writes.push_back(static_cast<std::uint32_t>(i));
-      chunk.integration.close_unit();
+      chunk.integration.close_writes();
     }
   });
 }

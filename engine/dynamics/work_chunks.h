@@ -41,10 +41,9 @@ struct Transfers {
     reads.clear();
     writes.clear();
   }
-  void close_unit() {
-    read_begin.push_back(static_cast<std::uint32_t>(reads.size()));
-    write_begin.push_back(static_cast<std::uint32_t>(writes.size()));
-  }
+  /// Ends the current unit's reads (the planner lists all units' reads, then all units' writes).
+  void close_reads() { read_begin.push_back(static_cast<std::uint32_t>(reads.size())); }
+  void close_writes() { write_begin.push_back(static_cast<std::uint32_t>(writes.size())); }
   /// How far a phase has asked for its transfers.
   struct Cursor {
     std::uint32_t reads = 0, writes = 0;
