@@ -4,8 +4,10 @@
 add_library(engine
   cell/periodic_cell.cpp
   core/content_hash.cpp
+  core/parallel_ranges.cpp
   dynamics/blow_up.cpp
   dynamics/list_upkeep.cpp
+  dynamics/thread_team.cpp
   dynamics/work_chunks.cpp
   io/case_output.cpp
   io/checkpoint_file.cpp
@@ -25,4 +27,4 @@ add_library(engine
   protocol/triaxial_run.cpp
 )
 target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(engine PUBLIC Eigen3::Eigen TBB::tbb fmt::fmt hdf5::hdf5_cpp hdf5::hdf5 triax_flags)
+target_link_libraries(engine PUBLIC Eigen3::Eigen TBB::tbb Threads::Threads fmt::fmt hdf5::hdf5_cpp hdf5::hdf5 triax_flags)

@@ -15,6 +15,7 @@ add_executable(triax_tests
   engine/dynamics/determinism_test.cpp
   engine/dynamics/pair_collision_test.cpp
   engine/dynamics/rotation_test.cpp
+  engine/dynamics/thread_team_test.cpp
   engine/dynamics/work_chunks_test.cpp
   engine/io/case_output_test.cpp
   engine/io/checkpoint_file_test.cpp

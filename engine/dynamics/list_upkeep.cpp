@@ -2,10 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <utility>
-
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_reduce.h>
 
 namespace triax {
 
@@ -16,23 +14,23 @@ double NeighbourUpkeep::largest_approach(double max_displacement2, const Vec3& e
   return 2.0 * std::sqrt(max_displacement2) + (1.0 - stretch_min) * distance;
 }
 
-void NeighbourUpkeep::rebuild(const Vec3& edges, double max_radius, double reach) {
+void NeighbourUpkeep::rebuild(const Vec3& edges, double max_radius, double reach, RangeSplitter& threads) {
   std::vector<Vec3>& scaled_positions = next_reference_;
   list_range_ = 2.0 * max_radius + reach;
   // Build into the spare list (reusing its buffers), then swap: the old list becomes the spare.
   if (candidate_skin_ > skin_) {
-    if (!candidates_cover(scaled_positions, edges, max_radius, reach)) {
-      candidates_.build(scaled_positions, radii_, edges, candidate_skin_ + reach);
+    if (!candidates_cover(scaled_positions, edges, max_radius, reach, threads)) {
+      candidates_.build(scaled_positions, radii_, edges, candidate_skin_ + reach, threads);
       candidate_reference_ = scaled_positions;
       candidate_edges_ = edges;
       candidate_padding_ = candidate_skin_ + reach;
       ++candidate_build_count_;
     }
-    spare_list_.build_from(candidates_, scaled_positions, radii_, edges, skin_ + reach);
+    spare_list_.build_from(candidates_, scaled_positions, radii_, edges, skin_ + reach, threads);
   } else {
-    spare_list_.build(scaled_positions, radii_, edges, skin_ + reach);
+    spare_list_.build(scaled_positions, radii_, edges, skin_ + reach, threads);
   }
-  spare_list_.match(list_, history_source_);
+  spare_list_.match(list_, history_source_, threads);
   std::swap(list_, spare_list_);
   std::swap(reference_position_, scaled_positions);
   reference_edges_ = edges;
@@ -41,21 +39,23 @@ void NeighbourUpkeep::rebuild(const Vec3& edges, double max_radius, double reach
 }
 
 bool NeighbourUpkeep::candidates_cover(const std::vector<Vec3>& scaled, const Vec3& edges, double max_radius,
-                                       double reach) const {
+                                       double reach, RangeSplitter& threads) const {
   // A pair the candidates lack was farther than Ri + Rj + padding when they were built; the bound
   // of needs_rebuild(), taken from the candidates' build, says how much closer it can have come.
   if (candidates_.particle_count() != scaled.size() || candidate_reference_.size() != scaled.size()) return false;
-  const double max2 = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, scaled.size(), 1024), 0.0,
-      [&](const tbb::blocked_range<std::size_t>& r, double m) {
-        for (std::size_t i = r.begin(); i < r.end(); ++i) {
-          Vec3 d = scaled[i] - candidate_reference_[i];
-          d -= Vec3{std::nearbyint(d.x), std::nearbyint(d.y), std::nearbyint(d.z)};  // across a wrap
-          m = std::max(m, norm2(hadamard(d, edges)));
-        }
-        return m;
-      },
-      [](double a, double b) { return std::max(a, b); });
+  constexpr std::size_t kGrain = 1024;
+  std::vector<double> range_max2(RangeSplitter::range_count(scaled.size(), kGrain), 0.0);
+  threads.for_ranges(scaled.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+    double m = 0.0;
+    for (std::size_t i = begin; i < end; ++i) {
+      Vec3 d = scaled[i] - candidate_reference_[i];
+      d -= Vec3{std::nearbyint(d.x), std::nearbyint(d.y), std::nearbyint(d.z)};  // across a wrap
+      m = std::max(m, norm2(hadamard(d, edges)));
+    }
+    range_max2[begin / kGrain] = m;
+  });
+  const double max2 =
+      std::accumulate(range_max2.begin(), range_max2.end(), 0.0, [](double a, double b) { return std::max(a, b); });
   return largest_approach(max2, edges, candidate_edges_, 2.0 * max_radius + candidate_padding_) <
          candidate_padding_ - (skin_ + reach);
 }

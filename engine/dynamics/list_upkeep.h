@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "engine/core/parallel_ranges.h"
 #include "engine/core/vec3.h"
 #include "engine/neighbour/verlet_list.h"
 
@@ -40,8 +41,8 @@ class NeighbourUpkeep {
   [[nodiscard]] std::vector<Vec3>& next_positions() { return next_reference_; }
   [[nodiscard]] std::vector<double>& next_radii() { return radii_; }
   /// Builds the list of the next_positions() at cell edges `edges` (m), with interaction range
-  /// 2 `max_radius` + `reach` (m) plus the skin, and makes them the reference.
-  void rebuild(const Vec3& edges, double max_radius, double reach);
+  /// 2 `max_radius` + `reach` (m) plus the skin, on `threads`, and makes them the reference.
+  void rebuild(const Vec3& edges, double max_radius, double reach, RangeSplitter& threads);
   /// Per pair of the list built by the last rebuild(): its index in the list before, or −1.
   [[nodiscard]] const std::vector<std::int64_t>& history_source() const { return history_source_; }
 
@@ -63,7 +64,7 @@ class NeighbourUpkeep {
  private:
   /// Whether the candidate list holds every pair within Ri + Rj + skin + reach of `scaled`.
   [[nodiscard]] bool candidates_cover(const std::vector<Vec3>& scaled, const Vec3& edges, double max_radius,
-                                      double reach) const;
+                                      double reach, RangeSplitter& threads) const;
 
   double skin_;
   double candidate_skin_;

@@ -13,8 +13,8 @@
 //   blow_up.h           the bounds of a sane state and the diagnostics when one is left
 //
 // Determinism: the pair loop writes only per-pair slots; each particle then gathers its pair
-// forces in a fixed order. No floating-point sum depends on how TBB splits the work, so the bits
-// are the same on any thread count.
+// forces in a fixed order. No floating-point sum depends on how the work is split between
+// threads, so the bits are the same on any thread count.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -22,6 +22,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -29,10 +30,6 @@
 #include <vector>
 
 #include <fmt/format.h>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tbb/parallel_reduce.h>
-#include <tbb/task_arena.h>
 
 #include "engine/cell/periodic_cell.h"
 #include "engine/contact/bond_break.h"
@@ -47,6 +44,7 @@
 #include "engine/dynamics/particle_records.h"
 #include "engine/dynamics/rotation.h"
 #include "engine/dynamics/simulation_state.h"
+#include "engine/dynamics/thread_team.h"
 #include "engine/dynamics/work_chunks.h"
 #include "engine/material/material.h"
 #include "engine/neighbour/verlet_list.h"
@@ -81,7 +79,7 @@ class Simulation {
       : law_(law),
         config_(config),
         cell_(packing.cell_edges),
-        arena_(std::max(1, config.threads)),
+        team_(std::make_unique<ThreadTeam>(std::max(1, config.threads))),
         upkeep_(config.skin, config.candidate_skin) {
     if (!(config_.time_step > 0.0)) throw std::invalid_argument("time step must be positive");
     if (!(config_.skin > 0.0)) throw std::invalid_argument("neighbour skin must be positive");
@@ -129,7 +127,7 @@ class Simulation {
       : law_(law),
         config_(config),
         cell_(state.cell_edges),
-        arena_(std::max(1, config.threads)),
+        team_(std::make_unique<ThreadTeam>(std::max(1, config.threads))),
         upkeep_(config.skin, config.candidate_skin) {
     restore(state);
   }
@@ -143,7 +141,7 @@ class Simulation {
         config_(from.config_),
         blow_up_(from.blow_up_),
         cell_(from.cell_.edges()),
-        arena_(std::max(1, from.config_.threads)),
+        team_(std::make_unique<ThreadTeam>(std::max(1, from.config_.threads))),
         upkeep_(from.config_.skin, from.config_.candidate_skin) {
     const auto old = from.state();
     State state;
@@ -231,16 +229,14 @@ class Simulation {
     threads = std::max(1, threads);
     if (threads == config_.threads) return;
     config_.threads = threads;
-    arena_.terminate();
-    arena_.initialize(threads);
-    plan_chunks(chunks_, config_.threads, list(), pair_first_, pair_second_, pair_force_.size());
+    team_.reset();  // its threads joined before the new team's start
+    team_ = std::make_unique<ThreadTeam>(threads);
+    plan_chunks(chunks_, config_.threads, list(), pair_first_, pair_second_, pair_force_.size(), *team_);
   }
   [[nodiscard]] int threads() const { return config_.threads; }
 
   void run(std::int64_t steps) {
-    arena_.execute([&] {
-      for (std::int64_t s = 0; s < steps; ++s) advance_one_step();
-    });
+    for (std::int64_t s = 0; s < steps; ++s) advance_one_step();
   }
   void step() { run(1); }
 
@@ -337,9 +333,7 @@ class Simulation {
   }
 
   /// Rebuilds the neighbour list now, keeping every listed pair's history.
-  void rebuild() {
-    arena_.execute([&] { rebuild_list(); });
-  }
+  void rebuild() { rebuild_list(); }
 
  private:
   /// Particles, cell and list from a state, histories left as they are.
@@ -492,60 +486,53 @@ class Simulation {
     const double* pair_force_doubles = reinterpret_cast<const double*>(pair_force);
     displacement_chunk_max_.resize(chunks_.size());
     // Displacement bound for the rebuild check: max over particles of |L ⊙ (s − s_ref)|².
-    tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, chunks_.size(), 1),
-        [&](const tbb::blocked_range<std::size_t>& r) {
-          for (std::size_t c = r.begin(); c != r.end(); ++c) {
-            const WorkChunk& chunk = chunks_[c];
-            Transfers::Cursor asked;
-            const auto ask_before = [&](std::size_t unit) {
-              chunk.integration.ask_before(
-                  unit, asked,
-                  [&](std::uint32_t line) { __builtin_prefetch(pair_force_doubles + kDoublesPerLine * line, 0, 3); },
-                  [&](std::uint32_t i) {
-                    __builtin_prefetch(pos + i, 1, 3);
-                    __builtin_prefetch(vel + i, 1, 3);
-                  });
-            };
-            // Register copies: the stores below could alias the captured locals otherwise.
-            const double step = dt;
-            const Vec3 to_scaled = inverse_mid, cell = edges;
-            double max2 = 0.0;
-            const auto integrate_one = [&](std::size_t i) {
-              Vec3 f = force[i] = gather(i, incidence_begin, incidence, pair_force);
-              VelocityMass& v = vel[i];
-              v.velocity += f * (inverse_mass[i] * step);
-              if constexpr (kRotates) {
-                SpinInertia& w = spin[i];
-                w.angular_velocity +=
-                    gather_torque(i, incidence_begin, incidence, pair_torque) * (w.inverse_inertia * step);
-              }
-              PositionRadius& x = pos[i];
-              x.x += v.velocity.x * to_scaled.x;
-              x.y += v.velocity.y * to_scaled.y;
-              x.z += v.velocity.z * to_scaled.z;
-              const Vec3 d{(x.x - reference[i].x) * cell.x, (x.y - reference[i].y) * cell.y,
-                           (x.z - reference[i].z) * cell.z};
-              max2 = std::max(max2, norm2(d));
-            };
-            LaneReal lanes_max2(0.0);
-            for (std::size_t u = 0; u < chunk.spans(); ++u) {
-              ask_before(u);
-              const auto [begin, end] = chunk.span(u);
-              std::size_t i = begin;
-              if constexpr (!kRotates) {
-                // Whole lane groups on lanes, the particles of a span before and after them one by one.
-                for (; i < end && i % kLanes != 0; ++i) integrate_one(i);
-                for (; i + kLanes <= end; i += kLanes)
-                  lanes_max2 = maximum(lanes_max2, integrate_lanes(i, step, to_scaled, cell, reference));
-              }
-              for (; i < end; ++i) integrate_one(i);
-            }
-            for (int k = 0; k < kLanes; ++k) max2 = std::max(max2, double(lanes_max2[k]));
-            displacement_chunk_max_[c] = max2;
-          }
-        },
-        tbb::static_partitioner());
+    for_each_chunk([&](std::size_t c) {
+      const WorkChunk& chunk = chunks_[c];
+      Transfers::Cursor asked;
+      const auto ask_before = [&](std::size_t unit) {
+        chunk.integration.ask_before(
+            unit, asked,
+            [&](std::uint32_t line) { __builtin_prefetch(pair_force_doubles + kDoublesPerLine * line, 0, 3); },
+            [&](std::uint32_t i) {
+              __builtin_prefetch(pos + i, 1, 3);
+              __builtin_prefetch(vel + i, 1, 3);
+            });
+      };
+      // Register copies: the stores below could alias the captured locals otherwise.
+      const double step = dt;
+      const Vec3 to_scaled = inverse_mid, cell = edges;
+      double max2 = 0.0;
+      const auto integrate_one = [&](std::size_t i) {
+        Vec3 f = force[i] = gather(i, incidence_begin, incidence, pair_force);
+        VelocityMass& v = vel[i];
+        v.velocity += f * (inverse_mass[i] * step);
+        if constexpr (kRotates) {
+          SpinInertia& w = spin[i];
+          w.angular_velocity += gather_torque(i, incidence_begin, incidence, pair_torque) * (w.inverse_inertia * step);
+        }
+        PositionRadius& x = pos[i];
+        x.x += v.velocity.x * to_scaled.x;
+        x.y += v.velocity.y * to_scaled.y;
+        x.z += v.velocity.z * to_scaled.z;
+        const Vec3 d{(x.x - reference[i].x) * cell.x, (x.y - reference[i].y) * cell.y, (x.z - reference[i].z) * cell.z};
+        max2 = std::max(max2, norm2(d));
+      };
+      LaneReal lanes_max2(0.0);
+      for (std::size_t u = 0; u < chunk.spans(); ++u) {
+        ask_before(u);
+        const auto [begin, end] = chunk.span(u);
+        std::size_t i = begin;
+        if constexpr (!kRotates) {
+          // Whole lane groups on lanes, the particles of a span before and after them one by one.
+          for (; i < end && i % kLanes != 0; ++i) integrate_one(i);
+          for (; i + kLanes <= end; i += kLanes)
+            lanes_max2 = maximum(lanes_max2, integrate_lanes(i, step, to_scaled, cell, reference));
+        }
+        for (; i < end; ++i) integrate_one(i);
+      }
+      for (int k = 0; k < kLanes; ++k) max2 = std::max(max2, double(lanes_max2[k]));
+      displacement_chunk_max_[c] = max2;
+    });
     const double max_displacement2 = *std::max_element(displacement_chunk_max_.begin(), displacement_chunk_max_.end());
     upkeep_.set_max_displacement2(max_displacement2);
     // Blow-up watch (BlowUpBounds::step_displacement_ratio). A NaN position is not seen by the
@@ -650,15 +637,15 @@ class Simulation {
     });
     double reach = 0.0;
     if constexpr (kCanBreak) {
-      reach = tbb::parallel_reduce(
-          tbb::blocked_range<std::size_t>(0, history_.size(), 1024), 0.0,
-          [&](const tbb::blocked_range<std::size_t>& r, double m) {
-            for (std::size_t p = r.begin(); p < r.end(); ++p) m = std::max(m, Law::reach(history_[p]));
-            return m;
-          },
-          [](double a, double b) { return std::max(a, b); });
+      std::vector<double> range_reach(RangeSplitter::range_count(history_.size(), kRangeGrain), 0.0);
+      for_ranges(history_.size(), [&](std::size_t begin, std::size_t end) {
+        double m = 0.0;
+        for (std::size_t p = begin; p < end; ++p) m = std::max(m, Law::reach(history_[p]));
+        range_reach[begin / kRangeGrain] = m;
+      });
+      for (const double m : range_reach) reach = std::max(reach, m);
     }
-    upkeep_.rebuild(cell_.edges(), max_radius_, reach);
+    upkeep_.rebuild(cell_.edges(), max_radius_, reach, *team_);
     // Every listed pair keeps its history; a new pair starts from History{}.
     const std::vector<std::int64_t>& from = upkeep_.history_source();
     std::vector<History>& next_history = spare_history_;
@@ -671,12 +658,18 @@ class Simulation {
     prepare_pairs();
   }
 
-  /// Calls body(begin, end) on contiguous ranges of [0, n) on the arena's threads, for loops whose
-  /// results do not depend on the split (element-wise work).
+  /// Calls body(c) for every chunk c at once, chunk c on team member c (ThreadTeam::run).
   template <class Body>
-  static void for_ranges(std::size_t n, Body&& body) {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024),
-                      [&](const tbb::blocked_range<std::size_t>& r) { body(r.begin(), r.end()); });
+  void for_each_chunk(const Body& body) {
+    team_->run(static_cast<int>(chunks_.size()), [&](int c) { body(static_cast<std::size_t>(c)); });
+  }
+
+  /// Calls body(begin, end) on the ranges of kRangeGrain elements of [0, n) on the team, for
+  /// loops whose results do not depend on the split (element-wise work).
+  static constexpr std::size_t kRangeGrain = 1024;
+  template <class Body>
+  void for_ranges(std::size_t n, const Body& body) {
+    team_->for_ranges(n, kRangeGrain, body);
   }
 
   /// Per-pair constants and force slots for the current list.
@@ -685,10 +678,6 @@ class Simulation {
     const std::size_t pairs = list().pair_count();
     // Lane arrays are padded to whole batches with copies of the last pair (read, never written).
     const std::size_t padded = (pairs + kLanes - 1) / kLanes * kLanes;
-    // Slot `pairs` stays zero (the gather's padding); one more so that the lanes' 32-byte loads of
-    // a slot (integrate_lanes) stay inside the array.
-    pair_force_.assign(pairs + 2, Vec3{});
-    if constexpr (kRotates) pair_torque_.assign(2 * (pairs + 1), Vec3{});  // the same for the torques
     pair_first_.resize(padded);
     pair_second_.resize(padded);
     for (auto& axis : pair_shift_) axis.resize(padded);
@@ -720,8 +709,12 @@ class Simulation {
       pair_effective_mass_[p] = pairs > 0 ? pair_effective_mass_[last] : 1.0;
       pair_sum_radii_[p] = pairs > 0 ? pair_sum_radii_[last] : 0.0;
     }
+    // Slot `pairs` stays zero (the gather's padding); one more so that the lanes' 32-byte loads of
+    // a slot (integrate_lanes) stay inside the array.
+    pair_force_.assign(pairs + 2, Vec3{});
+    if constexpr (kRotates) pair_torque_.assign(2 * (pairs + 1), Vec3{});  // the same for the torques
     build_incidence();
-    plan_chunks(chunks_, config_.threads, list(), pair_first_, pair_second_, pair_force_.size());
+    plan_chunks(chunks_, config_.threads, list(), pair_first_, pair_second_, pair_force_.size(), *team_);
   }
 
   /// Entries of the gather: per particle its row pairs as 2p, then its column pairs as 2p + 1,
@@ -754,7 +747,8 @@ class Simulation {
       lane_incidence_begin_[g + 1] = lane_incidence_begin_[g] + rounds * kLanes;
     }
     lane_incidence_.resize(lane_incidence_begin_[groups]);
-    for_ranges(groups, [&](std::size_t begin, std::size_t end) {
+    constexpr std::size_t kGroupGrain = kRangeGrain / kLanes;  // groups of kLanes particles
+    team_->for_ranges(groups, kGroupGrain, [&](std::size_t begin, std::size_t end) {
       for (std::size_t g = begin; g < end; ++g) {
         std::uint32_t* out = lane_incidence_.data() + lane_incidence_begin_[g];
         const std::uint32_t rounds = (lane_incidence_begin_[g + 1] - lane_incidence_begin_[g]) / kLanes;
@@ -779,37 +773,32 @@ class Simulation {
   }
 
   /// Runs the pair blocks (kBlockBatches batches each: a split of the pairs that does not depend
-  /// on the thread count) chunk by chunk on the arena's threads, then adds the blocks' sums in
+  /// on the thread count) chunk by chunk on the team, then adds the blocks' sums in
   /// block order: the sums have the same bits on any thread count.
   template <class Body>
   void parallel_blocks(std::size_t batches, Body&& body) {
     const std::size_t blocks = block_count(batches);
-    block_sums_.assign(blocks, BlockSums{});
+    block_sums_.resize(blocks);  // each block's body sets all its sums
     const double* positions = reinterpret_cast<const double*>(position_.data());
     const double* velocities = reinterpret_cast<const double*>(velocity_.data());
     const double* pair_forces = reinterpret_cast<const double*>(pair_force_.data());
-    tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, chunks_.size(), 1),
-        [&](const tbb::blocked_range<std::size_t>& r) {
-          for (std::size_t c = r.begin(); c != r.end(); ++c) {
-            const WorkChunk& chunk = chunks_[c];
-            Transfers::Cursor asked;
-            const auto ask_before = [&](std::size_t unit) {
-              chunk.pair_phase.ask_before(
-                  unit, asked,
-                  [&](std::uint32_t i) {
-                    __builtin_prefetch(positions + kDoublesPerRecord * i, 0, 3);
-                    __builtin_prefetch(velocities + kDoublesPerRecord * i, 0, 3);
-                  },
-                  [&](std::uint32_t line) { __builtin_prefetch(pair_forces + kDoublesPerLine * line, 1, 3); });
-            };
-            for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b) {
-              ask_before(b - chunk.block_begin);
-              body(b * kBlockBatches, std::min(batches, (b + 1) * kBlockBatches), block_sums_[b]);
-            }
-          }
-        },
-        tbb::static_partitioner());
+    for_each_chunk([&](std::size_t c) {
+      const WorkChunk& chunk = chunks_[c];
+      Transfers::Cursor asked;
+      const auto ask_before = [&](std::size_t unit) {
+        chunk.pair_phase.ask_before(
+            unit, asked,
+            [&](std::uint32_t i) {
+              __builtin_prefetch(positions + kDoublesPerRecord * i, 0, 3);
+              __builtin_prefetch(velocities + kDoublesPerRecord * i, 0, 3);
+            },
+            [&](std::uint32_t line) { __builtin_prefetch(pair_forces + kDoublesPerLine * line, 1, 3); });
+      };
+      for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b) {
+        ask_before(b - chunk.block_begin);
+        body(b * kBlockBatches, std::min(batches, (b + 1) * kBlockBatches), block_sums_[b]);
+      }
+    });
     const double volume = cell_.volume();
     for (int d = 0; d < 3; ++d) {
       double stress = 0.0, stiffness = 0.0;
@@ -849,7 +838,7 @@ class Simulation {
   SimulationConfig config_;
   BlowUpBounds blow_up_;
   PeriodicCell cell_;
-  tbb::task_arena arena_;
+  std::unique_ptr<ThreadTeam> team_;  ///< the scene's threads: config_.threads members
   double max_radius_ = 0.0;
   double min_radius_ = 0.0;
 

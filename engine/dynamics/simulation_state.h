@@ -18,7 +18,7 @@ inline constexpr double kCandidateSkinRatio = 4.0;
 struct SimulationConfig {
   double time_step = 0.0;    ///< Δt, s
   double skin = 0.0;         ///< Verlet skin added to the interaction range, m
-  int threads = 1;           ///< TBB worker threads for this scene (≥ 1)
+  int threads = 1;           ///< threads of this scene (≥ 1): its ThreadTeam
   bool spatial_sort = true;  ///< reorder particles by cell-list bin at start (cache locality)
   /// Skin of the candidate list the neighbour list is rebuilt from, m; the bins are searched
   /// only when the candidates no longer cover every pair (docs/performance.md). A value ≤ skin

@@ -1,14 +1,12 @@
 #include "engine/dynamics/work_chunks.h"
 
-#include <tbb/parallel_for.h>
-
 #include "engine/core/lanes.h"
 
 namespace triax {
 
 void plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& list,
                  const std::vector<std::uint32_t>& pair_first, const std::vector<std::uint32_t>& pair_second,
-                 std::size_t force_slots) {
+                 std::size_t force_slots, RangeSplitter& planning_threads) {
   const std::size_t n = list.particle_count();
   const std::size_t pairs = list.pair_count();
   const std::size_t blocks = block_count((pairs + kLanes - 1) / kLanes);
@@ -41,7 +39,7 @@ void plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& 
   };
   const std::size_t lines = (kDoublesPerForce * force_slots + kDoublesPerLine - 1) / kDoublesPerLine;
   // Reads: what each unit touches first of the records other chunks write.
-  tbb::parallel_for(std::size_t{0}, count, [&](std::size_t c) {
+  planning_threads.for_ranges(count, 1, [&](std::size_t c, std::size_t) {
     WorkChunk& chunk = chunks[c];
     const auto remote_particle = [&](std::uint32_t i) { return i < chunk.particle_begin || i >= chunk.particle_end; };
     std::vector<std::uint8_t> seen(n, 0);
@@ -74,7 +72,7 @@ void plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& 
     for (const std::uint32_t i : chunk.pair_phase.reads) read_elsewhere[i] = 1;
     for (const std::uint32_t line : chunk.integration.reads) line_read_elsewhere[line] = 1;
   }
-  tbb::parallel_for(std::size_t{0}, count, [&](std::size_t c) {
+  planning_threads.for_ranges(count, 1, [&](std::size_t c, std::size_t) {
     WorkChunk& chunk = chunks[c];
     std::vector<std::uint32_t>& writes = chunk.pair_phase.writes;
     for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b) {

@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "engine/core/parallel_ranges.h"
 #include "engine/core/vec3.h"
 #include "engine/neighbour/verlet_list.h"
 
@@ -94,9 +95,10 @@ struct WorkChunk {
 
 /// One chunk per thread (at most `threads`), pair blocks split evenly; the transfers of each
 /// chunk's units. `pair_first`, `pair_second` are the pairs' particles (padded to whole lane
-/// batches), `force_slots` the length of the pair-force array.
+/// batches), `force_slots` the length of the pair-force array; the chunks are planned at once on
+/// `planning_threads`.
 void plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& list,
                  const std::vector<std::uint32_t>& pair_first, const std::vector<std::uint32_t>& pair_second,
-                 std::size_t force_slots);
+                 std::size_t force_slots, RangeSplitter& planning_threads);
 
 }  // namespace triax

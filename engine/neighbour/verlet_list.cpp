@@ -6,9 +6,6 @@
 #include <numeric>
 #include <stdexcept>
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 namespace triax {
 namespace {
 
@@ -76,7 +73,7 @@ inline bool within_range(const Vec3& si, const Vec3& sj, double range, const Vec
 }  // namespace
 
 void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double>& radii, const Vec3& edges,
-                       double range_padding) {
+                       double range_padding, RangeSplitter& threads) {
   const std::size_t n = scaled.size();
   const double max_radius = n ? *std::max_element(radii.begin(), radii.end()) : 0.0;
   const double bin_size = 2.0 * max_radius + range_padding;
@@ -86,8 +83,8 @@ void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double
                                                           neighbour_bins(grid.count[2])};
   auto& rows = candidate_rows_;
   rows.resize(n);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+  threads.for_ranges(n, 64, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i != end; ++i) {
       const Vec3& si = scaled[i];
       auto& row = rows[i];
       row.clear();
@@ -109,18 +106,19 @@ void VerletList::build(const std::vector<Vec3>& scaled, const std::vector<double
       std::sort(row.begin(), row.end(), [](const Candidate& a, const Candidate& b) { return a.j < b.j; });
     }
   });
-  assemble_rows();
+  assemble_rows(threads);
 }
 
 void VerletList::build_from(const VerletList& candidates, const std::vector<Vec3>& scaled,
-                            const std::vector<double>& radii, const Vec3& edges, double range_padding) {
+                            const std::vector<double>& radii, const Vec3& edges, double range_padding,
+                            RangeSplitter& threads) {
   const std::size_t n = scaled.size();
   if (candidates.particle_count() != n)
     throw std::invalid_argument("neighbour list: the candidate list is for another particle count");
   auto& rows = candidate_rows_;
   rows.resize(n);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+  threads.for_ranges(n, 256, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i != end; ++i) {
       auto& row = rows[i];
       row.clear();
       const Vec3& si = scaled[i];
@@ -131,18 +129,18 @@ void VerletList::build_from(const VerletList& candidates, const std::vector<Vec3
       }
     }
   });
-  assemble_rows();
+  assemble_rows(threads);
 }
 
-void VerletList::assemble_rows() {
+void VerletList::assemble_rows(RangeSplitter& threads) {
   const auto& rows = candidate_rows_;
   const std::size_t n = rows.size();
   row_begin_.assign(n + 1, 0);
   for (std::size_t i = 0; i < n; ++i) row_begin_[i + 1] = row_begin_[i] + static_cast<std::uint32_t>(rows[i].size());
   second_.resize(row_begin_[n]);
   shift_.resize(row_begin_[n]);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+  threads.for_ranges(n, 1024, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i != end; ++i) {
       std::uint32_t p = row_begin_[i];
       for (const Candidate& c : rows[i]) {
         second_[p] = c.j;
@@ -176,12 +174,12 @@ void VerletList::build_columns() {
   for (std::uint32_t p = 0; p < second_.size(); ++p) column_pair_[fill[second_[p]]++] = p;
 }
 
-void VerletList::match(const VerletList& previous, std::vector<std::int64_t>& from) const {
+void VerletList::match(const VerletList& previous, std::vector<std::int64_t>& from, RangeSplitter& threads) const {
   from.assign(second_.size(), -1);
   if (previous.particle_count() != particle_count()) return;
   const std::size_t n = particle_count();
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+  threads.for_ranges(n, 1024, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i != end; ++i) {
       std::uint32_t q = previous.row_begin_[i];
       const std::uint32_t q_end = previous.row_begin_[i + 1];
       for (std::uint32_t p = row_begin_[i]; p < row_begin_[i + 1]; ++p) {

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "engine/core/parallel_ranges.h"
 #include "engine/core/vec3.h"
 
 namespace triax {
@@ -32,16 +33,16 @@ class VerletList {
  public:
   /// Builds the list. `scaled` are positions in cell units, each component in [0, 1);
   /// `edges` the cell edges (m); pairs within Ri + Rj + `range_padding` (m) are listed.
-  /// Rows are built in parallel on the calling TBB arena; the result does not depend on it.
-  void build(const std::vector<Vec3>& scaled, const std::vector<double>& radii, const Vec3& edges,
-             double range_padding);
+  /// Rows are built in parallel on `threads`; the result does not depend on them.
+  void build(const std::vector<Vec3>& scaled, const std::vector<double>& radii, const Vec3& edges, double range_padding,
+             RangeSplitter& threads = tbb_ranges());
 
   /// The list build() would make from the same arguments (the same pairs, image shifts and
   /// order), searched among the pairs of `candidates` instead of the bins: `candidates` must hold
   /// every pair within Ri + Rj + range_padding of these positions (e.g. a list built with a
   /// larger padding from positions that have moved little since).
   void build_from(const VerletList& candidates, const std::vector<Vec3>& scaled, const std::vector<double>& radii,
-                  const Vec3& edges, double range_padding);
+                  const Vec3& edges, double range_padding, RangeSplitter& threads = tbb_ranges());
   [[nodiscard]] std::size_t pair_count() const { return second_.size(); }
   [[nodiscard]] std::size_t particle_count() const { return row_begin_.empty() ? 0 : row_begin_.size() - 1; }
   /// Pairs whose first particle is i: [row_begin(i), row_begin(i + 1)).
@@ -63,12 +64,12 @@ class VerletList {
 
   /// For each new pair, the index of the same (i, j) pair in `previous`, or -1 if it is new.
   /// `from` is resized to the pair count (its memory reused).
-  void match(const VerletList& previous, std::vector<std::int64_t>& from) const;
+  void match(const VerletList& previous, std::vector<std::int64_t>& from, RangeSplitter& threads = tbb_ranges()) const;
 
  private:
   void build_columns();
   /// Rows, pairs and columns from the candidate rows of the last build.
-  void assemble_rows();
+  void assemble_rows(RangeSplitter& threads);
 
   /// Per-particle candidate buffers of the last build, kept to reuse their memory.
   struct Candidate {

@@ -1,10 +1,13 @@
 // Determinism (docs/conventions.md): the same scene gives the same bits on repeated runs and on
 // 1, 2 or 4 threads — positions, velocities, forces, tangential histories and the list itself;
-// under the bonded law also the bond states and the order of the recorded breaks.
+// under the bonded law also the bond states and the order of the recorded breaks; also when the
+// thread count changes between steps, and with rotating spheres.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
+#include <utility>
 #include <vector>
 
 #include <tbb/global_control.h>
@@ -32,8 +35,13 @@ bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
-/// `candidate_skin` over the list's skin: 0 searches the bins at every rebuild.
-Snapshot compress(int threads, double candidate_skin = 0.0) {
+/// Runs `steps` steps of `sim`.
+void run_steps(Simulation<HertzMindlin>& sim, std::int64_t steps) { sim.run(steps); }
+
+/// `candidate_skin` over the list's skin: 0 searches the bins at every rebuild; `drive(sim,
+/// steps)` takes the steps.
+template <class Drive = decltype(&run_steps)>
+Snapshot compress(int threads, double candidate_skin = 0.0, Drive drive = &run_steps) {
   const Material material;
   Packing packing = test::random_packing(test::psd_radii(500), 0.45, 41, false);
   test::add_random_velocities(packing, material.density, 3e-5, 42);
@@ -42,9 +50,9 @@ Snapshot compress(int threads, double candidate_skin = 0.0) {
       packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0159)},
       SimulationConfig{dt, 0.1 * min_radius(packing), threads, true, candidate_skin * 0.1 * min_radius(packing)});
   sim.set_true_strain_rates({0.03, 0.03, 0.03});  // 1/s, compression
-  sim.run(150);
+  drive(sim, 150);
   sim.set_true_strain_rates({0.05, 0.0, 0.02});
-  sim.run(150);
+  drive(sim, 150);
   Snapshot out;
   for (std::size_t i = 0; i < sim.size(); ++i) {
     out.positions.push_back(sim.position(i));
@@ -98,6 +106,56 @@ TEST(Determinism, CandidateListGivesTheSameBitsAsTheBinSearch) {
   expect_same_bits(bins, candidates, "candidates on 1 thread vs bins");
   expect_same_bits(bins, compress(2, 4.0), "candidates on 2 threads vs bins");
   expect_same_bits(bins, compress(4, 4.0), "candidates on 4 threads vs bins");
+}
+
+/// One step() at a time (as the servo drives a scene), the thread count changed every few steps
+/// through 1, 2, 3, 2, 1, ...: every change replaces the scene's thread team and its split of the
+/// work, the steps between run on the team's threads waiting between steps.
+void steps_changing_threads(Simulation<HertzMindlin>& sim, std::int64_t steps) {
+  static constexpr int kCycle[] = {1, 2, 3, 2};
+  for (std::int64_t s = 0; s < steps; ++s) {
+    if (s % 7 == 0) sim.set_threads(kCycle[(s / 7) % 4]);
+    sim.step();
+  }
+}
+
+TEST(Determinism, SameBitsWhenTheThreadCountChangesBetweenSteps) {
+  const Snapshot one = compress(1);
+  expect_same_bits(one, compress(1, 0.0, &steps_changing_threads), "step() with 1, 2, 3 threads vs run() on 1");
+  expect_same_bits(one, compress(2, 4.0, &steps_changing_threads), "the same with the candidate list");
+}
+
+/// A scene whose spheres rotate, large enough that two and three threads split its pairs: the
+/// torques that cross between the threads' chunks go through the same copies as the forces.
+TEST(Determinism, RotatingSceneSameBitsOnOneTwoThreeThreads) {
+  const Material material;
+  Packing packing = test::random_packing(test::psd_radii(1200), 0.45, 44, false);
+  test::add_random_velocities(packing, material.density, 3e-5, 45);
+  const double dt = 0.1 * material.rayleigh_time(min_radius(packing));
+  const auto run = [&](int threads) {
+    Simulation<HertzMindlin, Rotation::free> sim(
+        packing, material, HertzMindlin{HertzMindlin::Params::from(material, 0.3, 0.0159)},
+        SimulationConfig{dt, 0.1 * min_radius(packing), threads, true, 0.4 * min_radius(packing)});
+    sim.set_true_strain_rates({0.03, 0.03, 0.03});  // 1/s, compression
+    for (int s = 0; s < 300; ++s) {
+      if (threads > 1 && s % 50 == 0) sim.set_threads(s % 100 == 0 ? threads : 2);
+      sim.step();
+    }
+    std::vector<Vec3> state;  // positions, velocities and angular velocities
+    for (std::size_t i = 0; i < sim.size(); ++i)
+      state.insert(state.end(), {sim.position(i), sim.velocity(i), sim.angular_velocity(i)});
+    return std::pair{state, sim.rebuild_count()};
+  };
+  const auto [one, rebuilds] = run(1);
+  EXPECT_GT(rebuilds, 1);
+  double spin = 0.0;
+  for (std::size_t k = 2; k < one.size(); k += 3) spin = std::max(spin, norm(one[k]));
+  EXPECT_GT(spin, 0.0);
+  for (int threads : {2, 3}) {
+    const auto [other, other_rebuilds] = run(threads);
+    EXPECT_TRUE(same_bits(one, other)) << threads << " threads";
+    EXPECT_EQ(rebuilds, other_rebuilds) << threads << " threads";
+  }
 }
 
 /// A bonded scene: compressed under Hertz, bonded (Γ = 20 J/m²), then compressed axially

@@ -81,7 +81,7 @@ TEST(WorkChunks, EveryRecordThatCrossesIsListedUnderTheUnitThatFirstTouchesIt) {
   };
   for (int threads : {2, 3}) {
     std::vector<WorkChunk> chunks;
-    plan_chunks(chunks, threads, list, scene.first, scene.second, force_slots);
+    plan_chunks(chunks, threads, list, scene.first, scene.second, force_slots, tbb_ranges());
     ASSERT_EQ(chunks.size(), static_cast<std::size_t>(threads));
     EXPECT_EQ(chunks.front().block_begin, 0u);
     EXPECT_EQ(chunks.front().particle_begin, 0u);
