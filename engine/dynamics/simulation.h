@@ -231,7 +231,7 @@ class Simulation {
     config_.threads = threads;
     team_.reset();  // its threads joined before the new team's start
     team_ = std::make_unique<ThreadTeam>(threads);
-    plan_chunks(chunks_, config_.threads, list(), pair_first_, pair_second_, pair_force_.size(), *team_);
+    plan_work();
   }
   [[nodiscard]] int threads() const { return config_.threads; }
 
@@ -709,20 +709,32 @@ class Simulation {
       pair_effective_mass_[p] = pairs > 0 ? pair_effective_mass_[last] : 1.0;
       pair_sum_radii_[p] = pairs > 0 ? pair_sum_radii_[last] : 0.0;
     }
-    // Slot `pairs` stays zero (the gather's padding); one more so that the lanes' 32-byte loads of
-    // a slot (integrate_lanes) stay inside the array.
-    pair_force_.assign(pairs + 2, Vec3{});
-    if constexpr (kRotates) pair_torque_.assign(2 * (pairs + 1), Vec3{});  // the same for the torques
-    build_incidence();
-    plan_chunks(chunks_, config_.threads, list(), pair_first_, pair_second_, pair_force_.size(), *team_);
+    plan_work();
   }
 
-  /// Entries of the gather: per particle its row pairs as 2p, then its column pairs as 2p + 1,
-  /// padded with 2·zero_slot + 1 to a multiple of kGatherWidth.
+  /// The split of a step between the team's members (work_chunks.h) and what depends on it: the
+  /// pair-force slots, with the exports, and the gather's entries.
+  void plan_work() {
+    const std::size_t pairs = list().pair_count();
+    // Slot `pairs` stays zero (the gather's padding), `pairs + 1` keeps the lanes' 32-byte loads
+    // of it (integrate_lanes) inside the array; the exports follow, and one more such slot.
+    const std::size_t slots =
+        plan_chunks(chunks_, config_.threads, list(), pair_first_, pair_second_, pairs + 2, export_slot_, *team_) + 1;
+    pair_force_.assign(slots, Vec3{});
+    if constexpr (kRotates) pair_torque_.assign(2 * slots, Vec3{});  // two per slot: on first, on second
+    build_incidence();
+  }
+
+  /// Entries of the gather: per particle its row pairs as 2s, then its column pairs as 2s + 1, s
+  /// the pair's slot (its export slot if it has one), padded with 2·zero_slot + 1 to a multiple
+  /// of kGatherWidth.
   static constexpr std::uint32_t kGatherWidth = 4;
   void build_incidence() {
     const std::size_t n = size();
     const std::uint32_t zero_entry = static_cast<std::uint32_t>(2 * list().pair_count() + 1);
+    const std::uint32_t* export_slot = export_slot_.data();
+    const auto row_entry = [&](std::uint32_t p) { return 2 * (export_slot[p] != kNoExport ? export_slot[p] : p); };
+    const auto column_entry = [&](std::uint32_t p) { return row_entry(p) + 1; };
     const std::uint32_t* row = list().row_begins().data();
     const std::uint32_t* column_begin = list().column_begin_data();
     const std::uint32_t* column = list().column_pair_data();
@@ -755,9 +767,9 @@ class Simulation {
         for (std::size_t k = 0; k < kLanes; ++k) {
           const std::size_t i = g * kLanes + k;
           std::uint32_t r = 0;
-          for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) out[kLanes * r++ + k] = 2 * p;
+          for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) out[kLanes * r++ + k] = row_entry(p);
           for (std::uint32_t q = column_begin[i]; q < column_begin[i + 1]; ++q)
-            out[kLanes * r++ + k] = 2 * column[q] + 1;
+            out[kLanes * r++ + k] = column_entry(column[q]);
           for (; r < rounds; ++r) out[kLanes * r + k] = zero_entry;
         }
       }
@@ -765,8 +777,8 @@ class Simulation {
     for_ranges(n, [&](std::size_t begin, std::size_t end) {
       for (std::size_t i = begin; i < end; ++i) {
         std::uint32_t* out = incidence_.data() + incidence_begin_[i];
-        for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) *out++ = 2 * p;
-        for (std::uint32_t k = column_begin[i]; k < column_begin[i + 1]; ++k) *out++ = 2 * column[k] + 1;
+        for (std::uint32_t p = row[i]; p < row[i + 1]; ++p) *out++ = row_entry(p);
+        for (std::uint32_t k = column_begin[i]; k < column_begin[i + 1]; ++k) *out++ = column_entry(column[k]);
         std::fill(out, incidence_.data() + incidence_begin_[i + 1], zero_entry);
       }
     });
@@ -797,6 +809,7 @@ class Simulation {
       for (std::size_t b = chunk.block_begin; b < chunk.block_end; ++b) {
         ask_before(b - chunk.block_begin);
         body(b * kBlockBatches, std::min(batches, (b + 1) * kBlockBatches), block_sums_[b]);
+        export_forces(chunk, b - chunk.block_begin);
       }
     });
     const double volume = cell_.volume();
@@ -813,6 +826,19 @@ class Simulation {
       std::int64_t breaks = 0;
       for (const BlockSums& sums : block_sums_) breaks += sums.breaks;
       if (breaks > 0) collect_breaks();
+    }
+  }
+
+  /// Copies the forces (and torques) of a chunk's block `unit` that other chunks gather to their
+  /// export slots.
+  void export_forces(const WorkChunk& chunk, std::size_t unit) {
+    for (std::uint32_t k = chunk.export_begin[unit]; k < chunk.export_begin[unit + 1]; ++k) {
+      const ForceExport& e = chunk.exports[k];
+      pair_force_[e.slot] = pair_force_[e.pair];
+      if constexpr (kRotates) {
+        pair_torque_[2 * e.slot] = pair_torque_[2 * e.pair];
+        pair_torque_[2 * e.slot + 1] = pair_torque_[2 * e.pair + 1];
+      }
     }
   }
 
@@ -863,6 +889,7 @@ class Simulation {
   std::vector<std::uint32_t>
       lane_incidence_begin_;                   ///< per group of kLanes particles + 1: its range of lane_incidence_
   std::vector<std::uint32_t> lane_incidence_;  ///< the same entries lane by lane (build_incidence)
+  std::vector<std::uint32_t> export_slot_;     ///< per pair: its export slot (plan_chunks) or kNoExport
   std::vector<std::uint32_t> pair_first_;
   std::vector<std::uint32_t> pair_second_;
   std::vector<double> pair_shift_[3];

@@ -67,21 +67,35 @@ struct Transfers {
   }
 };
 
+/// A pair force that particles of another chunk gather, copied after the block that computes it
+/// to a slot beyond the list's (WorkChunk::exports).
+struct ForceExport {
+  std::uint32_t pair, slot;
+};
+inline constexpr std::uint32_t kNoExport = ~std::uint32_t{0};
+
 /// One thread's share of a step: a contiguous run of pair blocks and the particles whose rows
 /// start in it. A chunk's last pairs read the first particles of the next chunk, which then
 /// gather those pairs' forces (rows run forward in the spatial order, cyclically: row_lists), so
-/// every chunk has the same share of the records that cross. Those records were written or read
-/// on another core in the previous phase. Waiting for them one by one inside the force kernel or
-/// the gather would stall the chunk for each; instead the chunk asks for them with prefetches
-/// spread over the phase (Transfers::ask_before), and integrates its spans from the last to the
-/// first, so that the spans with transfers come last (on one thread, with no transfers,
-/// forward: the hardware prefetchers run on across spans). This only changes where data sit and
-/// the order of independent updates, never a result.
+/// every chunk has the same share of the records that cross (the pair forces through export
+/// slots of their own). Those records were written or read on another core in the previous
+/// phase. Waiting for them one by one inside the force kernel or the gather would stall the
+/// chunk for each; instead the chunk asks for them with prefetches spread over the phase
+/// (Transfers::ask_before), and integrates its spans from the last to the first, so that the
+/// spans with transfers come last (on one thread, with no transfers, forward: the hardware
+/// prefetchers run on across spans). This only changes where data sit and the order of
+/// independent updates, never a result.
 struct WorkChunk {
   std::size_t block_begin = 0, block_end = 0;        ///< pair blocks [begin, end)
   std::size_t particle_begin = 0, particle_end = 0;  ///< particles integrated [begin, end)
-  Transfers pair_phase;   ///< per block: particles (position, velocity) read; pair-force lines written
-  Transfers integration;  ///< per span, in integration order: pair-force lines read; particles written
+  Transfers pair_phase;   ///< per block: particles (position, velocity) read; export lines written
+  Transfers integration;  ///< per span, in integration order: export lines read; particles written
+  /// The forces of this chunk's pairs that other chunks gather, per block (export_begin: per
+  /// block + 1 its range), copied to slots side by side: the lines that cross then hold only
+  /// those (in the pairs' own slots, among the chunk's other pairs, they took twice the lines on
+  /// the reference scene: 332 against 170 per chunk and step).
+  std::vector<std::uint32_t> export_begin;
+  std::vector<ForceExport> exports;
   [[nodiscard]] std::size_t spans() const {
     return (particle_end - particle_begin + kSpanParticles - 1) / kSpanParticles;
   }
@@ -93,12 +107,14 @@ struct WorkChunk {
   }
 };
 
-/// One chunk per thread (at most `threads`), pair blocks split evenly; the transfers of each
-/// chunk's units. `pair_first`, `pair_second` are the pairs' particles (padded to whole lane
-/// batches), `force_slots` the length of the pair-force array; the chunks are planned at once on
-/// `planning_threads`.
-void plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& list,
-                 const std::vector<std::uint32_t>& pair_first, const std::vector<std::uint32_t>& pair_second,
-                 std::size_t force_slots, RangeSplitter& planning_threads);
+/// One chunk per thread (at most `threads`), pair blocks split evenly; the pair forces that cross
+/// between chunks, each given an export slot (export_slot, per pair: kNoExport for the others)
+/// from `first_export_slot` on; the transfers of each chunk's units. `pair_first`, `pair_second`
+/// are the pairs' particles (padded to whole lane batches); the chunks are planned at once on
+/// `planning_threads`. Returns the end of the export slots.
+std::size_t plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& list,
+                        const std::vector<std::uint32_t>& pair_first, const std::vector<std::uint32_t>& pair_second,
+                        std::size_t first_export_slot, std::vector<std::uint32_t>& export_slot,
+                        RangeSplitter& planning_threads);
 
 }  // namespace triax

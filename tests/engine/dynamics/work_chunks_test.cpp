@@ -1,7 +1,8 @@
 // The split of a step between threads (engine/dynamics/work_chunks.h): the chunks cover the pair
-// blocks and the particles once, in order, and every record that crosses between chunks is listed
-// under the unit (a pair block, a span of particles) that first touches it — recomputed here from
-// the list by brute force.
+// blocks and the particles once, in order; the pair forces that particles of another chunk
+// gather, and only those, get export slots of their own; every record that crosses between
+// chunks is listed under the unit (a pair block, a span of particles) that first touches it —
+// recomputed here from the list by brute force.
 #include "engine/dynamics/work_chunks.h"
 
 #include <gtest/gtest.h>
@@ -67,10 +68,10 @@ TEST(WorkChunks, EveryRecordThatCrossesIsListedUnderTheUnitThatFirstTouchesIt) {
   const ListedScene scene = listed_scene();
   const VerletList& list = scene.list;
   const std::size_t n = list.particle_count(), pairs = list.pair_count();
-  const std::size_t force_slots = pairs + 2;
+  const std::size_t first_export_slot = pairs + 2;
   const std::size_t pairs_per_block = kBlockBatches * kLanes;
-  const auto line_of = [](std::size_t pair, std::size_t component) {
-    return static_cast<std::uint32_t>((kDoublesPerForce * pair + component) / kDoublesPerLine);
+  const auto line_of = [](std::size_t slot, std::size_t component) {
+    return static_cast<std::uint32_t>((kDoublesPerForce * slot + component) / kDoublesPerLine);
   };
   // The pairs whose forces particle i gathers: its rows, then its columns.
   const auto gathered = [&](std::size_t i) {
@@ -79,9 +80,17 @@ TEST(WorkChunks, EveryRecordThatCrossesIsListedUnderTheUnitThatFirstTouchesIt) {
     for (std::uint32_t k = list.column_begin(i); k < list.column_begin(i + 1); ++k) out.push_back(list.column_pair(k));
     return out;
   };
+  std::vector<WorkChunk> chunks;
+  std::vector<std::uint32_t> export_slot;
+  // One thread: one chunk, nothing crosses.
+  EXPECT_EQ(plan_chunks(chunks, 1, list, scene.first, scene.second, first_export_slot, export_slot, tbb_ranges()),
+            first_export_slot);
+  ASSERT_EQ(chunks.size(), 1u);
+  EXPECT_TRUE(chunks[0].exports.empty() && chunks[0].pair_phase.reads.empty() && chunks[0].integration.reads.empty());
+  EXPECT_EQ(export_slot, std::vector<std::uint32_t>(pairs, kNoExport));
   for (int threads : {2, 3}) {
-    std::vector<WorkChunk> chunks;
-    plan_chunks(chunks, threads, list, scene.first, scene.second, force_slots, tbb_ranges());
+    const std::size_t export_end =
+        plan_chunks(chunks, threads, list, scene.first, scene.second, first_export_slot, export_slot, tbb_ranges());
     ASSERT_EQ(chunks.size(), static_cast<std::size_t>(threads));
     EXPECT_EQ(chunks.front().block_begin, 0u);
     EXPECT_EQ(chunks.front().particle_begin, 0u);
@@ -96,18 +105,43 @@ TEST(WorkChunks, EveryRecordThatCrossesIsListedUnderTheUnitThatFirstTouchesIt) {
            p < std::min(pairs, chunks[c].block_end * pairs_per_block); ++p)
         chunk_of_pair[p] = c;
     }
+    // The exports: the pairs that a particle of another chunk gathers, each in a slot of its own
+    // beyond the list's; each chunk's from a line of their own.
+    std::vector<bool> gathered_elsewhere(pairs, false);
+    for (std::size_t i = 0; i < n; ++i)
+      for (const std::uint32_t p : gathered(i))
+        if (chunk_of_pair[p] != chunk_of_particle[i]) gathered_elsewhere[p] = true;
+    std::set<std::uint32_t> slots;
+    for (std::size_t p = 0; p < pairs; ++p) {
+      EXPECT_EQ(export_slot[p] != kNoExport, gathered_elsewhere[p]) << "pair " << p;
+      if (export_slot[p] == kNoExport) continue;
+      EXPECT_GE(export_slot[p], first_export_slot);
+      EXPECT_LT(export_slot[p], export_end);
+      EXPECT_TRUE(slots.insert(export_slot[p]).second) << "slot " << export_slot[p] << " taken twice";
+    }
+    EXPECT_GT(slots.size(), 0u);
+    for (std::size_t c = 0; c < chunks.size(); ++c) {
+      const WorkChunk& chunk = chunks[c];
+      ASSERT_EQ(chunk.export_begin.size(), chunk.block_end - chunk.block_begin + 1);
+      if (!chunk.exports.empty())
+        EXPECT_EQ(kDoublesPerForce * chunk.exports.front().slot % kDoublesPerLine, 0u) << "chunk " << c;
+      for (std::size_t u = 0; u + 1 < chunk.export_begin.size(); ++u) {
+        const std::size_t b = chunk.block_begin + u;
+        std::vector<std::uint32_t> expected;
+        for (std::size_t p = b * pairs_per_block; p < std::min(pairs, (b + 1) * pairs_per_block); ++p)
+          if (gathered_elsewhere[p]) expected.push_back(static_cast<std::uint32_t>(p));
+        std::vector<std::uint32_t> listed_pairs;
+        for (std::uint32_t k = chunk.export_begin[u]; k < chunk.export_begin[u + 1]; ++k) {
+          listed_pairs.push_back(chunk.exports[k].pair);
+          EXPECT_EQ(chunk.exports[k].slot, export_slot[chunk.exports[k].pair]);
+        }
+        EXPECT_EQ(listed_pairs, expected) << "block " << b;
+      }
+    }
     // Who reads what in each phase, by brute force.
     std::vector<std::set<std::size_t>> particle_read_by(n);  // pair phase: chunks reading particle i
     for (std::size_t p = 0; p < pairs; ++p)
       for (const std::uint32_t i : {scene.first[p], scene.second[p]}) particle_read_by[i].insert(chunk_of_pair[p]);
-    // Integration: the chunks reading a line for a pair of another chunk.
-    std::vector<std::set<std::size_t>> line_read_by((kDoublesPerForce * force_slots + kDoublesPerLine - 1) /
-                                                    kDoublesPerLine);
-    for (std::size_t i = 0; i < n; ++i)
-      for (const std::uint32_t p : gathered(i))
-        if (chunk_of_pair[p] != chunk_of_particle[i])
-          for (const std::uint32_t line : {line_of(p, 0), line_of(p, kDoublesPerForce - 1)})
-            line_read_by[line].insert(chunk_of_particle[i]);
     for (std::size_t c = 0; c < chunks.size(); ++c) {
       const WorkChunk& chunk = chunks[c];
       const std::size_t blocks = chunk.block_end - chunk.block_begin;
@@ -122,12 +156,9 @@ TEST(WorkChunks, EveryRecordThatCrossesIsListedUnderTheUnitThatFirstTouchesIt) {
         for (std::size_t p = b * pairs_per_block; p < std::min(pairs, (b + 1) * pairs_per_block); ++p) {
           for (const std::uint32_t i : {scene.first[p], scene.second[p]})
             if (chunk_of_particle[i] != c && seen_particles.insert(i).second) reads.insert(i);
-          for (const std::uint32_t line : {line_of(p, 0), line_of(p, kDoublesPerForce - 1)}) {
-            const auto& readers = line_read_by[line];
-            if (std::any_of(readers.begin(), readers.end(), [&](std::size_t r) { return r != c; }) &&
-                written_lines.insert(line).second)
-              writes.insert(line);
-          }
+          if (export_slot[p] != kNoExport)
+            for (const std::uint32_t line : {line_of(export_slot[p], 0), line_of(export_slot[p], kDoublesPerForce - 1)})
+              if (written_lines.insert(line).second) writes.insert(line);
         }
         const std::vector<std::uint32_t> listed_reads = listed(chunk.pair_phase.read_begin, chunk.pair_phase.reads, u);
         const std::vector<std::uint32_t> listed_writes =
@@ -141,7 +172,8 @@ TEST(WorkChunks, EveryRecordThatCrossesIsListedUnderTheUnitThatFirstTouchesIt) {
         for (std::size_t i = begin; i < end; ++i) {
           for (const std::uint32_t p : gathered(i))
             if (chunk_of_pair[p] != c)
-              for (const std::uint32_t line : {line_of(p, 0), line_of(p, kDoublesPerForce - 1)})
+              for (const std::uint32_t line :
+                   {line_of(export_slot[p], 0), line_of(export_slot[p], kDoublesPerForce - 1)})
                 if (seen_lines.insert(line).second) reads.insert(line);
           const auto& readers = particle_read_by[i];
           if (std::any_of(readers.begin(), readers.end(), [&](std::size_t r) { return r != c; }))
