@@ -720,8 +720,15 @@ class Simulation {
     // of it (integrate_lanes) inside the array; the exports follow, and one more such slot.
     const std::size_t slots =
         plan_chunks(chunks_, config_.threads, list(), pair_first_, pair_second_, pairs + 2, export_slot_, *team_) + 1;
-    pair_force_.assign(slots, Vec3{});
-    if constexpr (kRotates) pair_torque_.assign(2 * slots, Vec3{});  // two per slot: on first, on second
+    // Each step's pair phase writes every pair's slot and every export slot before the gather
+    // reads it: only the zero slot needs clearing (clearing the whole array pulled its lines to
+    // this core, and the pair phase then pulled half of them back).
+    pair_force_.resize(slots);
+    pair_force_[pairs] = Vec3{};
+    if constexpr (kRotates) {
+      pair_torque_.resize(2 * slots);  // two per slot: on first, on second
+      pair_torque_[2 * pairs] = pair_torque_[2 * pairs + 1] = Vec3{};
+    }
     build_incidence();
   }
 

@@ -68,8 +68,9 @@ void ThreadTeam::run_ranges(std::size_t n, std::size_t grain, RangeCall call, co
   const std::size_t ranges = range_count(n, grain);
   const int tasks = static_cast<int>(std::min<std::size_t>(ranges, static_cast<std::size_t>(members())));
   run(tasks, [&](int t) {
-    for (std::size_t k = static_cast<std::size_t>(t); k < ranges; k += static_cast<std::size_t>(tasks))
-      call(body, k * grain, std::min(n, (k + 1) * grain));
+    const std::size_t first = ranges * static_cast<std::size_t>(t) / static_cast<std::size_t>(tasks);
+    const std::size_t last = ranges * static_cast<std::size_t>(t + 1) / static_cast<std::size_t>(tasks);
+    for (std::size_t k = first; k < last; ++k) call(body, k * grain, std::min(n, (k + 1) * grain));
   });
 }
 
