@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "engine/core/parallel_ranges.h"
 #include "engine/core/vec3.h"
 #include "engine/neighbour/verlet_list.h"
 
@@ -41,10 +42,9 @@ struct Transfers {
     reads.clear();
     writes.clear();
   }
-  void close_unit() {
-    read_begin.push_back(static_cast<std::uint32_t>(reads.size()));
-    write_begin.push_back(static_cast<std::uint32_t>(writes.size()));
-  }
+  /// Ends the current unit's reads (the planner lists all units' reads, then all units' writes).
+  void close_reads() { read_begin.push_back(static_cast<std::uint32_t>(reads.size())); }
+  void close_writes() { write_begin.push_back(static_cast<std::uint32_t>(writes.size())); }
   /// How far a phase has asked for its transfers.
   struct Cursor {
     std::uint32_t reads = 0, writes = 0;
@@ -67,21 +67,35 @@ struct Transfers {
   }
 };
 
+/// A pair force that particles of another chunk gather, copied after the block that computes it
+/// to a slot beyond the list's (WorkChunk::exports).
+struct ForceExport {
+  std::uint32_t pair, slot;
+};
+inline constexpr std::uint32_t kNoExport = ~std::uint32_t{0};
+
 /// One thread's share of a step: a contiguous run of pair blocks and the particles whose rows
 /// start in it. A chunk's last pairs read the first particles of the next chunk, which then
 /// gather those pairs' forces (rows run forward in the spatial order, cyclically: row_lists), so
-/// every chunk has the same share of the records that cross. Those records were written or read
-/// on another core in the previous phase. Waiting for them one by one inside the force kernel or
-/// the gather would stall the chunk for each; instead the chunk asks for them with prefetches
-/// spread over the phase (Transfers::ask_before), and integrates its spans from the last to the
-/// first, so that the spans with transfers come last (on one thread, with no transfers,
-/// forward: the hardware prefetchers run on across spans). This only changes where data sit and
-/// the order of independent updates, never a result.
+/// every chunk has the same share of the records that cross (the pair forces through export
+/// slots of their own). Those records were written or read on another core in the previous
+/// phase. Waiting for them one by one inside the force kernel or the gather would stall the
+/// chunk for each; instead the chunk asks for them with prefetches spread over the phase
+/// (Transfers::ask_before), and integrates its spans from the last to the first, so that the
+/// spans with transfers come last (on one thread, with no transfers, forward: the hardware
+/// prefetchers run on across spans). This only changes where data sit and the order of
+/// independent updates, never a result.
 struct WorkChunk {
   std::size_t block_begin = 0, block_end = 0;        ///< pair blocks [begin, end)
   std::size_t particle_begin = 0, particle_end = 0;  ///< particles integrated [begin, end)
-  Transfers pair_phase;   ///< per block: particles (position, velocity) read; pair-force lines written
-  Transfers integration;  ///< per span, in integration order: pair-force lines read; particles written
+  Transfers pair_phase;   ///< per block: particles (position, velocity) read; export lines written
+  Transfers integration;  ///< per span, in integration order: export lines read; particles written
+  /// The forces of this chunk's pairs that other chunks gather, per block (export_begin: per
+  /// block + 1 its range), copied to slots side by side: the lines that cross then hold only
+  /// those (in the pairs' own slots, among the chunk's other pairs, they took twice the lines on
+  /// the reference scene: 332 against 170 per chunk and step).
+  std::vector<std::uint32_t> export_begin;
+  std::vector<ForceExport> exports;
   [[nodiscard]] std::size_t spans() const {
     return (particle_end - particle_begin + kSpanParticles - 1) / kSpanParticles;
   }
@@ -93,11 +107,14 @@ struct WorkChunk {
   }
 };
 
-/// One chunk per thread (at most `threads`), pair blocks split evenly; the transfers of each
-/// chunk's units. `pair_first`, `pair_second` are the pairs' particles (padded to whole lane
-/// batches), `force_slots` the length of the pair-force array.
-void plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& list,
-                 const std::vector<std::uint32_t>& pair_first, const std::vector<std::uint32_t>& pair_second,
-                 std::size_t force_slots);
+/// One chunk per thread (at most `threads`), pair blocks split evenly; the pair forces that cross
+/// between chunks, each given an export slot (export_slot, per pair: kNoExport for the others)
+/// from `first_export_slot` on; the transfers of each chunk's units. `pair_first`, `pair_second`
+/// are the pairs' particles (padded to whole lane batches); the chunks are planned at once on
+/// `planning_threads`. Returns the end of the export slots.
+std::size_t plan_chunks(std::vector<WorkChunk>& chunks, int threads, const VerletList& list,
+                        const std::vector<std::uint32_t>& pair_first, const std::vector<std::uint32_t>& pair_second,
+                        std::size_t first_export_slot, std::vector<std::uint32_t>& export_slot,
+                        RangeSplitter& planning_threads);
 
 }  // namespace triax
