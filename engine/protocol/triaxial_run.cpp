@@ -5,6 +5,7 @@
 #include <iterator>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <type_traits>
 #include <utility>
@@ -268,18 +269,23 @@ SimulationConfig scene_config(const CaseDescription& d, int threads) {
 
 bool file_exists(const std::filesystem::path& path) { return !path.empty() && std::filesystem::exists(path); }
 
+/// The plan's row of the stage the run is in (or starts); none once the plan is done.
+std::optional<StagePlan> row_at(const Run& run) {
+  for (const StagePlan& row : plan_stages(run.d))
+    if (static_cast<int>(row.stage) == run.progress.stage) return row;
+  return std::nullopt;
+}
+
 /// Whether the spheres rotate in the stage the run is in (or starts).
 bool rotates_at(const Run& run) {
-  for (const StagePlan& row : plan_stages(run.d))
-    if (static_cast<int>(row.stage) == run.progress.stage) return row.rotation;
-  return false;
+  const std::optional<StagePlan> row = row_at(run);
+  return row && row->rotation;
 }
 
 /// `config` with the Δt of the stage the run is in (or starts): a scene continued in the shear
 /// continues at the shear's Δt, which its saved clock counts in.
 SimulationConfig config_at(const Run& run, SimulationConfig config) {
-  for (const StagePlan& row : plan_stages(run.d))
-    if (static_cast<int>(row.stage) == run.progress.stage) config.time_step = row.time_step;
+  if (const std::optional<StagePlan> row = row_at(run)) config.time_step = row->time_step;
   return config;
 }
 

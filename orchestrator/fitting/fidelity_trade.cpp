@@ -92,14 +92,14 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
       "s.critical_p_pa, s.critical_void_ratio, c.fidelity, c.seed, c.particle_count, s.peak_q_pa, "
       "s.peak_axial_strain, n.wall_seconds, p.wall_seconds, "
       "(SELECT count(*) FROM nodes x WHERE x.depends_on = n.depends_on AND x.status = 'done'), "
-      "coalesce(json_extract(n.parameters_json, '$.parameters.shear_time_step_factor'), "
-      "json_extract(n.parameters_json, '$.parameters.time_step_factor')), m.key, s.bonds_created "
+      "coalesce(nullif(json_extract(n.parameters_json, '$.parameters.shear_time_step_factor'), 0), "
+      "json_extract(n.parameters_json, '$.parameters.time_step_factor')), m.key, s.bonds_created, "
+      "json_extract(n.parameters_json, '$.parameters.shear_strain_rate') "
       "FROM study_nodes m JOIN nodes n ON n.key = m.key JOIN cases c ON c.key = m.key "
       "JOIN case_summaries s ON s.key = m.key LEFT JOIN nodes p ON p.key = n.depends_on "
       "WHERE m.study = " +
       quoted_sql(study) + " ORDER BY m.position");
   std::vector<TradeCase> cases;
-  std::vector<double> shear_factors;  // the shear's c of each case
   for (const auto& r : result.rows) {
     TradeCase c;
     c.result = {r[0],
@@ -111,7 +111,8 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
                 number_or_nan(r[6]),
                 number_or_nan(r[7])};
     c.preset = r[8];
-    shear_factors.push_back(number_or_nan(r[16]));
+    c.shear_time_step_factor = number_or_nan(r[16]);
+    c.shear_strain_rate = number_or_nan(r[19]);
     c.seed = std::strtoll(r[9].c_str(), nullptr, 10);
     c.particles = std::strtoll(r[10].c_str(), nullptr, 10);
     c.peak_q_pa = number_or_nan(r[11]);
@@ -128,16 +129,23 @@ std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::st
         c.intact_bonds.emplace_back(number_or_nan(point[0]), number_or_nan(point[1]) / created);
     cases.push_back(c);
   }
-  // Paper-preset shears at several c (studies/time-step.toml): the smallest c is the reference,
-  // "paper"; the others are its variants, "paper, shear c = 0.3" (docs/fidelity.md#the-time-step-factor).
-  std::set<double> paper_factors;
-  for (std::size_t k = 0; k < cases.size(); ++k)
-    if (cases[k].preset == "paper") paper_factors.insert(shear_factors[k]);
-  if (paper_factors.size() > 1)
-    for (std::size_t k = 0; k < cases.size(); ++k)
-      if (cases[k].preset == "paper" && shear_factors[k] != *paper_factors.begin())
-        cases[k].preset += fmt::format(", shear c = {:g}", shear_factors[k]);
+  name_paper_variants(cases);
   return cases;
+}
+
+void name_paper_variants(std::vector<TradeCase>& cases) {
+  std::set<double> factors, rates;
+  std::set<std::int64_t> counts;
+  for (const TradeCase& c : cases)
+    if (c.preset == "paper")
+      factors.insert(c.shear_time_step_factor), rates.insert(c.shear_strain_rate), counts.insert(c.particles);
+  for (TradeCase& c : cases) {
+    if (c.preset != "paper") continue;
+    if (c.shear_time_step_factor != *factors.begin())
+      c.preset += fmt::format(", shear c = {:g}", c.shear_time_step_factor);
+    if (c.shear_strain_rate != *rates.begin()) c.preset += fmt::format(", strain rate {:g}/s", c.shear_strain_rate);
+    if (c.particles != *counts.rbegin()) c.preset += fmt::format(", {} spheres", c.particles);
+  }
 }
 
 bool has_fidelity_trade(const std::vector<TradeCase>& cases) {

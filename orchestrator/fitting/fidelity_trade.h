@@ -15,11 +15,13 @@ namespace triax::fitting {
 /// A finished case with what the trade compares it by.
 struct TradeCase {
   CaseResult result;
-  /// Fidelity preset name; where the paper preset's shears run at several c, those above the
-  /// smallest are its variants, named "paper, shear c = C".
+  /// Fidelity preset name; where a study runs the paper preset with one of its knobs at several
+  /// values, the cases away from the most accurate value are its variants (name_paper_variants).
   std::string preset;
   std::int64_t seed = 0;
   std::int64_t particles = 0;
+  double shear_time_step_factor = 0.0;  ///< c of the shear, dimensionless
+  double shear_strain_rate = 0.0;       ///< axial true strain rate of the shear, 1/s
   double peak_q_pa = 0.0;  ///< NaN when NULL
   double peak_axial_strain = 0.0;
   double core_seconds = 0.0;  ///< its own wall time plus its share of its preparation's, s
@@ -29,6 +31,12 @@ struct TradeCase {
 };
 
 std::vector<TradeCase> read_trade_cases(const ResultsStore& store, const std::string& study);
+
+/// Among the paper preset's cases, the most accurate value of each knob a study varies (the
+/// smallest shear c, the slowest shear, the most spheres) is the reference, "paper"; a case with
+/// any other value is a variant named by what differs, e.g. "paper, shear c = 0.3",
+/// "paper, strain rate 0.0005/s", "paper, 2000 spheres" (docs/fidelity.md).
+void name_paper_variants(std::vector<TradeCase>& cases);
 
 /// The quantities compared, with their units: "peak_q_relative" (dimensionless), "peak_axial_strain",
 /// "critical_void_ratio", "phi_deg" (degrees), "c_prime_pa" (Pa), "lambda", and

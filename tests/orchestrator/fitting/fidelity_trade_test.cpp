@@ -107,6 +107,36 @@ TEST(FidelityTrade, AShearTimeStepVariantIsComparedWithItsPreset) {
   EXPECT_DOUBLE_EQ(row(rows, "paper, shear c = 0.3", "lambda").core_seconds_per_case, 70.0);
 }
 
+// Each knob a study varies on the paper preset: its most accurate value is the reference, and a
+// case names every knob that departs from it; the reduced presets are left as they are.
+TEST(FidelityTrade, PaperVariantsAreNamedByTheKnobsThatDepartFromTheMostAccurate) {
+  auto paper = [](double c, double rate, std::int64_t spheres) {
+    TradeCase k;
+    k.preset = "paper";
+    k.shear_time_step_factor = c;
+    k.shear_strain_rate = rate;
+    k.particles = spheres;
+    return k;
+  };
+  std::vector<TradeCase> cases = {paper(0.5, 1e-4, 5206), paper(0.2, 1e-4, 5206), paper(0.5, 5e-4, 5206),
+                                  paper(0.5, 1e-4, 1000), paper(0.2, 2e-4, 2000)};
+  TradeCase fast = paper(0.25, 5e-4, 1000);
+  fast.preset = "fast";
+  cases.push_back(fast);
+  name_paper_variants(cases);
+  EXPECT_EQ(cases[0].preset, "paper, shear c = 0.5");
+  EXPECT_EQ(cases[1].preset, "paper");
+  EXPECT_EQ(cases[2].preset, "paper, shear c = 0.5, strain rate 0.0005/s");
+  EXPECT_EQ(cases[3].preset, "paper, shear c = 0.5, 1000 spheres");
+  EXPECT_EQ(cases[4].preset, "paper, strain rate 0.0002/s, 2000 spheres");
+  EXPECT_EQ(cases[5].preset, "fast");
+
+  std::vector<TradeCase> one_knob = {paper(0.5, 1e-4, 5206), paper(0.5, 1e-4, 5206)};
+  name_paper_variants(one_knob);
+  EXPECT_EQ(one_knob[0].preset, "paper");
+  EXPECT_EQ(one_knob[1].preset, "paper");
+}
+
 TEST(FidelityTrade, OnePresetIsNoTrade) {
   std::vector<TradeCase> cases = synthetic_cases();
   std::erase_if(cases, [](const TradeCase& c) { return c.preset != "paper"; });
