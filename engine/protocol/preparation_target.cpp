@@ -26,12 +26,24 @@ double next_trim_friction(double friction, double void_ratio, double aim) {
 
 namespace {
 
+double tolerance_widening(const CaseDescription& d) {
+  const double spheres = static_cast<double>(d.fidelity.particle_count);
+  return spheres > 0.0 && spheres < kTolerancesParticleCount ? std::sqrt(kTolerancesParticleCount / spheres) : 1.0;
+}
+
+}  // namespace
+
+double void_ratio_tolerance(const CaseDescription& d) { return kVoidRatioTolerance * tolerance_widening(d); }
+double bond_tolerance(const CaseDescription& d) { return kBondTolerance * tolerance_widening(d); }
+
+namespace {
+
 bool misses_void_ratio(const CaseDescription& d, const PreparationResult& r) {
-  return d.has_void_ratio_target() && std::abs(r.void_ratio - d.trim_void_ratio()) > kVoidRatioTolerance;
+  return d.has_void_ratio_target() && std::abs(r.void_ratio - d.trim_void_ratio()) > void_ratio_tolerance(d);
 }
 bool misses_bonds(const CaseDescription& d, const PreparationResult& r) {
   return d.target_bonds > 0 && std::abs(static_cast<double>(r.contacts - d.target_bonds)) >
-                                   kBondTolerance * static_cast<double>(d.target_bonds);
+                                   bond_tolerance(d) * static_cast<double>(d.target_bonds);
 }
 
 }  // namespace
@@ -41,9 +53,9 @@ std::string target_miss(const CaseDescription& d, const PreparationResult& r) {
   if (misses_void_ratio(d, r)) {
     miss += fmt::format(
         "the prepared void ratio {:.4f} at {:g} kPa misses the aim e* = {:.4f} (target {:.4f} at the start of shear "
-        "+ offset {:.4f}) by more than {:g}",
+        "+ offset {:.4f}) by more than {:.4g}",
         r.void_ratio, d.bonding_pressure / 1e3, d.trim_void_ratio(), d.target_void_ratio, d.target_void_ratio_offset,
-        kVoidRatioTolerance);
+        void_ratio_tolerance(d));
     if (r.void_ratio < d.trim_void_ratio())
       miss += fmt::format(
           ": the sample prepared at generation friction {:g} and gas velocity {:g} m/s is denser than "
@@ -55,11 +67,11 @@ std::string target_miss(const CaseDescription& d, const PreparationResult& r) {
     if (!miss.empty()) miss += "; and ";
     miss += fmt::format(
         "the prepared sample has {} touching pairs (the bonds a cemented case forms), {:+.1f}% off the target {} "
-        "(tolerance ±{:g}%), at generation friction {:g} and gas velocity {:g} m/s (once trimmed, a lower "
+        "(tolerance ±{:.3g}%), at generation friction {:g} and gas velocity {:g} m/s (once trimmed, a lower "
         "generation friction — the untrimmed sample still looser than the aim — or more agitation gives fewer; "
         "docs/preparation.md#the-bond-count)",
         r.contacts, 100.0 * static_cast<double>(r.contacts - d.target_bonds) / static_cast<double>(d.target_bonds),
-        d.target_bonds, 100.0 * kBondTolerance, r.generation_friction, r.gas_velocity);
+        d.target_bonds, 100.0 * bond_tolerance(d), r.generation_friction, r.gas_velocity);
   }
   return miss;
 }

@@ -8,10 +8,20 @@
 
 namespace triax {
 
-/// Absolute tolerance on the prepared void ratio against the trim's aim, dimensionless.
+/// Absolute tolerance on the prepared void ratio against the trim's aim, dimensionless, for a
+/// sample of kTolerancesParticleCount spheres or more.
 inline constexpr double kVoidRatioTolerance = 0.005;
-/// Relative tolerance on the bond count (touching pairs of the prepared sample) against its target.
+/// Relative tolerance on the bond count (touching pairs of the prepared sample) against its target,
+/// for a sample of kTolerancesParticleCount spheres or more.
 inline constexpr double kBondTolerance = 0.03;
+/// The sphere count the tolerances are set for (the paper's). Between seeds, a sample's e and its
+/// relative bond count scatter as 1/√N, so a smaller sample's tolerances widen by
+/// √(kTolerancesParticleCount / N) (docs/preparation.md#the-procedure).
+inline constexpr double kTolerancesParticleCount = 5206;
+/// The tolerances of `description`'s sphere count: kVoidRatioTolerance, kBondTolerance, widened
+/// below kTolerancesParticleCount.
+double void_ratio_tolerance(const CaseDescription& description);
+double bond_tolerance(const CaseDescription& description);
 /// The trim gives up below this Coulomb coefficient: a near-frictionless packing is the densest
 /// the trim makes.
 inline constexpr double kTrimFrictionFloor = 1e-3;

@@ -22,7 +22,7 @@ struct TradeCase {
   std::int64_t particles = 0;
   double shear_time_step_factor = 0.0;  ///< c of the shear, dimensionless
   double shear_strain_rate = 0.0;       ///< axial true strain rate of the shear, 1/s
-  double peak_q_pa = 0.0;  ///< NaN when NULL
+  double peak_q_pa = 0.0;               ///< NaN when NULL
   double peak_axial_strain = 0.0;
   double core_seconds = 0.0;  ///< its own wall time plus its share of its preparation's, s
   /// The bond breakage curve of a cemented test: (εa, intact bonds / bonds created) along the

@@ -24,6 +24,22 @@ TEST(FrictionTrim, EachStepCutsTenTimesTheExcessBetweenTwoTenthsOfAPercentAndFiv
   EXPECT_DOUBLE_EQ(next_trim_friction(0.2, 0.70001, 0.7000), 0.2 * (1.0 - 0.002));  // 0.01%: at least 0.2%
 }
 
+// The check's tolerances are the paper-sized sample's at 5206 spheres and above, and widen as
+// 1/√N below: a quarter of the spheres doubles them.
+TEST(PreparationCheck, TolerancesWidenAsOneOverRootNBelowThePapersSphereCount) {
+  CaseDescription d;
+  for (const std::int64_t spheres : {5206, 20000}) {
+    d.fidelity.particle_count = spheres;
+    EXPECT_DOUBLE_EQ(void_ratio_tolerance(d), 0.005) << spheres;
+    EXPECT_DOUBLE_EQ(bond_tolerance(d), 0.03) << spheres;
+  }
+  d.fidelity.particle_count = 5206 / 2;  // 2603 = 5206 / 2
+  EXPECT_NEAR(void_ratio_tolerance(d), 0.005 * std::sqrt(2.0), 1e-15);
+  d.fidelity.particle_count = 1301;  // 5206 / 4 = 1301.5
+  EXPECT_NEAR(bond_tolerance(d), 0.03 * std::sqrt(5206.0 / 1301.0), 1e-15);
+  EXPECT_NEAR(bond_tolerance(d), 0.06, 1e-4);
+}
+
 TEST(GasVelocities, ZeroMomentumTheGivenSpreadAndPositionsOfTheGasAtRest) {
   CaseDescription d;
   d.fidelity.particle_count = 2000;
