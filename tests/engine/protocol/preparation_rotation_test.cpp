@@ -12,6 +12,7 @@
 
 #include "engine/protocol/stage_plan.h"
 #include "engine/protocol/triaxial_run.h"
+#include "tests/engine/protocol/cut_and_resume.h"
 
 namespace triax {
 namespace {
@@ -39,9 +40,7 @@ CaseDescription rotating_case() {
   return d;
 }
 
-std::filesystem::path scratch(const std::string& name) {
-  return std::filesystem::temp_directory_path() / ("triax-test-" + std::to_string(::getpid()) + "-" + name);
-}
+using test_support::scratch;
 
 TEST(PreparationRotation, EveryStageBeforeTheShearRotatesAndTheShearDoesNot) {
   CaseDescription d = rotating_case();
@@ -65,8 +64,6 @@ TEST(PreparationRotation, OnlyARotatingPreparationAddsToTheKey) {
   }());
 }
 
-struct Interrupt {};
-
 /// Cut at the first recorded row at or after the middle of `stage` of the uninterrupted run's
 /// `reference` rows, resume from the checkpoint: the rows are those of the uninterrupted run, bit
 /// for bit.
@@ -83,26 +80,10 @@ void expect_resumes_to_the_same_bits(const CaseDescription& d, const std::vector
   ASSERT_GT(first, 0);
   const std::int64_t stop_at = (first + last) / 2;
 
-  const std::filesystem::path checkpoint = scratch("rotation-resume.ckp");
-  std::filesystem::remove(checkpoint);
-  RunOptions cut = plain;
-  cut.checkpoint_path = checkpoint;
-  cut.checkpoint_interval = 500;
-  cut.hooks.record = [&](const SeriesRow& row) {
-    if (row.step >= stop_at) throw Interrupt{};
-  };
-  EXPECT_THROW(run_triaxial_test(d, cut), Interrupt);
-  ASSERT_TRUE(std::filesystem::exists(checkpoint));
-  RunOptions resume = plain;
-  resume.checkpoint_path = checkpoint;
-  resume.checkpoint_interval = 500;
-  std::vector<SeriesRow> rows;
-  const CaseSummary got = run_triaxial_test(d, resume, &rows);
-  std::filesystem::remove(checkpoint);
-  // The resumed run's rows start with those of its checkpoint; keep the first copy of each step.
-  std::vector<SeriesRow> merged;
-  for (const SeriesRow& r : rows)
-    if (merged.empty() || r.step > merged.back().step || r.stage != merged.back().stage) merged.push_back(r);
+  const test_support::Resumed resumed = test_support::cut_and_resume(
+      d, plain, scratch("rotation-resume.ckp"), 500, [&](const SeriesRow& row) { return row.step >= stop_at; });
+  const CaseSummary& got = resumed.summary;
+  const std::vector<SeriesRow>& merged = resumed.rows;
   ASSERT_EQ(merged.size(), reference.size()) << stage_name(stage);
   for (std::size_t k = 0; k < merged.size(); ++k)
     ASSERT_EQ(std::memcmp(&merged[k], &reference[k], sizeof(SeriesRow)), 0)

@@ -12,6 +12,7 @@
 #include <filesystem>
 
 #include "engine/protocol/peak_confirmation.h"
+#include "tests/engine/protocol/cut_and_resume.h"
 
 namespace triax {
 namespace {
@@ -38,11 +39,7 @@ CaseDescription small_case(double bond_strength, DensityClass density = DensityC
   return d;
 }
 
-struct Interrupt {};
-
-std::filesystem::path scratch(const std::string& name) {
-  return std::filesystem::temp_directory_path() / ("triax-test-" + std::to_string(::getpid()) + "-" + name);
-}
+using test_support::scratch;
 
 void expect_same_rows(const std::vector<SeriesRow>& a, const std::vector<SeriesRow>& b) {
   for (std::size_t k = 0; k < std::min(a.size(), b.size()); ++k)
@@ -77,34 +74,14 @@ TEST_P(Resume, CutAndResumedRunEqualsTheUninterruptedOneBitForBit) {
   std::vector<SeriesRow> reference;
   const CaseSummary expected = run_triaxial_test(d, plain, &reference);
 
-  const std::filesystem::path checkpoint = scratch("resume.ckp");
-  std::filesystem::remove(checkpoint);
-  RunOptions cut = plain;
-  cut.checkpoint_path = checkpoint;
-  cut.checkpoint_interval = 3000;
   const std::int64_t stop_at = middle_of_stages(reference, GetParam().first, GetParam().second);
   ASSERT_GT(stop_at, 0);
-  cut.hooks.record = [&](const SeriesRow& row) {
-    if (row.step >= stop_at) throw Interrupt{};
-  };
-  EXPECT_THROW(run_triaxial_test(d, cut), Interrupt);
-  ASSERT_TRUE(std::filesystem::exists(checkpoint));
-
-  RunOptions resume = plain;
-  resume.checkpoint_path = checkpoint;
-  resume.checkpoint_interval = 3000;
-  std::int64_t resumed_from = -1;
-  resume.resumed = [&](std::int64_t step, std::size_t) { resumed_from = step; };
-  std::vector<SeriesRow> rows;
-  const CaseSummary got = run_triaxial_test(d, resume, &rows);
-  EXPECT_GT(resumed_from, 0);
-  EXPECT_LE(resumed_from, stop_at);
-  std::filesystem::remove(checkpoint);
-  // The resumed run re-records the rows after its checkpoint; keep the first copy of each step.
-  std::vector<SeriesRow> merged;
-  for (const SeriesRow& r : rows)
-    if (merged.empty() || r.step > merged.back().step || r.stage != merged.back().stage) merged.push_back(r);
-  expect_same_rows(reference, merged);
+  const test_support::Resumed resumed = test_support::cut_and_resume(
+      d, plain, scratch("resume.ckp"), 3000, [&](const SeriesRow& row) { return row.step >= stop_at; });
+  const CaseSummary& got = resumed.summary;
+  EXPECT_GT(resumed.resumed_from, 0);
+  EXPECT_LE(resumed.resumed_from, stop_at);
+  expect_same_rows(reference, resumed.rows);
   EXPECT_EQ(got.total_steps, expected.total_steps);
   EXPECT_EQ(got.bonds_created, expected.bonds_created);
   EXPECT_EQ(got.bonds_broken, expected.bonds_broken);
@@ -265,32 +242,15 @@ TEST(TriaxialTest, AShearAtItsOwnTimeStepKeepsTheStagesBeforeItAndTheClock) {
   // Cut in the shear; resumed from the checkpoint of the shear's start (a state at the
   // preparation's Δt, continued at the shear's) and from one inside the shear.
   const auto cut_and_resume = [&](std::int64_t checkpoint_interval, bool from_inside) {
-    const std::filesystem::path checkpoint = scratch("own-shear-step.ckp");
-    std::filesystem::remove(checkpoint);
-    RunOptions cut = plain;
-    cut.checkpoint_path = checkpoint;
-    cut.checkpoint_interval = checkpoint_interval;
     const std::int64_t stop_at = middle_of_stages(rows, shear, shear);
-    cut.hooks.record = [&](const SeriesRow& row) {
-      if (row.step >= stop_at) throw Interrupt{};
-    };
-    EXPECT_THROW(run_triaxial_test(own, cut), Interrupt);
-    RunOptions resume = plain;
-    resume.checkpoint_path = checkpoint;
-    resume.checkpoint_interval = checkpoint_interval;
-    std::int64_t resumed_from = -1;
-    resume.resumed = [&](std::int64_t step, std::size_t) { resumed_from = step; };
-    std::vector<SeriesRow> resumed_rows;
-    run_triaxial_test(own, resume, &resumed_rows);
-    std::filesystem::remove(checkpoint);
+    const test_support::Resumed resumed =
+        test_support::cut_and_resume(own, plain, scratch("own-shear-step.ckp"), checkpoint_interval,
+                                     [&](const SeriesRow& row) { return row.step >= stop_at; });
     if (from_inside)
-      EXPECT_GT(resumed_from, rows[start].step);
+      EXPECT_GT(resumed.resumed_from, rows[start].step);
     else
-      EXPECT_EQ(resumed_from, rows[start].step);
-    std::vector<SeriesRow> merged;
-    for (const SeriesRow& r : resumed_rows)
-      if (merged.empty() || r.step > merged.back().step || r.stage != merged.back().stage) merged.push_back(r);
-    expect_same_rows(rows, merged);
+      EXPECT_EQ(resumed.resumed_from, rows[start].step);
+    expect_same_rows(rows, resumed.rows);
   };
   cut_and_resume(0, false);                           // stage ends only
   cut_and_resume(own.shear_record_interval(), true);  // and at every shear row
@@ -422,25 +382,12 @@ TEST(TriaxialTest, AShearStoppedAfterThePeakResumesToTheSameStop) {
     if (r.stage == static_cast<int>(StageId::shear) && r.deviator_stress == expected.peak_deviator_stress)
       peak_step = r.step;
   const std::int64_t stop_at = (peak_step + reference.back().step) / 2;
-  RunOptions cut = plain;
-  cut.checkpoint_path = checkpoint;
-  cut.checkpoint_interval = 300;
-  cut.hooks.record = [&](const SeriesRow& row) {
-    if (row.stage == static_cast<int>(StageId::shear) && row.step >= stop_at) throw Interrupt{};
-  };
-  EXPECT_THROW(run_triaxial_test(d, cut), Interrupt);
-  ASSERT_TRUE(std::filesystem::exists(checkpoint));
-  RunOptions resume = plain;
-  resume.checkpoint_path = checkpoint;
-  resume.checkpoint_interval = 300;
-  std::vector<SeriesRow> rows;
-  const CaseSummary got = run_triaxial_test(d, resume, &rows);
-  std::filesystem::remove(checkpoint);
+  const test_support::Resumed resumed = test_support::cut_and_resume(
+      d, plain, checkpoint, 300,
+      [&](const SeriesRow& row) { return row.stage == static_cast<int>(StageId::shear) && row.step >= stop_at; });
+  const CaseSummary& got = resumed.summary;
   std::filesystem::remove(prepared);
-  std::vector<SeriesRow> merged;  // as in Resume: keep the first copy of each step
-  for (const SeriesRow& r : rows)
-    if (merged.empty() || r.step > merged.back().step || r.stage != merged.back().stage) merged.push_back(r);
-  expect_same_rows(reference, merged);
+  expect_same_rows(reference, resumed.rows);
   EXPECT_EQ(got.total_steps, expected.total_steps);
   EXPECT_EQ(got.shear_steps, expected.shear_steps);
   EXPECT_EQ(std::memcmp(&got.peak_deviator_stress, &expected.peak_deviator_stress, sizeof(double)), 0);

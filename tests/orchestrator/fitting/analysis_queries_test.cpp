@@ -21,6 +21,7 @@
 
 #include "orchestrator/fitting/study_analysis.h"
 #include "orchestrator/store/results_store.h"
+#include "tests/orchestrator/store/documented_queries.h"
 
 namespace triax::fitting {
 namespace {
@@ -110,23 +111,6 @@ StudyAnalysis fit_study(const fs::path& database) {
   return analysis;
 }
 
-/// The ```sql blocks of docs/analysis.md.
-std::vector<std::string> documented_queries() {
-  std::ifstream in(fs::path(TRIAX_SOURCE_DIR) / "docs" / "analysis.md");
-  std::vector<std::string> queries;
-  std::string current;
-  bool inside = false;
-  for (std::string line; std::getline(in, line);) {
-    if (!inside && line == "```sql")
-      inside = true, current.clear();
-    else if (inside && line == "```")
-      inside = false, queries.push_back(current);
-    else if (inside)
-      current += line + "\n";
-  }
-  return queries;
-}
-
 TEST_F(AnalysisDatabase, FitRecoversTheLawsAndIsIdempotent) {
   const StudyAnalysis analysis = fit_study(database_);
   const ResultsStore store = ResultsStore::open_read_only(database_);
@@ -171,7 +155,7 @@ TEST_F(AnalysisDatabase, CalibrationFindsTheGammaOfAPeakOfTheLaw) {
 TEST_F(AnalysisDatabase, EveryDocumentedQueryAnswers) {
   fit_study(database_);
   const ResultsStore store = ResultsStore::open_read_only(database_);
-  const std::vector<std::string> queries = documented_queries();
+  const std::vector<std::string> queries = documented_queries("analysis.md");
   ASSERT_GE(queries.size(), 5u);
   for (const std::string& sql : queries) {
     QueryResult result;

@@ -15,28 +15,12 @@
 #include "orchestrator/fitting/study_analysis.h"
 #include "orchestrator/scheduling/study_runner.h"
 #include "orchestrator/store/results_store.h"
+#include "tests/orchestrator/store/documented_queries.h"
 
 namespace triax {
 namespace {
 
 namespace fs = std::filesystem;
-
-/// The ```sql blocks of docs/database.md, in order.
-std::vector<std::string> documented_queries() {
-  std::ifstream in(fs::path(TRIAX_SOURCE_DIR) / "docs" / "database.md");
-  std::vector<std::string> queries;
-  std::string current;
-  bool inside = false;
-  for (std::string line; std::getline(in, line);) {
-    if (!inside && line == "```sql")
-      inside = true, current.clear();
-    else if (inside && line == "```")
-      inside = false, queries.push_back(current);
-    else if (inside)
-      current += line + "\n";
-  }
-  return queries;
-}
 
 TEST(DatabaseQueries, EveryDocumentedQueryReturnsRowsOnARealStudy) {
   const fs::path folder = fs::temp_directory_path() / fmt::format("triax-db-queries-{}", getpid());
@@ -72,7 +56,7 @@ bond_strength = [10, 20]
     fitting::store_analysis(store, "quick", fitting::analyse_cases(fitting::read_case_results(store, "quick")));
   }
   const ResultsStore store = ResultsStore::open_read_only(database);
-  const std::vector<std::string> queries = documented_queries();
+  const std::vector<std::string> queries = documented_queries("database.md");
   ASSERT_GE(queries.size(), 10u);
   for (const std::string& query : queries) {
     QueryResult result;
