@@ -22,11 +22,12 @@ double particle_step_seconds(const CaseDescription& d, bool bonded, const Engine
   return d.fidelity.particle_count > 20000 ? base * cost.large_scene_factor : base;
 }
 
-// Measured by studies/fidelity.toml (docs/fidelity.md, `triax fit`): 8 tests × 3 seeds per preset.
+// Measured by studies/fidelity.toml (docs/fidelity.md, `triax fit`, triax-model-5, paper's shear at
+// c = 0.5): 8 tests × 3 seeds per preset against paper on the same seed.
 constexpr std::array<FidelityErrorBand, 3> kMeasuredBands{{
-    {"standard", 0.0658, 0.0708, 0.0116, 0.743, 9.38, 0.00533},
-    {"fast", 0.644, 0.107, 0.0173, 1.23, 60.5, 0.00675},
-    {"draft", 2.06, 0.173, 0.0365, 14.2, 617.0, 0.0142},
+    {"standard", 0.0661, 0.0837, 0.0114, 0.814, 6.73, 0.00488},
+    {"fast", 0.135, 0.0757, 0.0202, 1.41, 14.9, 0.00800},
+    {"draft", 0.709, 0.194, 0.0306, 2.47, 65.4, 0.0119},
 }};
 // Measured by studies/time-step.toml (docs/fidelity.md#the-time-step-factor, `triax fit`, triax-model-5):
 // the seed scatter of the paper's samples sheared at c = 0.2 (8 cells × 3 seeds), and the difference
