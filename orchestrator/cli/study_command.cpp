@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <thread>
 
@@ -232,39 +233,36 @@ int study_status(const Arguments& args) {
 
 namespace {
 
-/// The measured error of each fidelity preset the study uses, against paper fidelity.
+/// The measured accuracy of each fidelity the study uses (accuracy_band): paper's seed scatter,
+/// a preset's or a paper variant's measured difference, or that it was not measured.
 void print_fidelity_error_bands(const StageGraph& graph) {
-  std::set<std::string> presets;
-  for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case))
-    presets.insert(node->description->fidelity.preset);
-  const FidelityErrorBand* scatter = paper_seed_scatter();
-  for (const std::string& preset : presets) {
-    if (preset == "paper") {
-      if (scatter)
+  std::map<std::string, AccuracyBand> bands;
+  for (const StageNode* node : graph.of_kind(NodeKind::triaxial_case)) {
+    AccuracyBand band = accuracy_band(node->description->fidelity);
+    bands.emplace(band.label, band);
+  }
+  const auto values = [](const FidelityErrorBand& b) {
+    return fmt::format("peak q {:.1f}%, εa at peak {:.3f}, critical e {:.4f}, φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}",
+                       100.0 * b.peak_q_relative, b.peak_strain, b.critical_void_ratio, b.phi_deg, b.c_prime_kpa,
+                       b.lambda);
+  };
+  for (const auto& [label, band] : bands) {
+    switch (band.kind) {
+      case AccuracyBand::Kind::paper:
+        if (band.band) fmt::print("fidelity paper: seed-to-seed scatter (RMS) of {}\n", values(*band.band));
         fmt::print(
-            "fidelity paper: seed-to-seed scatter (RMS) of peak q {:.1f}%, εa at peak {:.3f}, critical e {:.4f}, "
-            "φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}\n",
-            100.0 * scatter->peak_q_relative, scatter->peak_strain, scatter->critical_void_ratio, scatter->phi_deg,
-            scatter->c_prime_kpa, scatter->lambda);
-      const FidelityErrorBand& step = paper_shear_step_error();
-      fmt::print(
-          "fidelity paper: its shear at c = {:g} differs from c = 0.2 on the same samples by (RMS) peak q {:.1f}%, "
-          "εa at peak {:.3f}, critical e {:.4f}, φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f} (docs/fidelity.md)\n",
-          Fidelity{}.shear_time_step_factor, 100.0 * step.peak_q_relative, step.peak_strain, step.critical_void_ratio,
-          step.phi_deg, step.c_prime_kpa, step.lambda);
-      continue;
-    }
-    if (const FidelityErrorBand* band = measured_error_band(preset)) {
-      fmt::print(
-          "fidelity {}: expected error against paper fidelity (RMS) of peak q {:.0f}%, εa at peak {:.3f}, "
-          "critical e {:.4f}, φ' {:.2f}°, c' {:.1f} kPa, λ {:.4f}\n",
-          preset, 100.0 * band->peak_q_relative, band->peak_strain, band->critical_void_ratio, band->phi_deg,
-          band->c_prime_kpa, band->lambda);
-    } else {
-      fmt::print(
-          "fidelity {}: its error against paper fidelity has not been measured (a preset's knobs overridden "
-          "by the study count as that preset)\n",
-          preset);
+            "fidelity paper: its shear at c = {:g} differs from c = 0.2 on the same samples by (RMS) {} "
+            "(docs/fidelity.md)\n",
+            Fidelity{}.shear_time_step_factor, values(paper_shear_step_error()));
+        break;
+      case AccuracyBand::Kind::measured:
+        fmt::print("fidelity {}: measured difference (RMS) from {} of {} (docs/fidelity.md)\n", label,
+                   band.against_c02 ? "the shear at c = 0.2 on the same samples" : "paper fidelity",
+                   values(*band.band));
+        break;
+      case AccuracyBand::Kind::unmeasured:
+        fmt::print("fidelity {}: its difference from paper fidelity has not been measured (docs/fidelity.md)\n", label);
+        break;
     }
   }
 }

@@ -4,6 +4,8 @@
 #include <array>
 #include <map>
 
+#include <fmt/format.h>
+
 namespace triax {
 namespace {
 
@@ -36,7 +38,70 @@ constexpr std::array<FidelityErrorBand, 1> kPaperSeedScatter{
     {{"paper", 0.0283, 0.0206, 0.00427, 0.320, 6.14, 0.00169}}};
 constexpr FidelityErrorBand kPaperShearStepError{"paper", 0.0104, 0.0174, 0.00321, 0.159, 3.09, 0.00101};
 
+// The paper preset with one knob away from paper's, against paper on the same cells and seeds
+// (docs/fidelity.md, `triax fit`, triax-model-5): the shear's c against c = 0.2 on the same samples
+// (studies/time-step.toml), the strain rate and the sphere count against paper's shear at c = 0.5
+// (studies/strain-rate.toml, studies/particle-count.toml).
+struct PaperVariantBand {
+  double shear_time_step_factor;  // c of the shear, 0: paper's
+  double shear_strain_rate;       // 1/s, 0: paper's
+  std::int64_t particle_count;    // 0: paper's
+  bool against_c02;               // the band is the difference from the shear at c = 0.2, not from paper
+  FidelityErrorBand band;
+};
+constexpr std::array<PaperVariantBand, 7> kPaperVariantBands{{
+    {0.2, 0.0, 0, false, kPaperShearStepError},
+    {0.3, 0.0, 0, true, {"paper", 0.00996, 0.0159, 0.00376, 0.203, 2.24, 0.00162}},
+    {0.4, 0.0, 0, true, {"paper", 0.00827, 0.0163, 0.00421, 0.127, 3.02, 0.00140}},
+    {0.0, 2e-4, 0, false, {"paper", 0.0185, 0.0172, 0.00608, 0.195, 2.99, 0.00218}},
+    {0.0, 5e-4, 0, false, {"paper", 0.110, 0.0286, 0.0141, 0.415, 7.63, 0.00562}},
+    {0.0, 0.0, 2000, false, {"paper", 0.0427, 0.0670, 0.00674, 0.656, 10.3, 0.00309}},
+    {0.0, 0.0, 1000, false, {"paper", 0.572, 0.0725, 0.0168, 4.12, 207.0, 0.00779}},
+}};
+
 }  // namespace
+
+AccuracyBand accuracy_band(const Fidelity& f) {
+  AccuracyBand out;
+  out.label = f.preset;
+  if (f.preset != "paper") {
+    out.band = measured_error_band(f.preset);
+    out.kind = out.band ? AccuracyBand::Kind::measured : AccuracyBand::Kind::unmeasured;
+    return out;
+  }
+  const Fidelity paper;
+  const double shear_c = f.shear_time_step_factor > 0.0 ? f.shear_time_step_factor : f.time_step_factor;
+  const bool other_knobs = f.time_step_factor != paper.time_step_factor ||
+                           f.final_axial_strain != paper.final_axial_strain ||
+                           f.preparation_inertial_number != paper.preparation_inertial_number ||
+                           f.first_compression_min_steps != paper.first_compression_min_steps ||
+                           f.first_compression_max_steps != paper.first_compression_max_steps ||
+                           f.equilibration_steps != paper.equilibration_steps || f.shear_stop != paper.shear_stop;
+  int departures = 0;
+  if (shear_c != paper.shear_time_step_factor) out.label += fmt::format(", shear c = {:g}", shear_c), ++departures;
+  if (f.shear_strain_rate != paper.shear_strain_rate)
+    out.label += fmt::format(", strain rate {:g}/s", f.shear_strain_rate), ++departures;
+  if (f.particle_count != paper.particle_count)
+    out.label += fmt::format(", {} spheres", f.particle_count), ++departures;
+  if (other_knobs) out.label += ", other knobs";
+  if (departures == 0 && !other_knobs) {
+    out.kind = AccuracyBand::Kind::paper;
+    out.band = paper_seed_scatter();
+    return out;
+  }
+  if (departures != 1 || other_knobs) return out;
+  for (const PaperVariantBand& v : kPaperVariantBands) {
+    const bool matches = (v.shear_time_step_factor > 0.0 && v.shear_time_step_factor == shear_c) ||
+                         (v.shear_strain_rate > 0.0 && v.shear_strain_rate == f.shear_strain_rate) ||
+                         (v.particle_count > 0 && v.particle_count == f.particle_count);
+    if (!matches) continue;
+    out.kind = AccuracyBand::Kind::measured;
+    out.band = &v.band;
+    out.against_c02 = v.against_c02;
+    return out;
+  }
+  return out;
+}
 
 const FidelityErrorBand* measured_error_band(std::string_view preset) {
   for (const FidelityErrorBand& band : kMeasuredBands)

@@ -65,6 +65,28 @@ const FidelityErrorBand* paper_seed_scatter();
 /// The difference of the paper preset's shear at its own c from c = 0.2 on the same samples.
 const FidelityErrorBand& paper_shear_step_error();
 
+/// What the estimate can say of the accuracy of a case with knobs `fidelity`.
+struct AccuracyBand {
+  /// "paper"; "paper, strain rate 0.0002/s", "paper, 2000 spheres", "paper, shear c = 0.3" for a
+  /// paper-preset case with that one knob away from paper's (and ", …" for several); else the preset.
+  std::string label;
+  enum class Kind {
+    paper,       ///< paper fidelity itself: `band` is the seed scatter (nullptr if not measured)
+    measured,    ///< `band` is the measured difference from paper fidelity
+    unmeasured,  ///< no measurement of this variant or preset; `band` is nullptr
+  } kind = Kind::unmeasured;
+  const FidelityErrorBand* band = nullptr;
+  /// `band` is the difference from the paper preset's shear at c = 0.2 on the same samples (the
+  /// time-step study's reference), not from paper fidelity.
+  bool against_c02 = false;
+};
+/// The band of `fidelity` (docs/fidelity.md): a reduced preset's from studies/fidelity.toml; a
+/// paper-preset variant's from studies/time-step.toml, strain-rate.toml or particle-count.toml
+/// when only its shear c, its strain rate or its sphere count departs from paper's and to a value
+/// measured there. Any other departure of a paper-preset case (another knob, two knobs, other
+/// values) is unmeasured.
+AccuracyBand accuracy_band(const Fidelity& fidelity);
+
 /// Steps of a preparation (docs/model.md#protocol, generation to compression to bonding) of `description`.
 StepRange preparation_steps(const CaseDescription& description);
 /// Steps of a case from its prepared sample (bonding, compression to σc, shear).

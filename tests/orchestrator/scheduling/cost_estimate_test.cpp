@@ -11,6 +11,7 @@
 #include <numbers>
 #include <set>
 
+#include "engine/protocol/fidelity_presets.h"
 #include "orchestrator/study/study_file.h"
 
 namespace triax {
@@ -66,6 +67,66 @@ TEST(CostEstimate, CachedNodesCostNothingAndWallTimeHasItsLowerBounds) {
   EXPECT_EQ(finished.cached, 42);
   EXPECT_EQ(finished.core_seconds.high, 0.0);
   EXPECT_EQ(finished.wall_seconds.high, 0.0);
+}
+
+}  // namespace
+}  // namespace triax
+
+namespace triax {
+namespace {
+
+// What the estimate says of accuracy: paper's seed scatter for paper itself, the measured band of a
+// reduced preset or of a paper case with one knob at a measured value, and "not measured" for any
+// other departure (two knobs, another value, another knob).
+TEST(AccuracyBand, NamesTheVariantAndGivesOnlyWhatWasMeasured) {
+  const Fidelity paper;
+  const AccuracyBand own = accuracy_band(paper);
+  EXPECT_EQ(own.label, "paper");
+  EXPECT_EQ(own.kind, AccuracyBand::Kind::paper);
+  EXPECT_EQ(own.band, paper_seed_scatter());
+
+  const AccuracyBand standard = accuracy_band(fidelity_preset("standard"));
+  EXPECT_EQ(standard.label, "standard");
+  EXPECT_EQ(standard.kind, AccuracyBand::Kind::measured);
+  EXPECT_EQ(standard.band, measured_error_band("standard"));
+
+  Fidelity spheres = paper;
+  spheres.particle_count = 2000;
+  const AccuracyBand fewer = accuracy_band(spheres);
+  EXPECT_EQ(fewer.label, "paper, 2000 spheres");
+  ASSERT_EQ(fewer.kind, AccuracyBand::Kind::measured);
+  EXPECT_GT(fewer.band->peak_q_relative, paper_seed_scatter()->peak_q_relative);  // beyond the scatter
+  EXPECT_FALSE(fewer.against_c02);
+
+  Fidelity rate = paper;
+  rate.shear_strain_rate = 5e-4;
+  EXPECT_EQ(accuracy_band(rate).label, "paper, strain rate 0.0005/s");
+  EXPECT_EQ(accuracy_band(rate).kind, AccuracyBand::Kind::measured);
+  rate.shear_strain_rate = 3e-4;
+  EXPECT_EQ(accuracy_band(rate).kind, AccuracyBand::Kind::unmeasured);
+
+  Fidelity step = paper;
+  step.shear_time_step_factor = 0.3;
+  const AccuracyBand c03 = accuracy_band(step);
+  EXPECT_EQ(c03.label, "paper, shear c = 0.3");
+  ASSERT_EQ(c03.kind, AccuracyBand::Kind::measured);
+  EXPECT_TRUE(c03.against_c02);
+  step.shear_time_step_factor = 0.0;  // the preparation's c = 0.2 for the shear too
+  const AccuracyBand c02 = accuracy_band(step);
+  EXPECT_EQ(c02.label, "paper, shear c = 0.2");
+  ASSERT_EQ(c02.kind, AccuracyBand::Kind::measured);
+  EXPECT_EQ(c02.band->peak_q_relative, paper_shear_step_error().peak_q_relative);
+
+  Fidelity two = spheres;
+  two.shear_strain_rate = 2e-4;
+  EXPECT_EQ(accuracy_band(two).label, "paper, strain rate 0.0002/s, 2000 spheres");
+  EXPECT_EQ(accuracy_band(two).kind, AccuracyBand::Kind::unmeasured);
+
+  Fidelity other = paper;
+  other.final_axial_strain = 0.2;
+  EXPECT_EQ(accuracy_band(other).label, "paper, other knobs");
+  EXPECT_EQ(accuracy_band(other).kind, AccuracyBand::Kind::unmeasured);
+  EXPECT_EQ(accuracy_band(other).band, nullptr);
 }
 
 }  // namespace
