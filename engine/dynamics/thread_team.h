@@ -50,7 +50,8 @@ class ThreadTeam final : public RangeSplitter {
   }
 
  protected:
-  /// Member m's share of the ranges: m, m + members(), m + 2 members(), ...
+  /// Member m's share of the ranges: the m-th of members() contiguous runs of them, so that what a
+  /// member writes sits in the cache of the core whose chunk reads it.
   void run_ranges(std::size_t n, std::size_t grain, RangeCall call, const void* body) override;
 
  private:
