@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numeric>
 #include <utility>
 
 namespace triax {
@@ -43,19 +42,11 @@ bool NeighbourUpkeep::candidates_cover(const std::vector<Vec3>& scaled, const Ve
   // A pair the candidates lack was farther than Ri + Rj + padding when they were built; the bound
   // of needs_rebuild(), taken from the candidates' build, says how much closer it can have come.
   if (candidates_.particle_count() != scaled.size() || candidate_reference_.size() != scaled.size()) return false;
-  constexpr std::size_t kGrain = 1024;
-  std::vector<double> range_max2(RangeSplitter::range_count(scaled.size(), kGrain), 0.0);
-  threads.for_ranges(scaled.size(), kGrain, [&](std::size_t begin, std::size_t end) {
-    double m = 0.0;
-    for (std::size_t i = begin; i < end; ++i) {
-      Vec3 d = scaled[i] - candidate_reference_[i];
-      d -= Vec3{std::nearbyint(d.x), std::nearbyint(d.y), std::nearbyint(d.z)};  // across a wrap
-      m = std::max(m, norm2(hadamard(d, edges)));
-    }
-    range_max2[begin / kGrain] = m;
+  const double max2 = threads.max_over(scaled.size(), 1024, [&](std::size_t i) {
+    Vec3 d = scaled[i] - candidate_reference_[i];
+    d -= Vec3{std::nearbyint(d.x), std::nearbyint(d.y), std::nearbyint(d.z)};  // across a wrap
+    return norm2(hadamard(d, edges));
   });
-  const double max2 =
-      std::accumulate(range_max2.begin(), range_max2.end(), 0.0, [](double a, double b) { return std::max(a, b); });
   return largest_approach(max2, edges, candidate_edges_, 2.0 * max_radius + candidate_padding_) <
          candidate_padding_ - (skin_ + reach);
 }

@@ -660,13 +660,7 @@ class Simulation {
     });
     double reach = 0.0;
     if constexpr (kCanBreak) {
-      std::vector<double> range_reach(RangeSplitter::range_count(history_.size(), kRangeGrain), 0.0);
-      for_ranges(history_.size(), [&](std::size_t begin, std::size_t end) {
-        double m = 0.0;
-        for (std::size_t p = begin; p < end; ++p) m = std::max(m, Law::reach(history_[p]));
-        range_reach[begin / kRangeGrain] = m;
-      });
-      for (const double m : range_reach) reach = std::max(reach, m);
+      reach = team_->max_over(history_.size(), kRangeGrain, [&](std::size_t p) { return Law::reach(history_[p]); });
     }
     upkeep_.rebuild(cell_.edges(), max_radius_, reach, *team_);
     // Every listed pair keeps its history; a new pair starts from History{}.
