@@ -48,4 +48,12 @@ Fidelity fidelity_preset(std::string_view name) {
                                           fmt::join(kFidelityPresetNames, "\", \"")));
 }
 
+std::string paper_variant_name(const PaperDepartures& d) {
+  std::string name = "paper";
+  if (d.shear_time_step_factor) name += fmt::format(", shear c = {:g}", *d.shear_time_step_factor);
+  if (d.shear_strain_rate) name += fmt::format(", strain rate {:g}/s", *d.shear_strain_rate);
+  if (d.particle_count) name += fmt::format(", {} spheres", *d.particle_count);
+  return name;
+}
+
 }  // namespace triax

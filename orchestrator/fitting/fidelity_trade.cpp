@@ -141,10 +141,11 @@ void name_paper_variants(std::vector<TradeCase>& cases) {
       factors.insert(c.shear_time_step_factor), rates.insert(c.shear_strain_rate), counts.insert(c.particles);
   for (TradeCase& c : cases) {
     if (c.preset != "paper") continue;
-    if (c.shear_time_step_factor != *factors.begin())
-      c.preset += fmt::format(", shear c = {:g}", c.shear_time_step_factor);
-    if (c.shear_strain_rate != *rates.begin()) c.preset += fmt::format(", strain rate {:g}/s", c.shear_strain_rate);
-    if (c.particles != *counts.rbegin()) c.preset += fmt::format(", {} spheres", c.particles);
+    PaperDepartures departures;
+    if (c.shear_time_step_factor != *factors.begin()) departures.shear_time_step_factor = c.shear_time_step_factor;
+    if (c.shear_strain_rate != *rates.begin()) departures.shear_strain_rate = c.shear_strain_rate;
+    if (c.particles != *counts.rbegin()) departures.particle_count = c.particles;
+    c.preset = paper_variant_name(departures);
   }
 }
 

@@ -4,7 +4,7 @@
 #include <array>
 #include <map>
 
-#include <fmt/format.h>
+#include "engine/protocol/fidelity_presets.h"
 
 namespace triax {
 namespace {
@@ -77,19 +77,17 @@ AccuracyBand accuracy_band(const Fidelity& f) {
                            f.first_compression_min_steps != paper.first_compression_min_steps ||
                            f.first_compression_max_steps != paper.first_compression_max_steps ||
                            f.equilibration_steps != paper.equilibration_steps || f.shear_stop != paper.shear_stop;
-  int departures = 0;
-  if (shear_c != paper.shear_time_step_factor) out.label += fmt::format(", shear c = {:g}", shear_c), ++departures;
-  if (f.shear_strain_rate != paper.shear_strain_rate)
-    out.label += fmt::format(", strain rate {:g}/s", f.shear_strain_rate), ++departures;
-  if (f.particle_count != paper.particle_count)
-    out.label += fmt::format(", {} spheres", f.particle_count), ++departures;
-  if (other_knobs) out.label += ", other knobs";
-  if (departures == 0 && !other_knobs) {
+  PaperDepartures departures;
+  if (shear_c != paper.shear_time_step_factor) departures.shear_time_step_factor = shear_c;
+  if (f.shear_strain_rate != paper.shear_strain_rate) departures.shear_strain_rate = f.shear_strain_rate;
+  if (f.particle_count != paper.particle_count) departures.particle_count = f.particle_count;
+  out.label = paper_variant_name(departures) + (other_knobs ? ", other knobs" : "");
+  if (departures.count() == 0 && !other_knobs) {
     out.kind = AccuracyBand::Kind::paper;
     out.band = paper_seed_scatter();
     return out;
   }
-  if (departures != 1 || other_knobs) return out;
+  if (departures.count() != 1 || other_knobs) return out;
   for (const PaperVariantBand& v : kPaperVariantBands) {
     const bool matches = (v.shear_time_step_factor > 0.0 && v.shear_time_step_factor == shear_c) ||
                          (v.shear_strain_rate > 0.0 && v.shear_strain_rate == f.shear_strain_rate) ||
